@@ -1,0 +1,31 @@
+"""o3d-cpun: complete incomplete 3D point clouds with complex-valued product-unit networks.
+
+>>> import o3d_cpun
+>>> result = o3d_cpun.complete(pcd)            # an open3d PointCloud, tensor cloud or array
+>>> o3d_cpun.write_completed("out.ply", result)
+"""
+
+from .config import CompletionConfig
+from .core.pipeline import CompletionResult, NotStarShapedWarning, complete_points
+from .core.regressor import RadialRegressor
+from .errors import (CloudFileError, CompletionError, ConfigError, DegenerateCloudError,
+                     InputError, InvalidPointsError, NotFittedError, NotStarShapedError,
+                     TooFewPointsError, TrainingDivergedError)
+from .open3d_adapter import complete, import_open3d, show, to_tensor_cloud, write_completed
+
+__version__ = "0.1.0"
+
+
+def save_preview(*args, **kwargs):
+    """See :func:`o3d_cpun.preview.save_preview` (imports matplotlib on first use)."""
+    from .preview import save_preview as _save
+    return _save(*args, **kwargs)
+
+
+__all__ = [
+    "CompletionConfig", "CompletionResult", "RadialRegressor", "complete", "complete_points",
+    "write_completed", "to_tensor_cloud", "show", "save_preview", "import_open3d",
+    "CompletionError", "ConfigError", "InputError", "TooFewPointsError", "InvalidPointsError",
+    "DegenerateCloudError", "NotStarShapedError", "NotStarShapedWarning", "NotFittedError",
+    "TrainingDivergedError", "CloudFileError", "__version__",
+]

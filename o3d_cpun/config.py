@@ -1,0 +1,241 @@
+"""The one configuration type, shared by the Python API, the PyMeshLab filter and the CLI.
+
+Every field carries its documentation and its allowed values in ``dataclasses.field``
+metadata, so the filter's parameter list and the command line's ``--help`` are generated
+from here and a parameter has one name and one default everywhere.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any, Iterator, Mapping
+
+from .errors import ConfigError
+
+__all__ = ["CompletionConfig", "NETWORKS", "ENGINES", "PAPER_LAYERS", "config_fields"]
+
+NETWORKS = ("cpun", "nn", "nn-l")
+ENGINES = ("fast", "reference")
+#: Hidden layer sizes of section 2.4: (first layer, second layer).
+PAPER_LAYERS = {"cpun": (10, 120), "nn": (10, 120), "nn-l": (20, 240)}
+
+
+def _f(default: Any, doc: str, *, lo: float | None = None, hi: float | None = None,
+       lo_open: bool = False, choices: tuple | None = None, kind: str = "") -> Any:
+    """A dataclass field with its documentation and allowed range in metadata."""
+    meta = {"doc": doc, "lo": lo, "hi": hi, "lo_open": lo_open, "choices": choices, "kind": kind}
+    if isinstance(default, (list, dict)):
+        raise TypeError("mutable defaults are not allowed")
+    return field(default=default, metadata=meta)
+
+
+@dataclass(frozen=True)
+class CompletionConfig:
+    """Every parameter of a completion, with the paper's defaults.
+
+    Construct with keywords; a value outside its range raises :class:`ConfigError`
+    naming the field and the allowed values. Use :meth:`replace` to derive a variant.
+    """
+
+    # --- the model (paper section 2.4) ---
+    network: str = _f("cpun", "radial model: complex product-unit network or a ReLU baseline",
+                      choices=NETWORKS)
+    layers: tuple[int, int] | None = _f(
+        None, "hidden layer sizes (first, second); None = the paper's for the network",
+        kind="layers")
+    engine: str = _f("fast", "training engine: 'fast' (real arithmetic, subsampled, restarts, "
+                     "early stopping) or 'reference' (the paper's full-batch complex training)",
+                     choices=ENGINES)
+    epochs: int = _f(2500, "Adam epochs (the paper's 2500)", lo=1, hi=1_000_000)
+    lr: float | None = _f(None, "initial learning rate; None = 0.01 (the paper's for the CPUN "
+                          "and for NN on real scans)", lo=0.0, hi=10.0, lo_open=True)
+    lr_final_fraction: float = _f(0.01, "learning rate at the last epoch, as a fraction of lr "
+                                  "(linear decay)", lo=0.0, hi=1.0)
+    seed: int = _f(0, "random seed: the same seed gives the same completion", lo=0,
+                   hi=2**63 - 1)
+    restarts: int = _f(4, "independent initialisations trained together (fast engine); the best "
+                       "on held-out points predicts, their spread feeds the confidence",
+                       lo=1, hi=64)
+    max_fit_points: int = _f(6000, "the fast engine fits on at most this many observed points "
+                             "(a random subsample)", lo=16, hi=100_000_000)
+    validation_fraction: float = _f(0.1, "share of the fitting points held out for early "
+                                    "stopping and restart selection (fast engine)",
+                                    lo=0.0, hi=0.5)
+    validation: str = _f("rim", "how the fast engine holds points out: 'rim' (the points nearest "
+                         "the edge of the observed directions, so that restarts are chosen by "
+                         "how well they extrapolate) or 'random'", choices=("rim", "random"))
+    patience: int = _f(300, "fast engine: stop when the held-out loss has not improved for this "
+                       "many epochs", lo=1, hi=1_000_000)
+    max_retries: int = _f(3, "retries with a new seed and half the learning rate when training "
+                          "diverges (NaN or inf)", lo=0, hi=20)
+    precision: str = _f("float32", "floating-point precision of the fast engine (the reference "
+                        "engine always uses float64)", choices=("float32", "float64"))
+    threads: int = _f(0, "torch threads for training; 0 = leave torch's setting", lo=0, hi=1024)
+
+    # --- detection of the missing part (paper section 2.5) ---
+    grid_theta: int = _f(0, "rows of the (theta, phi) grid in equal-area bands; 0 = from the "
+                         "point count", lo=0, hi=2000)
+    points_per_cell: float = _f(30.0, "with an automatic grid: the mean number of observed "
+                                "points per cell", lo=2.0, hi=1e6)
+    density_threshold: float = _f(
+        35.0, "a cell is missing when its density is below this percentage of its "
+        "neighbourhood's mean density", lo=0.0, hi=100.0, lo_open=True, kind="percent")
+    min_region_cells: int = _f(2, "connected missing regions smaller than this many cells are "
+                               "ignored (noise)", lo=1, hi=1_000_000)
+
+    # --- generation ---
+    density_scale: float = _f(1.0, "completed points per unit area, relative to the observed "
+                              "surface density", lo=0.0, hi=100.0, lo_open=True)
+    max_new_points: int = _f(2_000_000, "upper bound on the number of completed points",
+                             lo=0, hi=1_000_000_000)
+    prediction_chunk: int = _f(65536, "points per chunk when predicting", lo=1, hi=100_000_000)
+
+    # --- colours (adapters) ---
+    completed_color: tuple[float, float, float] = _f(
+        (1.0, 0.55, 0.0), "RGB in [0, 1] of the completed points (a clear orange)", kind="color")
+    observed_color: tuple[float, float, float] = _f(
+        (0.55, 0.6, 0.68), "RGB in [0, 1] given to the original points when the input has no "
+        "colours (a neutral blue-grey)", kind="color")
+
+    # --- input handling ---
+    min_points: int = _f(50, "fewer usable points than this is an error", lo=4,
+                         hi=1_000_000_000)
+    on_invalid: str = _f("raise", "NaN or inf coordinates: 'raise' an error or 'drop' the points",
+                         choices=("raise", "drop"))
+    star_tolerance: float = _f(
+        10.0, "percentage of occupied directions whose observed radii disagree above which the "
+        "cloud is not star-shaped", lo=0.0, hi=100.0, kind="percent")
+    on_not_star: str = _f("warn", "a cloud that is not star-shaped: 'warn' or 'raise'",
+                          choices=("warn", "raise"))
+    strict: bool = _f(False, "check the result's invariants on every call (finite, original "
+                      "points bit-identical, completed points only in detected regions)")
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if f.metadata["kind"] in ("color", "layers") and isinstance(v, list):
+                # TOML and JSON give lists; the frozen config holds tuples (hashable).
+                v = tuple(v)
+                object.__setattr__(self, f.name, v)
+            _validate(f, v)
+
+    # convenience ---------------------------------------------------------------------
+    @property
+    def hidden_layers(self) -> tuple[int, int]:
+        """The layer sizes in force: ``layers`` or the paper's for ``network``."""
+        return self.layers if self.layers is not None else PAPER_LAYERS[self.network]
+
+    @property
+    def initial_lr(self) -> float:
+        """The learning rate in force: ``lr`` or 0.01 (the paper's)."""
+        return self.lr if self.lr is not None else 0.01
+
+    def replace(self, **changes: Any) -> "CompletionConfig":
+        """A copy with some fields changed (validated); unknown names raise ConfigError."""
+        unknown = sorted(set(changes) - set(field_names()))
+        if unknown:
+            raise ConfigError(f"unknown parameter(s) {unknown}; valid: {sorted(field_names())}")
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-Python dict of every field (tuples become lists), for reports and TOML."""
+        out = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            out[f.name] = list(v) if isinstance(v, tuple) else v
+        return out
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> "CompletionConfig":
+        """Build from a mapping (a TOML table, a dict of CLI values); unknown keys raise."""
+        return cls().replace(**dict(values))
+
+
+def field_names() -> list[str]:
+    return [f.name for f in dataclasses.fields(CompletionConfig)]
+
+
+def config_fields() -> Iterator[dataclasses.Field]:
+    """The dataclass fields with their metadata (doc, lo, hi, choices, kind)."""
+    return iter(dataclasses.fields(CompletionConfig))
+
+
+def allowed(f: dataclasses.Field) -> str:
+    """Human-readable allowed values of a field."""
+    m = f.metadata
+    if m["choices"]:
+        return "one of " + ", ".join(repr(c) for c in m["choices"])
+    if m["kind"] == "color":
+        return "three numbers in [0, 1]"
+    if m["kind"] == "layers":
+        return "None or two positive integers"
+    if f.type in ("bool",) or isinstance(f.default, bool):
+        return "True or False"
+    lo, hi = m["lo"], m["hi"]
+    if lo is None and hi is None:
+        return "any value"
+    left = "(" if m["lo_open"] else "["
+    return f"a number in {left}{lo}, {hi}]"
+
+
+def _validate(f: dataclasses.Field, v: Any) -> None:
+    m = f.metadata
+    name = f.name
+
+    def bad(why: str = "") -> ConfigError:
+        return ConfigError(f"CompletionConfig.{name} = {v!r} is invalid{why}: expected "
+                           f"{allowed(f)}")
+
+    if m["choices"]:
+        if v not in m["choices"]:
+            raise bad()
+        return
+    if m["kind"] == "color":
+        try:
+            ok = len(v) == 3 and all(_is_real(c) and 0.0 <= float(c) <= 1.0 for c in v)
+        except TypeError:
+            ok = False
+        if not ok:
+            raise bad()
+        return
+    if m["kind"] == "layers":
+        if v is None:
+            return
+        try:
+            ok = len(v) == 2 and all(_is_int(c) and c >= 1 for c in v)
+        except TypeError:
+            ok = False
+        if not ok:
+            raise bad()
+        return
+    if isinstance(f.default, bool):
+        if not isinstance(v, bool):
+            raise bad(" (not a bool)")
+        return
+    if v is None and f.default is None:
+        return
+    want_int = isinstance(f.default, int)
+    if want_int and not _is_int(v):
+        raise bad(" (not an integer)")
+    if not want_int and not _is_real(v):
+        raise bad(" (not a number)")
+    x = float(v)
+    if not math.isfinite(x):
+        raise bad(" (not finite)")
+    lo, hi = m["lo"], m["hi"]
+    if lo is not None and (x < lo or (m["lo_open"] and x == lo)):
+        raise bad()
+    if hi is not None and x > hi:
+        raise bad()
+
+
+def _is_int(v: Any) -> bool:
+    import numbers
+    return isinstance(v, numbers.Integral) and not isinstance(v, bool)
+
+
+def _is_real(v: Any) -> bool:
+    import numbers
+    return isinstance(v, numbers.Real) and not isinstance(v, bool)

@@ -1,0 +1,283 @@
+"""Find the missing part of a cloud by point density on a (theta, phi) grid (paper section 2.5).
+
+The grid has equal-area cells: ``n_theta`` bands equal in cos(theta) (so every band covers
+the same solid angle) times ``n_phi`` equal azimuth sectors. Counts are then densities per
+unit solid angle up to one constant, and a pole is never called missing for being small.
+
+A cell is missing when its count is below ``threshold`` times the mean count of its
+neighbourhood (paper 2.5). Neighbours wrap around in phi and not in theta. A large hole
+has no occupied neighbours in its middle, so the rule is iterated: cells found missing
+leave the neighbourhood means, and a cell whose neighbourhood holds too few
+non-missing cells looks further out (a window that grows until it reaches the rim). The
+hole therefore grows inward from its rim until the whole of it is found.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import ndimage
+
+__all__ = ["Grid", "MissingRegion", "Detection", "make_grid", "detect_missing"]
+
+
+@dataclass(frozen=True)
+class Grid:
+    """An equal-area (theta, phi) grid.
+
+    Attributes
+    ----------
+    n_theta, n_phi : int
+    cos_edges : (n_theta + 1,) float64, from 1 (theta = 0) down to -1 (theta = pi).
+    phi_edges : (n_phi + 1,) float64, from -pi to pi.
+    """
+
+    n_theta: int
+    n_phi: int
+    cos_edges: np.ndarray
+    phi_edges: np.ndarray
+
+    @property
+    def cell_solid_angle(self) -> float:
+        """Solid angle of one cell (steradians); every cell has the same."""
+        return 4.0 * math.pi / (self.n_theta * self.n_phi)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (self.n_theta, self.n_phi)
+
+    def cell_of(self, theta: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Row and column (each (k,) int64) of the cell holding each direction."""
+        u = (1.0 - np.cos(theta)) * 0.5 * self.n_theta
+        i = np.clip(np.floor(u).astype(np.int64), 0, self.n_theta - 1)
+        v = (np.asarray(phi) + math.pi) / (2 * math.pi) * self.n_phi
+        j = np.clip(np.floor(v).astype(np.int64), 0, self.n_phi - 1)
+        return i, j
+
+    def theta_bounds(self, i: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Polar-angle bounds (radians) of rows ``i``."""
+        return np.arccos(self.cos_edges[i]), np.arccos(self.cos_edges[np.asarray(i) + 1])
+
+    def phi_bounds(self, j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.phi_edges[j], self.phi_edges[np.asarray(j) + 1]
+
+
+def make_grid(n_points: int, n_theta: int = 0, points_per_cell: float = 30.0) -> Grid:
+    """An equal-area grid; with ``n_theta = 0`` its size follows from the point count.
+
+    Cells at the equator are roughly square: ``n_phi = round(pi * n_theta)``; the
+    automatic ``n_theta`` gives about ``points_per_cell`` points per cell on average.
+    """
+    if n_theta <= 0:
+        cells = max(n_points / points_per_cell, 1.0)
+        n_theta = int(round(math.sqrt(cells / math.pi)))
+        n_theta = min(max(n_theta, 4), 400)
+    n_phi = max(int(round(math.pi * n_theta)), 4)
+    return Grid(n_theta=n_theta, n_phi=n_phi,
+                cos_edges=np.linspace(1.0, -1.0, n_theta + 1),
+                phi_edges=np.linspace(-math.pi, math.pi, n_phi + 1))
+
+
+@dataclass(frozen=True)
+class MissingRegion:
+    """One connected missing region of the grid.
+
+    Attributes
+    ----------
+    label : int, 1-based.
+    cells : (k, 2) int64, (row, column) of its cells.
+    solid_angle : float, steradians.
+    theta_range : (float, float), radians.
+    phi_range : (float, float), radians; ``phi_range[0] > phi_range[1]`` when the region
+        crosses the phi = +-pi seam.
+    direction : (3,) float64, unit vector of its mean direction.
+    """
+
+    label: int
+    cells: np.ndarray
+    solid_angle: float
+    theta_range: tuple[float, float]
+    phi_range: tuple[float, float]
+    direction: np.ndarray
+
+    @property
+    def n_cells(self) -> int:
+        return int(self.cells.shape[0])
+
+    def to_dict(self) -> dict:
+        return {"label": self.label, "cells": self.n_cells,
+                "solid_angle_sr": round(self.solid_angle, 6),
+                "solid_angle_fraction": round(self.solid_angle / (4 * math.pi), 6),
+                "theta_range_deg": [round(math.degrees(t), 3) for t in self.theta_range],
+                "phi_range_deg": [round(math.degrees(t), 3) for t in self.phi_range],
+                "direction": [round(float(v), 6) for v in self.direction]}
+
+
+@dataclass(frozen=True)
+class Detection:
+    """What :func:`detect_missing` found.
+
+    Attributes
+    ----------
+    grid : Grid
+    counts : (n_theta, n_phi) int64, observed points per cell.
+    reference : (n_theta, n_phi) float64, the neighbourhood mean each cell was compared to.
+    missing : (n_theta, n_phi) bool, cells in a reported region.
+    regions : list of MissingRegion, largest first.
+    iterations : int
+    """
+
+    grid: Grid
+    counts: np.ndarray
+    reference: np.ndarray
+    missing: np.ndarray
+    regions: list = field(default_factory=list)
+    iterations: int = 0
+
+    @property
+    def n_missing_cells(self) -> int:
+        return int(self.missing.sum())
+
+
+def _box_sum(a: np.ndarray, k: int) -> np.ndarray:
+    """Sum over a (2k+1) x (2k+1) window: phi (axis 1) wraps, theta (axis 0) does not."""
+    p = np.pad(a, ((k, k), (0, 0)), mode="constant")
+    p = np.pad(p, ((0, 0), (k, k)), mode="wrap")
+    c = p.cumsum(0).cumsum(1)
+    c = np.pad(c, ((1, 0), (1, 0)))
+    w = 2 * k + 1
+    return c[w:, w:] - c[:-w, w:] - c[w:, :-w] + c[:-w, :-w]
+
+
+def _reference_density(counts: np.ndarray, valid: np.ndarray, min_valid: int,
+                       max_k: int) -> np.ndarray:
+    """Mean count of the valid cells around each cell (itself excluded), from the smallest
+    window holding at least ``min_valid`` of them."""
+    c = np.where(valid, counts, 0).astype(np.float64)
+    v = valid.astype(np.float64)
+    ref = np.full(counts.shape, np.nan)
+    for k in range(1, max_k + 1):
+        s = _box_sum(c, k) - c
+        m = _box_sum(v, k) - v
+        take = np.isnan(ref) & (m >= min_valid)
+        ref[take] = s[take] / m[take]
+        if not np.isnan(ref).any():
+            break
+    # nothing valid anywhere near: compare against the global mean of valid cells
+    if np.isnan(ref).any():
+        glob = c[valid].mean() if valid.any() else 0.0
+        ref[np.isnan(ref)] = glob
+    return ref
+
+
+def _label_regions(missing: np.ndarray) -> tuple[np.ndarray, int]:
+    """8-connected labels with phi wrap-around and the cells around each pole joined."""
+    lab, n = ndimage.label(missing, structure=np.ones((3, 3), dtype=int))
+    if n == 0:
+        return lab, 0
+    parent = np.arange(n + 1)
+
+    def find(a: int) -> int:
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    def union(a: int, b: int) -> None:
+        if a and b:
+            ra, rb = find(a), find(b)
+            if ra != rb:
+                parent[max(ra, rb)] = min(ra, rb)
+
+    nt = missing.shape[0]
+    left, right = lab[:, 0], lab[:, -1]
+    for i in range(nt):
+        for di in (-1, 0, 1):
+            if 0 <= i + di < nt:
+                union(int(left[i]), int(right[i + di]))
+    for row in (0, nt - 1):          # all cells of a polar band meet at the pole
+        ids = [int(t) for t in np.unique(lab[row]) if t]
+        for t in ids[1:]:
+            union(ids[0], t)
+    roots = np.array([find(a) for a in range(n + 1)])
+    uniq = np.unique(roots[1:])
+    remap = np.zeros(n + 1, dtype=np.int64)
+    for new, old in enumerate(uniq, start=1):
+        remap[roots == old] = new
+    remap[0] = 0
+    return remap[lab], int(uniq.shape[0])
+
+
+def _phi_range(cols: np.ndarray, grid: Grid) -> tuple[float, float]:
+    """The shortest azimuth arc covering the columns (may cross the seam)."""
+    occ = np.zeros(grid.n_phi, dtype=bool)
+    occ[np.unique(cols)] = True
+    if occ.all():
+        return (-math.pi, math.pi)
+    # start right after the longest run of empty columns (circularly)
+    empty = ~occ
+    best_len, best_end, run = 0, 0, 0
+    for t in range(2 * grid.n_phi):
+        if empty[t % grid.n_phi]:
+            run += 1
+            if run > best_len:
+                best_len, best_end = run, t % grid.n_phi
+        else:
+            run = 0
+    start = (best_end + 1) % grid.n_phi
+    stop = (start - best_len - 1) % grid.n_phi
+    return float(grid.phi_edges[start]), float(grid.phi_edges[stop + 1])
+
+
+def detect_missing(theta: np.ndarray, phi: np.ndarray, grid: Grid, threshold: float,
+                   min_region_cells: int = 1, max_iterations: int = 100) -> Detection:
+    """Missing cells and regions of the directions (theta, phi) on ``grid``.
+
+    Parameters
+    ----------
+    theta, phi : (n,) float64, directions of the observed points.
+    grid : Grid
+    threshold : float in (0, 1], the fraction of the neighbourhood mean below which a cell
+        is missing (``CompletionConfig.density_threshold / 100``).
+    min_region_cells : int, smaller connected regions are dropped as noise.
+    """
+    i, j = grid.cell_of(theta, phi)
+    counts = np.zeros(grid.shape, dtype=np.int64)
+    np.add.at(counts, (i, j), 1)
+    max_k = max(grid.n_theta, grid.n_phi // 2)
+    missing = np.zeros(grid.shape, dtype=bool)
+    ref = np.zeros(grid.shape)
+    it = 0
+    for it in range(1, max_iterations + 1):
+        ref = _reference_density(counts, ~missing, min_valid=3, max_k=max_k)
+        new = missing | (counts < threshold * ref)
+        if np.array_equal(new, missing):
+            break
+        missing = new
+    lab, n = _label_regions(missing)
+    regions = []
+    kept = np.zeros(grid.shape, dtype=bool)
+    for lbl in range(1, n + 1):
+        cells = np.argwhere(lab == lbl)
+        if cells.shape[0] < min_region_cells:
+            continue
+        kept[lab == lbl] = True
+        t_lo, _ = grid.theta_bounds(cells[:, 0].min())
+        _, t_hi = grid.theta_bounds(cells[:, 0].max())
+        tc = np.arccos(0.5 * (grid.cos_edges[cells[:, 0]] + grid.cos_edges[cells[:, 0] + 1]))
+        pc = 0.5 * (grid.phi_edges[cells[:, 1]] + grid.phi_edges[cells[:, 1] + 1])
+        d = np.stack([np.sin(tc) * np.cos(pc), np.sin(tc) * np.sin(pc), np.cos(tc)], 1).sum(0)
+        nd = np.linalg.norm(d)
+        regions.append(MissingRegion(
+            label=0, cells=cells.astype(np.int64),
+            solid_angle=cells.shape[0] * grid.cell_solid_angle,
+            theta_range=(float(t_lo), float(t_hi)), phi_range=_phi_range(cells[:, 1], grid),
+            direction=d / nd if nd > 0 else np.array([0.0, 0.0, 1.0])))
+    regions.sort(key=lambda r: -r.n_cells)
+    regions = [MissingRegion(label=k + 1, cells=r.cells, solid_angle=r.solid_angle,
+                             theta_range=r.theta_range, phi_range=r.phi_range,
+                             direction=r.direction) for k, r in enumerate(regions)]
+    return Detection(grid=grid, counts=counts, reference=ref, missing=kept, regions=regions,
+                     iterations=it)

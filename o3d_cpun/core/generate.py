@@ -1,0 +1,176 @@
+"""New points inside the missing cells, at the observed surface density (paper 3.2).
+
+For a surface r(theta, phi) the area element is (with u the unit direction)
+
+    dA = |P_theta x P_phi| dtheta dphi = r * sqrt(r^2 + r_theta^2 + r_phi^2 / sin^2 theta) dOmega,
+
+so the surface area of a cell follows from the fitted radius and its derivatives. The
+observed density is points per unit surface area in the occupied cells around each hole;
+a missing cell receives ``density * area`` points, minus the part of the cell that is
+already observed (candidates closer to an observed direction than the local point spacing
+are dropped, so partly observed rim cells are filled only where they are empty).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+from scipy import ndimage
+from scipy.spatial import cKDTree
+
+from .detect import Detection
+from .spherical import unit_directions
+
+__all__ = ["surface_frame", "cell_areas", "generate_directions", "Generated"]
+
+Predict = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+#: Finite-difference step (radians) for the surface derivatives.
+FD_STEP = 1e-3
+
+
+def surface_frame(predict: Predict, theta: np.ndarray, phi: np.ndarray):
+    """Radius, area factor dA/dOmega and outward unit normal of the fitted surface.
+
+    Returns
+    -------
+    r : (k,) float64
+    area_factor : (k,) float64, dA / dOmega = r * sqrt(r^2 + r_t^2 + r_p^2 / sin^2 theta).
+    normals : (k, 3) float64, unit, P_theta x P_phi oriented away from the centre.
+    """
+    h = FD_STEP
+    k = theta.shape[0]
+    th = np.clip(theta, h, math.pi - h)          # central differences stay inside [0, pi]
+    allt = np.concatenate([th, th + h, th - h, th, th])
+    allp = np.concatenate([phi, phi, phi, phi + h, phi - h])
+    rr = predict(allt, allp)
+    r, rtp, rtm, rpp, rpm = (rr[m * k:(m + 1) * k] for m in range(5))
+    r_t = (rtp - rtm) / (2 * h)
+    r_p = (rpp - rpm) / (2 * h)
+    st = np.maximum(np.sin(th), 1e-9)
+    area_factor = r * np.sqrt(r * r + r_t * r_t + (r_p / st) ** 2)
+    u = unit_directions(th, phi)
+    u_t = np.stack([np.cos(th) * np.cos(phi), np.cos(th) * np.sin(phi), -np.sin(th)], 1)
+    u_p = np.stack([-np.sin(phi), np.cos(phi), np.zeros_like(phi)], 1)   # = du/dphi / sin
+    p_t = r_t[:, None] * u + r[:, None] * u_t
+    p_p = (r_p / st)[:, None] * u + r[:, None] * u_p            # dP/dphi divided by sin
+    nrm = np.cross(p_t, p_p)
+    nn = np.linalg.norm(nrm, axis=1, keepdims=True)
+    nrm = np.where(nn > 0, nrm / np.maximum(nn, 1e-300), u)
+    flip = np.einsum("ij,ij->i", nrm, u) < 0
+    nrm[flip] *= -1
+    return r, area_factor, nrm
+
+
+def cell_areas(predict: Predict, det: Detection, cells: np.ndarray, sub: int = 3) -> np.ndarray:
+    """Fitted-surface area of each cell in ``cells`` ((k, 2) rows, columns), (k,) float64.
+
+    The area factor is averaged over a ``sub`` x ``sub`` equal-area sub-grid of the cell.
+    """
+    g = det.grid
+    if cells.shape[0] == 0:
+        return np.zeros(0)
+    f = (np.arange(sub) + 0.5) / sub
+    ci, cj = cells[:, 0], cells[:, 1]
+    c0, c1 = g.cos_edges[ci], g.cos_edges[ci + 1]
+    p0, p1 = g.phi_edges[cj], g.phi_edges[cj + 1]
+    cu = c0[:, None, None] + (c1 - c0)[:, None, None] * f[None, :, None]
+    pu = p0[:, None, None] + (p1 - p0)[:, None, None] * f[None, None, :]
+    cu, pu = np.broadcast_arrays(cu, pu)
+    _, af, _ = surface_frame(predict, np.arccos(cu.ravel()), pu.ravel())
+    return af.reshape(cells.shape[0], sub * sub).mean(1) * g.cell_solid_angle
+
+
+@dataclass(frozen=True)
+class Generated:
+    """Directions of the new points and what they were derived from.
+
+    Attributes
+    ----------
+    theta, phi : (m,) float64
+    region : (m,) int64, label of the missing region each point completes.
+    density : dict, region label -> observed points per unit area used for it.
+    nearest_observed : (m,) float64, angle (radians) to the nearest observed direction.
+    """
+
+    theta: np.ndarray
+    phi: np.ndarray
+    region: np.ndarray
+    density: dict
+    nearest_observed: np.ndarray
+
+
+def generate_directions(predict: Predict, det: Detection, obs_theta: np.ndarray,
+                        obs_phi: np.ndarray, rng: np.random.Generator, density_scale: float = 1.0,
+                        max_points: int = 2_000_000, ring: int = 2) -> Generated:
+    """Directions for new points in the missing regions of ``det``.
+
+    The density of each region is the median of count / area over the occupied, not
+    missing cells within ``ring`` cells of it (the whole observed surface if none are).
+    """
+    g = det.grid
+    empty = Generated(np.zeros(0), np.zeros(0), np.zeros(0, np.int64), {}, np.zeros(0))
+    if not det.regions:
+        return empty
+    occupied = (~det.missing) & (det.counts > 0)
+    occ_cells = np.argwhere(occupied)
+    occ_area = cell_areas(predict, det, occ_cells)
+    dens_map = np.full(g.shape, np.nan)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dens_map[occupied] = det.counts[occupied] / occ_area
+    global_density = float(np.nanmedian(dens_map)) if occupied.any() else 0.0
+    obs_dirs = unit_directions(obs_theta, obs_phi)
+    tree = cKDTree(obs_dirs)
+
+    thetas, phis, labels, dens = [], [], [], {}
+    budget = max_points
+    for reg in det.regions:
+        mask = np.zeros(g.shape, dtype=bool)
+        mask[reg.cells[:, 0], reg.cells[:, 1]] = True
+        grown = mask.copy()
+        for _ in range(ring):     # dilate with phi wrap-around
+            grown = ndimage.binary_dilation(np.pad(grown, ((0, 0), (1, 1)), mode="wrap"),
+                                            structure=np.ones((3, 3)))[:, 1:-1]
+        near = dens_map[grown & occupied]
+        near = near[np.isfinite(near)]
+        rho = float(np.median(near)) if near.size else global_density
+        dens[reg.label] = rho
+        if rho <= 0 or budget <= 0:
+            continue
+        areas = cell_areas(predict, det, reg.cells)
+        expect = rho * density_scale * areas
+        # stochastic rounding keeps the expected count exact
+        k = np.floor(expect).astype(np.int64) + (rng.random(expect.shape[0]) < expect % 1)
+        k = np.minimum(k, 10 * int(np.ceil(expect.max())) + 10)
+        total = int(k.sum())
+        if total == 0:
+            continue
+        ci = np.repeat(reg.cells[:, 0], k)
+        cj = np.repeat(reg.cells[:, 1], k)
+        cz = g.cos_edges[ci] + (g.cos_edges[ci + 1] - g.cos_edges[ci]) * rng.random(total)
+        ph = g.phi_edges[cj] + (g.phi_edges[cj + 1] - g.phi_edges[cj]) * rng.random(total)
+        th = np.arccos(np.clip(cz, -1.0, 1.0))
+        r_c = predict(th, ph)
+        # angular spacing of the observed points at this distance: 1 / (r sqrt(rho))
+        spacing = 1.0 / (np.maximum(r_c, 1e-12) * math.sqrt(rho * density_scale))
+        dist, _ = tree.query(unit_directions(th, ph), k=1)
+        keep = dist >= spacing
+        th, ph = th[keep], ph[keep]
+        if th.shape[0] > budget:
+            sel = np.sort(rng.choice(th.shape[0], size=budget, replace=False))
+            th, ph = th[sel], ph[sel]
+        budget -= th.shape[0]
+        thetas.append(th)
+        phis.append(ph)
+        labels.append(np.full(th.shape[0], reg.label, dtype=np.int64))
+    if not thetas:
+        return Generated(empty.theta, empty.phi, empty.region, dens, empty.nearest_observed)
+    th = np.concatenate(thetas)
+    ph = np.concatenate(phis)
+    chord, _ = tree.query(unit_directions(th, ph), k=1)
+    ang = 2.0 * np.arcsin(np.clip(chord / 2.0, 0.0, 1.0))
+    return Generated(theta=th, phi=ph, region=np.concatenate(labels), density=dens,
+                     nearest_observed=ang)

@@ -1,0 +1,276 @@
+"""Completion on arrays: cloud in, spherical samples, fitted radial model, missing cells,
+new points, augmented cloud out (paper sections 2.3-2.5 and 3.2)."""
+
+from __future__ import annotations
+
+import math
+import platform
+import time
+import warnings
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from ..config import CompletionConfig
+from ..errors import CompletionError, NotStarShapedError
+from .detect import Detection, detect_missing, make_grid
+from .generate import generate_directions, surface_frame
+from .regressor import RadialRegressor
+from .spherical import to_spherical, unit_directions
+from .star import non_star_share
+from .validate import check_points
+
+__all__ = ["CompletionResult", "complete_points", "NotStarShapedWarning", "confidence_of"]
+
+#: Angular distance (radians) from the nearest observed direction at which the distance
+#: part of the confidence falls to 1/e.
+CONF_ANGLE = 0.35
+#: Restart spread, relative to the predicted radius, at which the spread part falls to 1/e.
+CONF_SPREAD = 0.03
+
+
+class NotStarShapedWarning(UserWarning):
+    """The cloud is not star-shaped about its centre beyond ``star_tolerance``."""
+
+
+@dataclass(frozen=True)
+class CompletionResult:
+    """What a completion returns (the one result type of the library).
+
+    Attributes
+    ----------
+    points : (n + m, 3) array
+        The augmented cloud: every original (valid) point in input order and bit-identical,
+        then the m completed points, in the dtype of the input.
+    completed_mask : (n + m,) bool, True for the completed points.
+    confidence : (n + m,) float64 in [0, 1]; 1 for observed points (see :func:`confidence_of`).
+    normals : (n + m, 3) float64 or None; the input's normals then the fitted surface's.
+    source_index : (n,) int64, the input row of each original point (differs from
+        ``arange`` only when invalid points were dropped).
+    missing_regions : list of MissingRegion
+    model : RadialRegressor (None when nothing was missing and no fit was needed)
+    report : dict, JSON-serialisable: counts, regions, losses, seconds per stage, seed, versions.
+    cloud : the augmented cloud in the caller's type (set by the adapters; the array
+        ``points`` for array input).
+    detection : Detection, the grid, counts and missing cells.
+    """
+
+    points: np.ndarray
+    completed_mask: np.ndarray
+    confidence: np.ndarray
+    normals: np.ndarray | None
+    source_index: np.ndarray
+    missing_regions: list
+    model: RadialRegressor | None
+    report: dict
+    cloud: Any = None
+    detection: Detection | None = field(default=None, repr=False)
+
+    @property
+    def n_completed(self) -> int:
+        return int(self.completed_mask.sum())
+
+    @property
+    def completed_points(self) -> np.ndarray:
+        return self.points[self.completed_mask]
+
+
+def confidence_of(nearest_angle: np.ndarray, spread: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Confidence in [0, 1] of completed points.
+
+    ``exp(-angle / CONF_ANGLE) * exp(-(spread / r) / CONF_SPREAD)``: far from every observed
+    direction the model extrapolates further, and where the restarts disagree the data
+    did not determine the surface. A capped prediction (spread inf) gets 0.
+    """
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rel = np.where(r > 0, spread / np.maximum(r, 1e-300), np.inf)
+    c = np.exp(-nearest_angle / CONF_ANGLE) * np.exp(-rel / CONF_SPREAD)
+    return np.clip(np.nan_to_num(c, nan=0.0, posinf=0.0, neginf=0.0), 0.0, 1.0)
+
+
+def _versions() -> dict:
+    import numpy
+    import scipy
+    import torch
+    from .. import __version__
+    return {"o3d_cpun": __version__, "numpy": numpy.__version__, "scipy": scipy.__version__,
+            "torch": torch.__version__, "python": platform.python_version()}
+
+
+def complete_points(points: Any, config: CompletionConfig | None = None,
+                    normals: np.ndarray | None = None,
+                    progress: Callable[[int, int, float], None] | None = None) -> CompletionResult:
+    """Complete a cloud given as arrays.
+
+    Parameters
+    ----------
+    points : (n, 3) float32 or float64
+    config : CompletionConfig, optional
+    normals : (n, 3) float, optional. When given, completed points get normals too.
+    progress : callable(epoch, epochs, loss), optional, called during training.
+
+    Returns
+    -------
+    CompletionResult
+    """
+    cfg = config if config is not None else CompletionConfig()
+    t_start = time.perf_counter()
+    seconds: dict[str, float] = {}
+    chk = check_points(points, min_points=cfg.min_points, on_invalid=cfg.on_invalid)
+    pts_in = chk.points
+    if normals is not None:
+        normals = np.asarray(normals)
+        if normals.shape != np.asarray(points).shape:
+            raise CompletionError(f"normals have shape {normals.shape}, points "
+                                  f"{np.asarray(points).shape}")
+        normals = normals[chk.source_index]
+    n = pts_in.shape[0]
+
+    # work in a centred, unit-scale frame so offsets of 1e6 or scales of 1e-6 do not matter
+    p64 = pts_in.astype(np.float64)
+    centre = p64.mean(axis=0)
+    scale = float(np.sqrt(np.mean(np.sum((p64 - centre) ** 2, axis=1))))
+    q = (p64 - centre) / scale
+    sph = to_spherical(q, centre=np.zeros(3))
+    seconds["prepare"] = time.perf_counter() - t_start
+    if len(sph) < cfg.min_points:
+        from ..errors import TooFewPointsError
+        raise TooFewPointsError(f"{len(sph)} point(s) with a direction from the centre, fewer"
+                                f" than min_points={cfg.min_points}")
+
+    t = time.perf_counter()
+    star = non_star_share(sph.theta, sph.phi, sph.r)
+    if star * 100.0 > cfg.star_tolerance:
+        msg = (f"{100 * star:.1f} % of occupied directions see more than one surface from the "
+               f"centre (star_tolerance={cfg.star_tolerance} %): the cloud is not star-shaped, "
+               "completion along those directions is unreliable")
+        if cfg.on_not_star == "raise":
+            raise NotStarShapedError(msg)
+        warnings.warn(msg, NotStarShapedWarning, stacklevel=2)
+    grid = make_grid(len(sph), cfg.grid_theta, cfg.points_per_cell)
+    det = detect_missing(sph.theta, sph.phi, grid, cfg.density_threshold / 100.0,
+                         cfg.min_region_cells)
+    seconds["detect"] = time.perf_counter() - t
+
+    rng = np.random.default_rng(cfg.seed)
+    model = None
+    new_q = np.zeros((0, 3))
+    new_n = np.zeros((0, 3))
+    conf_new = np.zeros(0)
+    gen = None
+    fit_report: dict[str, Any] = {}
+    if det.regions:
+        t = time.perf_counter()
+        model = RadialRegressor(cfg).fit(sph.theta, sph.phi, sph.r, progress=progress)
+        seconds["fit"] = time.perf_counter() - t
+        t = time.perf_counter()
+        gen = generate_directions(model.predict, det, sph.theta, sph.phi, rng,
+                                  density_scale=cfg.density_scale, max_points=cfg.max_new_points)
+        if gen.theta.size:
+            r_new, spread = model.predict_with_spread(gen.theta, gen.phi)
+            capped = model.n_capped_
+            _, _, nrm = surface_frame(model.predict, gen.theta, gen.phi)
+            new_q = unit_directions(gen.theta, gen.phi) * r_new[:, None]
+            new_n = nrm
+            conf_new = confidence_of(gen.nearest_observed, spread, r_new)
+        else:
+            capped = 0
+        seconds["generate"] = time.perf_counter() - t
+        fit_report = {
+            "network": cfg.network, "engine": cfg.engine, "layers": list(cfg.hidden_layers),
+            "epochs_run": model.epochs_run_, "fit_points": model.n_fit_,
+            "train_mse": model.train_mse_ * scale ** 2,
+            "final_loss": float(model.loss_curve_[-1]),
+            "restart_scores": [float(s) if math.isfinite(s) else None
+                               for s in model.restart_scores_],
+            "best_restart": model.best_restart_, "retries": model.retries_,
+            "capped_predictions": int(capped), "training_seconds": model.training_seconds_,
+        }
+
+    # back to the input frame; originals are the input rows themselves (bit-identical)
+    t = time.perf_counter()
+    out_dtype = pts_in.dtype if np.issubdtype(pts_in.dtype, np.floating) else np.float64
+    new_pts = (new_q * scale + centre).astype(out_dtype)
+    m = new_pts.shape[0]
+    all_pts = np.concatenate([pts_in.astype(out_dtype, copy=False), new_pts], axis=0)
+    mask = np.zeros(n + m, dtype=bool)
+    mask[n:] = True
+    conf = np.concatenate([np.ones(n), conf_new])
+    out_normals = None
+    if normals is not None:
+        out_normals = np.concatenate([normals.astype(np.float64), new_n], axis=0)
+    seconds["merge"] = time.perf_counter() - t
+    seconds["total"] = time.perf_counter() - t_start
+
+    max_angle = float(gen.nearest_observed.max()) if gen is not None and gen.theta.size else 0.0
+    report = {
+        "points_in": int(np.asarray(points).shape[0]),
+        "points_valid": int(n),
+        "points_dropped_invalid": int(chk.dropped.size),
+        "dropped_rows": chk.dropped.tolist(),
+        "points_at_centre": int(sph.at_centre.size),
+        "at_centre_rows": chk.source_index[sph.at_centre].tolist(),
+        "points_observed": int(len(sph)),
+        "points_added": int(m),
+        "points_out": int(n + m),
+        "centre": centre.tolist(),
+        "scale": scale,
+        "non_star_share": star,
+        "grid": list(grid.shape),
+        "cells_missing": det.n_missing_cells,
+        "cells_total": int(grid.n_theta * grid.n_phi),
+        "regions": [r.to_dict() for r in det.regions],
+        "region_density": {str(k): v / scale ** 2 for k, v in (gen.density.items() if gen else [])},
+        "max_extrapolation_deg": math.degrees(max_angle),
+        "fit": fit_report,
+        "seconds": seconds,
+        "seed": cfg.seed,
+        "config": cfg.to_dict(),
+        "versions": _versions(),
+    }
+    res = CompletionResult(points=all_pts, completed_mask=mask, confidence=conf,
+                           normals=out_normals, source_index=chk.source_index,
+                           missing_regions=list(det.regions), model=model, report=report,
+                           cloud=all_pts, detection=det)
+    if cfg.strict:
+        check_result(res, pts_in)
+    return res
+
+
+def check_result(res: CompletionResult, originals: np.ndarray) -> None:
+    """Strict mode: the invariants every result must satisfy (raises CompletionError)."""
+    n = originals.shape[0]
+    problems = []
+    if res.completed_mask.shape[0] != res.points.shape[0]:
+        problems.append("mask length differs from the point count")
+    if res.confidence.shape[0] != res.points.shape[0]:
+        problems.append("confidence length differs from the point count")
+    if not np.isfinite(res.points).all():
+        problems.append("non-finite coordinates")
+    if not (np.isfinite(res.confidence).all() and (res.confidence >= 0).all()
+            and (res.confidence <= 1).all()):
+        problems.append("confidence outside [0, 1]")
+    if res.normals is not None and not np.isfinite(res.normals).all():
+        problems.append("non-finite normals")
+    if res.completed_mask[:n].any() or not res.completed_mask[n:].all():
+        problems.append("the mask does not mark exactly the appended points")
+    if res.points[:n].tobytes() != np.ascontiguousarray(originals).tobytes():
+        problems.append("original points are not bit-identical")
+    det = res.detection
+    if det is not None and res.n_completed:
+        c = res.completed_points.astype(np.float64)
+        q = (c - np.asarray(res.report["centre"])) / res.report["scale"]
+        s = to_spherical(q, centre=np.zeros(3))
+        i, j = det.grid.cell_of(s.theta, s.phi)
+        # float round trip can move a point across a cell edge: allow the 1-cell border
+        from scipy import ndimage
+        grown = ndimage.binary_dilation(np.pad(det.missing, ((0, 0), (1, 1)), mode="wrap"),
+                                        structure=np.ones((3, 3)))[:, 1:-1]
+        if not grown[i, j].all() or s.at_centre.size:
+            problems.append("completed points outside the detected regions")
+    if problems:
+        raise CompletionError("strict check failed: " + "; ".join(problems))
+
+
+

@@ -1,0 +1,287 @@
+"""``RadialRegressor``: the radial model r(theta, phi) with scikit-learn estimator manners."""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Callable
+
+import numpy as np
+import torch
+
+from ..config import CompletionConfig
+from ..errors import InputError, NotFittedError, TooFewPointsError, TrainingDivergedError
+from . import baselines, product_units
+from .train import TrainResult, forward_r, train_fast, train_reference
+
+__all__ = ["RadialRegressor"]
+
+#: Predictions are capped at this multiple of the largest radius seen in fitting. Product
+#: units far outside the data can overflow; a capped value is counted in
+#: ``n_capped_`` and the pipeline gives such points zero confidence.
+R_CAP_FACTOR = 4.0
+#: Seed offset between divergence retries (a prime, so retries never reuse a seed).
+RETRY_SEED_STEP = 7919
+
+
+def _check_angles(theta: Any, phi: Any, r: Any | None = None) -> tuple[np.ndarray, ...]:
+    arrs = [np.asarray(theta), np.asarray(phi)] + ([np.asarray(r)] if r is not None else [])
+    names = ["theta", "phi", "r"]
+    for a, nm in zip(arrs, names):
+        if a.ndim != 1:
+            raise InputError(f"{nm} must be a 1-D array, got shape {a.shape}")
+        if not np.issubdtype(a.dtype, np.number) or np.iscomplexobj(a):
+            raise InputError(f"{nm} must be real numbers, got dtype {a.dtype}")
+    lens = {nm: a.shape[0] for a, nm in zip(arrs, names)}
+    if len(set(lens.values())) > 1:
+        raise InputError(f"arrays of different lengths: {lens}")
+    out = tuple(a.astype(np.float64) for a in arrs)
+    for a, nm in zip(out, names):
+        bad = int((~np.isfinite(a)).sum())
+        if bad:
+            raise InputError(f"{nm} has {bad} NaN or infinite value(s) of {a.shape[0]}")
+    return out
+
+
+def scale_inputs(theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
+    """Network inputs (k, 2): theta / pi in [0, 1] and phi / pi in (-1, 1].
+
+    (Shifting phi to (0, 1] to keep first-layer units off the logarithm's branch cut was
+    tried and measured no better on the power-law and sphere cases.)
+    """
+    return np.stack([theta / math.pi, phi / math.pi], axis=1)
+
+
+def rim_holdout(theta: np.ndarray, phi: np.ndarray, fraction: float) -> np.ndarray:
+    """Mask of the points nearest the edge of the observed directions, about ``fraction``.
+
+    Directions are binned on an equal-area grid (about 10 points per cell); cells are
+    ranked by their distance (in cells, phi wrapping) to the nearest empty cell, and the
+    nearest bands are held out until they hold at least ``fraction`` of the points.
+    Selecting restarts on this band favours the ones that extrapolate, which is what a
+    completion asks of them. Returns an all-False mask when the directions have no edge
+    (a complete sphere) or the first band alone holds more than half the points.
+    """
+    from scipy import ndimage
+
+    from .detect import make_grid
+
+    g = make_grid(theta.shape[0], 0, 10.0)
+    i, j = g.cell_of(theta, phi)
+    counts = np.zeros(g.shape, dtype=np.int64)
+    np.add.at(counts, (i, j), 1)
+    empty = counts == 0
+    none = np.zeros(theta.shape[0], dtype=bool)
+    if not empty.any():
+        return none
+    w = g.n_phi
+    padded = np.pad(~empty, ((0, 0), (w, w)), mode="wrap")
+    # chessboard distance of each occupied cell to the nearest empty cell; the grid's
+    # top and bottom are poles, not edges, so pad theta with occupied rows
+    padded = np.pad(padded, ((1, 1), (0, 0)), mode="edge")
+    dist = ndimage.distance_transform_cdt(padded, metric="chessboard")[1:-1, w:-w]
+    d_pt = dist[i, j]
+    for band in range(1, int(dist.max()) + 1):
+        mask = d_pt <= band
+        share = mask.mean()
+        if share >= fraction:
+            return mask if share <= 0.5 else none
+    return none
+
+
+class RadialRegressor:
+    """The surface of a star-shaped cloud as a function r(theta, phi).
+
+    Parameters
+    ----------
+    config : CompletionConfig, optional
+        ``network`` ("cpun", "nn", "nn-l"), ``layers``, ``engine``, ``epochs``, ``lr``,
+        ``seed``, ``restarts`` and the other training fields. Keyword overrides are applied
+        with :meth:`CompletionConfig.replace`.
+
+    Notes
+    -----
+    Scaling, inverted exactly: the network sees ``(theta / pi, phi / pi)`` and predicts
+    ``r / s`` with ``s`` the median of the fitted radii; :meth:`predict` multiplies back.
+    The architecture and the losses are the paper's. Losses in ``loss_curve_`` are in
+    those scaled units; :attr:`train_mse_` is in the units of ``r``.
+
+    Fitted attributes
+    -----------------
+    loss_curve_ : (epochs_run,) float64, training loss of the selected restart per epoch.
+    val_curve_ : (k,) float64, its held-out loss (fast engine).
+    restart_scores_ : (R,) float64, held-out loss of each restart (inf: diverged).
+    best_restart_ : int
+    training_seconds_ : float
+    epochs_run_ : int
+    retries_ : int, divergence retries needed.
+    r_scale_ : float
+    r_max_ : float, the largest fitted radius.
+    n_fit_ : int, points used for fitting (after subsampling).
+    train_mse_ : float, MSE of r on the fitting points, in the units of r.
+    """
+
+    def __init__(self, config: CompletionConfig | None = None, **overrides: Any) -> None:
+        cfg = config if config is not None else CompletionConfig()
+        self.config = cfg.replace(**overrides) if overrides else cfg
+
+    # ------------------------------------------------------------------ fitting
+    def fit(self, theta: Any, phi: Any, r: Any,
+            progress: Callable[[int, int, float], None] | None = None) -> "RadialRegressor":
+        """Fit r(theta, phi) on observed samples; returns ``self``.
+
+        Parameters
+        ----------
+        theta, phi, r : (n,) float
+            Polar angle, azimuth (radians) and radius > 0.
+        progress : callable(epoch, epochs, best_loss), optional
+        """
+        cfg = self.config
+        theta, phi, r = _check_angles(theta, phi, r)
+        n = r.shape[0]
+        if n < cfg.min_points:
+            raise TooFewPointsError(
+                f"{n} point(s) to fit, fewer than min_points={cfg.min_points}")
+        if np.any(r <= 0):
+            raise InputError(f"{int((r <= 0).sum())} radius value(s) are <= 0")
+        rng = np.random.default_rng(cfg.seed)
+        fit_idx = np.arange(n)
+        if cfg.engine == "fast" and n > cfg.max_fit_points:
+            fit_idx = np.sort(rng.choice(n, size=cfg.max_fit_points, replace=False))
+        th, ph, rr = theta[fit_idx], phi[fit_idx], r[fit_idx]
+        self.r_scale_ = float(np.median(rr))
+        self.r_max_ = float(r.max())
+        self.n_fit_ = int(fit_idx.shape[0])
+        x = scale_inputs(th, ph)
+        y = rr / self.r_scale_
+
+        dtype = torch.float64 if (cfg.engine == "reference" or cfg.precision == "float64") \
+            else torch.float32
+        val_mask = np.zeros(x.shape[0], dtype=bool)
+        self.validation_kind_ = "none"
+        if cfg.engine == "fast" and cfg.validation_fraction > 0:
+            k = int(round(cfg.validation_fraction * x.shape[0]))
+            if k >= 1 and x.shape[0] - k >= 8:
+                if cfg.validation == "rim":
+                    val_mask = rim_holdout(th, ph, cfg.validation_fraction)
+                    self.validation_kind_ = "rim"
+                if not val_mask.any():
+                    val_mask[rng.choice(x.shape[0], size=k, replace=False)] = True
+                    self.validation_kind_ = "random"
+        xt = torch.as_tensor(x[~val_mask], dtype=dtype)
+        yt = torch.as_tensor(y[~val_mask], dtype=dtype)
+        xv = torch.as_tensor(x[val_mask], dtype=dtype)
+        yv = torch.as_tensor(y[val_mask], dtype=dtype)
+
+        threads_before = torch.get_num_threads()
+        if cfg.threads:
+            torch.set_num_threads(cfg.threads)
+        try:
+            res, retries = self._train_with_retries(xt, yt, xv, yv, dtype, progress)
+        finally:
+            if cfg.threads:
+                torch.set_num_threads(threads_before)
+        self._result = res
+        self.dtype_ = dtype
+        self.params_ = res.params
+        self.restart_scores_ = res.best_val
+        self.best_restart_ = int(np.argmin(res.best_val))
+        self.retries_ = retries
+        self.loss_curve_ = res.train_curve[:, self.best_restart_].copy()
+        self.val_curve_ = (res.val_curve[:, self.best_restart_].copy() if res.val_curve.size
+                           else np.empty(0))
+        self.training_seconds_ = res.seconds
+        self.epochs_run_ = res.epochs_run
+        self.n_capped_ = 0
+        pred = self.predict(th, ph)
+        self.train_mse_ = float(np.mean((pred - rr) ** 2))
+        return self
+
+    def _train_with_retries(self, xt, yt, xv, yv, dtype, progress) -> tuple[TrainResult, int]:
+        cfg = self.config
+        h1, h2 = cfg.hidden_layers
+        lr = cfg.initial_lr
+        R = 1 if cfg.engine == "reference" else cfg.restarts
+        for attempt in range(cfg.max_retries + 1):
+            gen = torch.Generator().manual_seed(cfg.seed + attempt * RETRY_SEED_STEP)
+            init = product_units.init_params if cfg.network == "cpun" else baselines.init_params
+            params = init(gen, R, 2, h1, h2, dtype=dtype)
+            if cfg.engine == "reference":
+                res = train_reference(cfg.network, params, xt, yt, epochs=cfg.epochs, lr0=lr,
+                                      lr_final_fraction=cfg.lr_final_fraction,
+                                      progress=progress)
+            else:
+                res = train_fast(cfg.network, params, xt, yt, xv, yv, epochs=cfg.epochs,
+                                 lr0=lr, lr_final_fraction=cfg.lr_final_fraction,
+                                 patience=cfg.patience, progress=progress)
+            if np.isfinite(res.best_val).any():
+                return res, attempt
+            lr *= 0.5
+        raise TrainingDivergedError(
+            f"training diverged (NaN or inf loss) on all {cfg.max_retries + 1} attempt(s), "
+            f"down to lr={lr * 2:g}; try a smaller lr or another seed")
+
+    # --------------------------------------------------------------- prediction
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "params_"):
+            raise NotFittedError("this RadialRegressor is not fitted yet: call fit(theta, phi, r)"
+                                 " first")
+
+    def predict_restarts(self, theta: Any, phi: Any) -> np.ndarray:
+        """Predicted radius of every restart, (R, k) float64; inf/NaN where a restart overflows."""
+        self._check_fitted()
+        theta, phi = _check_angles(theta, phi)
+        out = np.empty((self.params_[next(iter(self.params_))].shape[0], theta.shape[0]))
+        chunk = self.config.prediction_chunk
+        with torch.no_grad():
+            for s in range(0, theta.shape[0], chunk):
+                x = scale_inputs(theta[s:s + chunk], phi[s:s + chunk])
+                xt = torch.as_tensor(x, dtype=self.dtype_)
+                out[:, s:s + chunk] = forward_r(self.config.network, self.params_, xt).double().numpy()
+        with np.errstate(invalid="ignore", over="ignore"):
+            return out * self.r_scale_
+
+    def _finish(self, all_r: np.ndarray) -> np.ndarray:
+        """The best restart's radius with finite fallbacks, clipped to [0, R_CAP_FACTOR*r_max]."""
+        order = np.argsort(self.restart_scores_)
+        pred = all_r[order[0]].copy()
+        for j in order[1:]:
+            bad = ~np.isfinite(pred)
+            if not bad.any():
+                break
+            if np.isfinite(self.restart_scores_[j]):
+                pred[bad] = all_r[j][bad]
+        cap = R_CAP_FACTOR * self.r_max_
+        capped = ~np.isfinite(pred) | (pred > cap)
+        self.n_capped_ = int(capped.sum())
+        pred = np.where(np.isnan(pred), cap, pred)
+        return np.clip(pred, 0.0, cap)
+
+    def predict(self, theta: Any, phi: Any) -> np.ndarray:
+        """Predicted radius (k,) float64 of the selected restart; always finite and >= 0."""
+        return self._finish(self.predict_restarts(theta, phi))
+
+    def predict_with_spread(self, theta: Any, phi: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Prediction and the spread across good restarts, both (k,) float64.
+
+        The spread is the standard deviation of the radius over the restarts whose held-out
+        loss is within 3 times the best (0 with a single such restart); a capped or
+        non-finite prediction gets the spread ``inf``.
+        """
+        all_r = self.predict_restarts(theta, phi)
+        pred = self._finish(all_r)
+        s = self.restart_scores_
+        good = np.isfinite(s) & (s <= 3.0 * s.min())
+        sub = all_r[good]
+        with np.errstate(invalid="ignore"):
+            spread = sub.std(axis=0) if sub.shape[0] > 1 else np.zeros(pred.shape)
+        spread = np.where(np.isfinite(spread), spread, np.inf)
+        capped = ~np.isfinite(all_r[self.best_restart_]) | (
+            all_r[self.best_restart_] > R_CAP_FACTOR * self.r_max_)
+        spread[capped] = np.inf
+        return pred, spread
+
+    def __repr__(self) -> str:
+        c = self.config
+        state = "fitted" if hasattr(self, "params_") else "not fitted"
+        return (f"RadialRegressor(network={c.network!r}, layers={c.hidden_layers}, "
+                f"engine={c.engine!r}, epochs={c.epochs}, seed={c.seed}; {state})")

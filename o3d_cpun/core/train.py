@@ -1,0 +1,198 @@
+"""Training as the paper trains (section 2.4): Adam, linear learning-rate decay to 1 %.
+
+Two engines:
+
+``reference``
+    The straightforward implementation: complex ``torch`` parameters, autograd through
+    complex ``log`` and ``exp``, full batch, every epoch of ``epochs``, float64. It is
+    kept as the slow, obviously-correct version the fast engine is checked against.
+
+``fast``
+    The same network on (real, imaginary) pairs of real tensors, several restarts as one
+    batched program, a held-out share of the points for early stopping and for choosing
+    the best restart. The caller subsamples the points (``max_fit_points``).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from . import baselines, product_units
+
+__all__ = ["TrainResult", "linear_lr", "train_fast", "train_reference", "forward_r",
+           "network_loss"]
+
+
+@dataclass
+class TrainResult:
+    """What a training run produced.
+
+    Attributes
+    ----------
+    params : dict of (R, ...) tensors
+        Per restart, the weights at its best held-out loss (fast) or the last epoch
+        (reference).
+    train_curve : (epochs_run, R) float64
+        Training loss per epoch (eq. 6 for the CPUN, eq. 7 for the ReLU networks), in the
+        scaled units the network sees.
+    val_curve : (k, R) float64
+        Held-out loss at the evaluated epochs (empty when there is no held-out set).
+    val_epochs : (k,) int64
+    best_val : (R,) float64
+        Best held-out loss per restart (the final training loss without a held-out set);
+        inf for a restart that diverged.
+    diverged : (R,) bool
+        The restart produced NaN or inf.
+    seconds : float
+    """
+
+    params: dict[str, torch.Tensor]
+    train_curve: np.ndarray
+    val_curve: np.ndarray
+    val_epochs: np.ndarray
+    best_val: np.ndarray
+    diverged: np.ndarray
+    seconds: float
+    epochs_run: int = 0
+    extra: dict = field(default_factory=dict)
+
+
+def linear_lr(epoch: int, epochs: int, lr0: float, final_fraction: float) -> float:
+    """Learning rate of ``epoch`` (0-based): lr0 at the first epoch, final_fraction*lr0 at the last."""
+    if epochs <= 1:
+        return lr0
+    return lr0 * (1.0 - (1.0 - final_fraction) * epoch / (epochs - 1))
+
+
+def forward_r(network: str, p: dict[str, torch.Tensor], x: torch.Tensor) -> torch.Tensor:
+    """Predicted radius (R, N): |output| for the CPUN, the output for the ReLU networks."""
+    if network == "cpun":
+        o_r, o_i = product_units.forward_pairs(p, x)
+        return torch.sqrt(o_r * o_r + o_i * o_i)
+    return baselines.forward(p, x)
+
+
+def network_loss(network: str, p: dict[str, torch.Tensor], x: torch.Tensor,
+                 y: torch.Tensor) -> torch.Tensor:
+    """Per-restart loss (R,): CMSE (eq. 6) for the CPUN, MSE (eq. 7) otherwise."""
+    if network == "cpun":
+        o_r, o_i = product_units.forward_pairs(p, x)
+        return product_units.cmse(y, o_r, o_i)
+    return baselines.mse(y, baselines.forward(p, x))
+
+
+def _adam(params: dict[str, torch.Tensor], lr: float) -> tuple[list[torch.Tensor], torch.optim.Adam]:
+    leaves = [t.detach().clone().requires_grad_(True) for t in params.values()]
+    return leaves, torch.optim.Adam(leaves, lr=lr)
+
+
+def train_fast(network: str, params: dict[str, torch.Tensor], x: torch.Tensor, y: torch.Tensor,
+               x_val: torch.Tensor | None, y_val: torch.Tensor | None, *, epochs: int,
+               lr0: float, lr_final_fraction: float, patience: int,
+               eval_every: int = 10, progress=None) -> TrainResult:
+    """Batched Adam over restarts on real tensors, keeping each restart's best weights."""
+    t0 = time.perf_counter()
+    names = list(params)
+    leaves, opt = _adam(params, lr0)
+    R = leaves[0].shape[0]
+    has_val = x_val is not None and x_val.shape[0] > 0
+    best = {k: v.detach().clone() for k, v in zip(names, leaves)}
+    best_val = np.full(R, np.inf)
+    last_improve = np.zeros(R, dtype=np.int64)
+    diverged = np.zeros(R, dtype=bool)
+    curve = np.empty((epochs, R))
+    val_curve, val_epochs = [], []
+    epoch = -1
+    for epoch in range(epochs):
+        lr = linear_lr(epoch, epochs, lr0, lr_final_fraction)
+        for g in opt.param_groups:
+            g["lr"] = lr
+        opt.zero_grad(set_to_none=True)
+        p = dict(zip(names, leaves))
+        loss_r = network_loss(network, p, x, y)
+        finite = torch.isfinite(loss_r)
+        # a diverged restart must not stop the others: it leaves the sum
+        total = torch.where(finite, loss_r, torch.zeros_like(loss_r)).sum()
+        total.backward()
+        with torch.no_grad():
+            for t in leaves:
+                if t.grad is not None:
+                    t.grad.nan_to_num_(nan=0.0, posinf=0.0, neginf=0.0)
+        opt.step()
+        lv = loss_r.detach().cpu().numpy().astype(np.float64)
+        curve[epoch] = lv
+        diverged |= ~np.isfinite(lv)
+        if epoch % eval_every == eval_every - 1 or epoch == epochs - 1:
+            with torch.no_grad():
+                pe = dict(zip(names, leaves))
+                v = (network_loss(network, pe, x_val, y_val) if has_val
+                     else network_loss(network, pe, x, y)).cpu().numpy().astype(np.float64)
+            v = np.where(np.isfinite(v) & ~diverged, v, np.inf)
+            val_curve.append(v)
+            val_epochs.append(epoch)
+            better = v < best_val
+            if better.any():
+                idx = torch.as_tensor(np.flatnonzero(better))
+                with torch.no_grad():
+                    for k, t in zip(names, leaves):
+                        best[k][idx] = t.detach()[idx]
+                best_val = np.where(better, v, best_val)
+                last_improve[better] = epoch
+            if progress is not None:
+                progress(epoch + 1, epochs, float(np.min(best_val)))
+            alive = ~diverged & np.isfinite(best_val)
+            if not alive.any() or (has_val and np.all(epoch - last_improve[alive] >= patience)):
+                break
+    n = epoch + 1
+    return TrainResult(params=best, train_curve=curve[:n], val_curve=np.array(val_curve),
+                       val_epochs=np.array(val_epochs, dtype=np.int64), best_val=best_val,
+                       diverged=diverged, seconds=time.perf_counter() - t0, epochs_run=n)
+
+
+def train_reference(network: str, params: dict[str, torch.Tensor], x: torch.Tensor,
+                    y: torch.Tensor, *, epochs: int, lr0: float, lr_final_fraction: float,
+                    progress=None) -> TrainResult:
+    """The straightforward implementation: full batch, every epoch, complex tensors for the CPUN."""
+    t0 = time.perf_counter()
+    x = x.to(torch.float64)
+    y = y.to(torch.float64)
+    if network == "cpun":
+        c = product_units.complex_params({k: v.to(torch.float64) for k, v in params.items()})
+        leaves = {k: torch.nn.Parameter(v.clone()) for k, v in c.items()}
+    else:
+        leaves = {k: torch.nn.Parameter(v.to(torch.float64).clone()) for k, v in params.items()}
+    opt = torch.optim.Adam(list(leaves.values()), lr=lr0)
+    sched = torch.optim.lr_scheduler.LambdaLR(
+        opt, lambda e: linear_lr(min(e, epochs - 1), epochs, 1.0, lr_final_fraction))
+    R = next(iter(leaves.values())).shape[0]
+    curve = np.empty((epochs, R))
+    for epoch in range(epochs):
+        opt.zero_grad(set_to_none=True)
+        if network == "cpun":
+            out = product_units.forward_complex(leaves, x)
+            loss_r = ((y - out) * (y - out).conj()).real.mean(dim=-1)   # eq. 6
+        else:
+            loss_r = baselines.mse(y, baselines.forward(leaves, x))     # eq. 7
+        loss_r.sum().backward()
+        opt.step()
+        sched.step()
+        curve[epoch] = loss_r.detach().numpy()
+        if progress is not None and (epoch % 10 == 9 or epoch == epochs - 1):
+            progress(epoch + 1, epochs, float(curve[epoch].min()))
+    if network == "cpun":
+        out_p = {}
+        for k, v in leaves.items():
+            out_p[k + "r"] = v.detach().real.clone()
+            out_p[k + "i"] = v.detach().imag.clone()
+    else:
+        out_p = {k: v.detach().clone() for k, v in leaves.items()}
+    last = curve[-1].copy()
+    diverged = ~np.isfinite(curve).all(axis=0)
+    return TrainResult(params=out_p, train_curve=curve, val_curve=np.empty((0, R)),
+                       val_epochs=np.empty(0, dtype=np.int64),
+                       best_val=np.where(diverged, np.inf, last), diverged=diverged,
+                       seconds=time.perf_counter() - t0, epochs_run=epochs)

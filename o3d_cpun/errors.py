@@ -1,0 +1,56 @@
+"""Typed errors: one base class, subclasses that are also the built-in they resemble."""
+
+from __future__ import annotations
+
+__all__ = [
+    "CompletionError",
+    "ConfigError",
+    "InputError",
+    "TooFewPointsError",
+    "InvalidPointsError",
+    "DegenerateCloudError",
+    "NotStarShapedError",
+    "NotFittedError",
+    "TrainingDivergedError",
+    "CloudFileError",
+]
+
+
+class CompletionError(Exception):
+    """Base class of every error this library raises on purpose."""
+
+
+class ConfigError(CompletionError, ValueError):
+    """A configuration value is outside its allowed range or set of choices."""
+
+
+class InputError(CompletionError, ValueError):
+    """The input arrays or geometry have the wrong shape, type or content."""
+
+
+class TooFewPointsError(InputError):
+    """Fewer usable points than ``config.min_points``."""
+
+
+class InvalidPointsError(InputError):
+    """NaN or infinite coordinates with ``on_invalid="raise"``."""
+
+
+class DegenerateCloudError(InputError):
+    """All points identical, collinear or coplanar: no surface r(theta, phi)."""
+
+
+class NotStarShapedError(InputError):
+    """Too many directions from the centre cross the surface more than once."""
+
+
+class NotFittedError(CompletionError, RuntimeError):
+    """A model was used before ``fit``."""
+
+
+class TrainingDivergedError(CompletionError, RuntimeError):
+    """Training produced NaN or inf on every allowed retry."""
+
+
+class CloudFileError(CompletionError, OSError):
+    """A point-cloud file is missing, unreadable, corrupt or of an unsupported type."""

@@ -1,0 +1,82 @@
+"""Headless figures in the style of the paper's Fig. 5: observed blue, completed orange."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from .core.pipeline import CompletionResult
+
+__all__ = ["save_preview"]
+
+OBSERVED = (0.12, 0.35, 0.75)
+COMPLETED = (1.0, 0.55, 0.0)
+
+
+def _pyplot():
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError as e:  # pragma: no cover
+        raise ImportError("figures need matplotlib: pip install 'o3d-cpun[viz]'") from e
+    return plt
+
+
+def save_preview(result: CompletionResult, path: str | os.PathLike, title: str = "",
+                 views: Sequence[tuple[float, float]] = ((20, -60), (20, 120)),
+                 max_points: int = 30000, truth: np.ndarray | None = None) -> Path:
+    """Write a PNG with one 3-D scatter per view (elevation, azimuth), atomically.
+
+    ``truth`` (k, 3), when given, is drawn in grey (the removed ground truth).
+    """
+    plt = _pyplot()
+    pts = np.asarray(result.points, dtype=np.float64)
+    mask = result.completed_mask
+    rng = np.random.default_rng(0)
+
+    def sub(a: np.ndarray) -> np.ndarray:
+        if a.shape[0] > max_points:
+            return a[rng.choice(a.shape[0], max_points, replace=False)]
+        return a
+
+    obs, new = sub(pts[~mask]), sub(pts[mask])
+    fig = plt.figure(figsize=(5.2 * len(views), 5.0), dpi=110)
+    lo, hi = pts.min(0), pts.max(0)
+    mid, half = (lo + hi) / 2, (hi - lo).max() / 2
+    for k, (elev, azim) in enumerate(views):
+        ax = fig.add_subplot(1, len(views), k + 1, projection="3d")
+        ax.scatter(*obs.T, s=0.4, c=[OBSERVED], label=f"observed ({(~mask).sum()})",
+                   depthshade=False)
+        if truth is not None and len(truth):
+            ax.scatter(*sub(np.asarray(truth)).T, s=0.4, c=[(0.6, 0.6, 0.6)],
+                       label="removed (truth)", depthshade=False)
+        if new.shape[0]:
+            ax.scatter(*new.T, s=0.8, c=[COMPLETED], label=f"completed ({mask.sum()})",
+                       depthshade=False)
+        for setlim, m in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), mid):
+            setlim(m - half, m + half)
+        ax.view_init(elev=elev, azim=azim)
+        ax.set_box_aspect((1, 1, 1))
+        ax.set_xticklabels([]); ax.set_yticklabels([]); ax.set_zticklabels([])
+        if k == 0:
+            ax.legend(loc="upper left", markerscale=12, fontsize=8)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".png", dir=path.parent)
+    os.close(fd)
+    try:
+        fig.savefig(tmp)
+        os.replace(tmp, path)
+    finally:
+        plt.close(fig)
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path

@@ -1,0 +1,54 @@
+import numpy as np
+import torch
+
+from o3d_cpun.core import product_units as pu
+from o3d_cpun.core.baselines import mse
+
+
+def test_eq1_and_eq2_agree_for_positive_real_inputs_and_real_weights():
+    g = torch.Generator().manual_seed(1)
+    z = torch.rand(50, 4, generator=g, dtype=torch.float64) * 3 + 0.1
+    w = torch.randn(6, 4, generator=g, dtype=torch.float64)
+    eq1 = torch.prod(z[:, None, :] ** w[None, :, :], dim=-1)          # prod x_i^w_i
+    eq2 = pu.product_unit(z.to(torch.complex128), w.to(torch.complex128))
+    assert torch.allclose(eq2.real, eq1, rtol=1e-12)
+    assert torch.allclose(eq2.imag, torch.zeros_like(eq1), atol=1e-12)
+
+
+def test_negative_input_takes_the_complex_branch():
+    # log(-2) = log 2 + i pi, so (-2)^0.5 = exp(0.5 log 2 + 0.5 i pi) = sqrt(2) i
+    y = pu.product_unit(torch.tensor([[-2.0 + 0j]], dtype=torch.complex128),
+                        torch.tensor([[0.5 + 0j]], dtype=torch.complex128))
+    assert abs(y.item() - 1j * np.sqrt(2)) < 1e-12
+    # and an integer power of a negative number stays real: (-2)^3 = -8
+    y3 = pu.product_unit(torch.tensor([[-2.0 + 0j]], dtype=torch.complex128),
+                         torch.tensor([[3.0 + 0j]], dtype=torch.complex128))
+    assert abs(y3.item() - (-8.0)) < 1e-9
+
+
+def test_cmse_equals_mse_when_imaginary_parts_are_zero():
+    g = torch.Generator().manual_seed(2)
+    y = torch.rand(3, 40, generator=g, dtype=torch.float64)
+    yh = torch.rand(3, 40, generator=g, dtype=torch.float64)
+    assert torch.allclose(pu.cmse(y, yh, torch.zeros_like(yh)), mse(y, yh), rtol=1e-14)
+    # with an imaginary part the CMSE adds its square (eq. 6)
+    assert torch.all(pu.cmse(y, yh, torch.ones_like(yh)) > mse(y, yh))
+
+
+def test_real_pair_forward_equals_complex_forward():
+    g = torch.Generator().manual_seed(3)
+    p = pu.init_params(g, 3, 2, 10, 120)
+    p["b1r"] = p["b1r"] - 1.2   # push some first-layer units negative: complex branch in use
+    x = torch.rand(200, 2, generator=g, dtype=torch.float64)
+    o_r, o_i = pu.forward_pairs(p, x)
+    oc = pu.forward_complex(pu.complex_params(p), x)
+    assert torch.allclose(o_r, oc.real, rtol=1e-9, atol=1e-12)
+    assert torch.allclose(o_i, oc.imag, rtol=1e-9, atol=1e-12)
+
+
+def test_layer_sizes_follow_the_paper_by_default():
+    from o3d_cpun import CompletionConfig
+    assert CompletionConfig().hidden_layers == (10, 120)
+    assert CompletionConfig(network="nn").hidden_layers == (10, 120)
+    assert CompletionConfig(network="nn-l").hidden_layers == (20, 240)
+    assert CompletionConfig(layers=(4, 30)).hidden_layers == (4, 30)

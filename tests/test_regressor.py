@@ -1,0 +1,116 @@
+import numpy as np
+import pytest
+
+import o3d_cpun
+from o3d_cpun import CompletionConfig, CompletionError, RadialRegressor
+from o3d_cpun.errors import ConfigError, InputError, NotFittedError, TooFewPointsError
+
+
+def _data(n=400, seed=0):
+    rng = np.random.default_rng(seed)
+    th = rng.uniform(0.3, 2.8, n)
+    ph = rng.uniform(-np.pi, np.pi, n)
+    return th, ph, 1.0 + 0.2 * np.cos(th) + 0.1 * np.sin(ph)
+
+
+def test_fit_returns_self_and_sets_fitted_attributes():
+    th, ph, r = _data()
+    m = RadialRegressor(epochs=60, restarts=2)
+    assert m.fit(th, ph, r) is m
+    assert m.loss_curve_.shape == (m.epochs_run_,)
+    assert m.training_seconds_ > 0
+    pred = m.predict(th, ph)
+    assert pred.dtype == np.float64 and pred.shape == th.shape and np.isfinite(pred).all()
+    assert m.train_mse_ < np.var(r)       # it learned something in 60 epochs
+
+
+def test_unfitted_model_raises_a_clear_error():
+    with pytest.raises(NotFittedError, match="not fitted"):
+        RadialRegressor().predict(np.zeros(3), np.zeros(3))
+
+
+@pytest.mark.parametrize("network", ["cpun", "nn", "nn-l"])
+def test_same_seed_same_predictions(network):
+    th, ph, r = _data()
+    a = RadialRegressor(network=network, epochs=30, seed=5).fit(th, ph, r).predict(th, ph)
+    b = RadialRegressor(network=network, epochs=30, seed=5).fit(th, ph, r).predict(th, ph)
+    assert np.array_equal(a, b)
+
+
+def test_different_seeds_different_initial_weights():
+    th, ph, r = _data()
+    a = RadialRegressor(epochs=1, seed=1, lr=1e-9).fit(th, ph, r)
+    b = RadialRegressor(epochs=1, seed=2, lr=1e-9).fit(th, ph, r)
+    assert not np.allclose(a.params_["W1r"].numpy(), b.params_["W1r"].numpy())
+
+
+def test_fast_engine_matches_reference_engine_on_a_small_case():
+    """Same initial weights, full batch, float64: the two engines are the same computation.
+
+    Measured: losses agree to ~1e-12 relative after 40 epochs; 1e-6 leaves room for the
+    different summation order of real-pair and complex arithmetic.
+    """
+    th, ph, r = _data(200)
+    common = dict(epochs=40, seed=3, restarts=1)
+    ref = RadialRegressor(engine="reference", **common).fit(th, ph, r)
+    fast = RadialRegressor(engine="fast", precision="float64", validation_fraction=0.0,
+                           **common).fit(th, ph, r)
+    assert ref.loss_curve_[-1] == pytest.approx(fast.loss_curve_[-1], rel=1e-6)
+    assert np.allclose(ref.predict(th, ph), fast.predict(th, ph), rtol=1e-6)
+
+
+def test_cpun_extrapolates_a_power_law_at_least_5_times_better_than_nn():
+    """r = 0.5 theta^2.5 on theta in [0.4, 1.6], evaluated on [1.6, 2.4] (ref. [12]).
+
+    Measured with benchmarks/power_law.py (1500 epochs, 4 restarts, seeds 0-2): mean
+    extrapolation MSE CPUN 0.016 vs NN 0.84 (53x); asserted with margin at 5x.
+    """
+    from benchmarks.power_law import extrapolation_mse
+    cpun = np.mean([extrapolation_mse("cpun", 1500, 4, s) for s in (0, 1, 2)])
+    nn = np.mean([extrapolation_mse("nn", 1500, 4, s) for s in (0, 1, 2)])
+    assert nn / cpun >= 5.0, (cpun, nn)
+
+
+@pytest.mark.parametrize("args, err, match", [
+    ((np.zeros(5), np.zeros(4), np.ones(5)), InputError, "different lengths"),
+    ((np.array([0.1, np.nan] * 40), np.zeros(80), np.ones(80)), InputError, "NaN or infinite"),
+    ((np.zeros(80), np.array([np.inf] * 80), np.ones(80)), InputError, "phi has 80 NaN"),
+    ((np.zeros(10), np.zeros(10), np.ones(10)), TooFewPointsError, "10 point.*min_points=50"),
+    ((np.zeros((3, 2)), np.zeros(3), np.ones(3)), InputError, "1-D array"),
+])
+def test_bad_input_gives_typed_errors(args, err, match):
+    with pytest.raises(err, match=match) as e:
+        RadialRegressor(epochs=2).fit(*args)
+    assert isinstance(e.value, CompletionError)
+
+
+@pytest.mark.parametrize("kw, match", [
+    ({"network": "relu"}, r"network = 'relu'.*one of 'cpun', 'nn', 'nn-l'"),
+    ({"epochs": 0}, r"epochs = 0 .*\[1, 1000000\]"),
+    ({"lr": -1.0}, r"lr = -1.0.*\(0.0, 10.0\]"),
+    ({"density_threshold": 150.0}, r"density_threshold = 150.0"),
+    ({"completed_color": (2, 0, 0)}, r"completed_color.*three numbers in \[0, 1\]"),
+    ({"layers": (10,)}, r"layers.*two positive integers"),
+    ({"epochs": 2.5}, r"epochs = 2.5 is invalid \(not an integer\)"),
+    ({"strict": "yes"}, r"strict = 'yes' is invalid \(not a bool\)"),
+])
+def test_invalid_config_values_name_the_field_and_the_range(kw, match):
+    with pytest.raises(ConfigError, match=match):
+        CompletionConfig(**kw)
+
+
+def test_config_is_frozen_and_replace_validates():
+    c = CompletionConfig()
+    with pytest.raises(Exception):
+        c.epochs = 3  # type: ignore[misc]
+    assert c.replace(epochs=3).epochs == 3
+    with pytest.raises(ConfigError, match="unknown parameter"):
+        c.replace(epoch=3)
+    assert CompletionConfig.from_mapping({"completed_color": [1, 0, 0]}).completed_color == (1, 0, 0)
+
+
+def test_top_level_exports():
+    assert issubclass(o3d_cpun.CompletionError, Exception)
+    assert issubclass(ConfigError, ValueError)
+    for name in o3d_cpun.__all__:
+        assert hasattr(o3d_cpun, name)
