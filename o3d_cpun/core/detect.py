@@ -251,7 +251,9 @@ def detect_missing(theta: np.ndarray, phi: np.ndarray, grid: Grid, threshold: fl
     ref = np.zeros(grid.shape)
     it = 0
     for it in range(1, max_iterations + 1):
-        ref = _reference_density(counts, ~missing, min_valid=3, max_k=max_k)
+        # empty cells never serve as reference: in the middle of a large hole the window
+        # grows until it reaches occupied cells at the rim
+        ref = _reference_density(counts, ~missing & (counts > 0), min_valid=3, max_k=max_k)
         new = missing | (counts < threshold * ref)
         if np.array_equal(new, missing):
             break
