@@ -5,7 +5,8 @@ the same solid angle) times ``n_phi`` equal azimuth sectors. Counts are then den
 unit solid angle up to one constant, and a pole is never called missing for being small.
 
 A cell is missing when its count is below ``threshold`` times the mean count of its
-neighbourhood (paper 2.5). Neighbours wrap around in phi and not in theta. A large hole
+neighbourhood (paper 2.5); next to a missing cell, below twice that (a hole's edge cuts
+cells in part). Neighbours wrap around in phi and not in theta. A large hole
 has no occupied neighbours in its middle, so the rule is iterated: cells found missing
 leave the neighbourhood means, and a cell whose neighbourhood holds too few
 non-missing cells looks further out (a window that grows until it reaches the rim). The
@@ -21,6 +22,10 @@ import numpy as np
 from scipy import ndimage
 
 __all__ = ["Grid", "MissingRegion", "Detection", "make_grid", "detect_missing"]
+
+#: Cells next to a missing cell are missing below RIM_FACTOR * threshold of their
+#: neighbourhood mean (capped at 1): a cut through a cell leaves it partly observed.
+RIM_FACTOR = 2.0
 
 
 @dataclass(frozen=True)
@@ -259,12 +264,21 @@ def detect_missing(theta: np.ndarray, phi: np.ndarray, grid: Grid, threshold: fl
             break
         missing = new
     lab, n = _label_regions(missing)
+    for lbl in range(1, n + 1):       # noise: too small to be a hole
+        if (lab == lbl).sum() < min_region_cells:
+            missing[lab == lbl] = False
+    if missing.any():
+        # partly observed cells on the rim of a hole: next to a missing cell a smaller
+        # deficit is significant (generation fills only their empty part)
+        rim_thr = min(1.0, RIM_FACTOR * threshold)
+        near = ndimage.binary_dilation(np.pad(missing, ((0, 0), (1, 1)), mode="wrap"),
+                                       structure=np.ones((3, 3)))[:, 1:-1]
+        missing = missing | (near & (counts < rim_thr * ref))
+    lab, n = _label_regions(missing)
     regions = []
     kept = np.zeros(grid.shape, dtype=bool)
     for lbl in range(1, n + 1):
         cells = np.argwhere(lab == lbl)
-        if cells.shape[0] < min_region_cells:
-            continue
         kept[lab == lbl] = True
         t_lo, _ = grid.theta_bounds(cells[:, 0].min())
         _, t_hi = grid.theta_bounds(cells[:, 0].max())

@@ -12,7 +12,7 @@ from typing import Callable
 import numpy as np
 
 __all__ = ["cone", "cylinder", "ellipsoid", "cuboid", "sphere", "SHAPES", "sample_shape",
-           "cut_box", "cut_cap"]
+           "cut_box", "cut_cap", "sample_mesh"]
 
 
 def _rng(seed: int | np.random.Generator) -> np.random.Generator:
@@ -139,3 +139,20 @@ def cut_cap(points: np.ndarray, direction, angle: float) -> np.ndarray:
     u = np.asarray(direction, dtype=np.float64)
     u = u / np.linalg.norm(u)
     return d @ u >= np.cos(angle)
+
+
+def sample_mesh(vertices: np.ndarray, triangles: np.ndarray, n: int,
+                seed: int | np.random.Generator = 0) -> np.ndarray:
+    """``n`` points (n, 3) float64 uniformly by area on a triangle mesh (seeded)."""
+    rng = _rng(seed)
+    v = np.asarray(vertices, dtype=np.float64)
+    t = np.asarray(triangles, dtype=np.int64)
+    a, b, c = v[t[:, 0]], v[t[:, 1]], v[t[:, 2]]
+    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    if t.shape[0] == 0 or area.sum() <= 0:
+        raise ValueError("the mesh has no triangle with a positive area")
+    k = rng.choice(t.shape[0], size=n, p=area / area.sum())
+    u, w = rng.random(n), rng.random(n)
+    flip = u + w > 1
+    u[flip], w[flip] = 1 - u[flip], 1 - w[flip]
+    return a[k] + u[:, None] * (b[k] - a[k]) + w[:, None] * (c[k] - a[k])

@@ -1,0 +1,67 @@
+"""Acceptance measurement of the completion issue on the YCB mustard bottle.
+
+50,000 points sampled from ../shared/data/scans/ycb_mustard_bottle.ply, a box-shaped part
+removed (box 0 of benchmarks/scans.py: 12 % of the surface), completed at default settings.
+Prints detection (share of the removed area found, share of the observed area flagged),
+accuracy and coverage relative to the bounding-box diagonal, and the bit-identity check.
+
+    python benchmarks/bottle_completion.py [--box 0] [--epochs N] [--json out.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+import o3d_cpun
+from o3d_cpun.core.metrics import completion_metrics, detection_metrics
+
+try:
+    from benchmarks.scans import incomplete_scan
+except ImportError:  # run as a script from benchmarks/
+    from scans import incomplete_scan
+
+
+def run(box: int = 0, seed: int = 0, figure: str | None = None, **overrides) -> dict:
+    case = incomplete_scan("bottle", box=box, seed=seed)
+    obs = case["observed"]
+    t = time.perf_counter()
+    res = o3d_cpun.complete(obs, seed=seed, **overrides)
+    secs = time.perf_counter() - t
+    out = {"removed_fraction": case["fraction"], "seconds": secs,
+           "points_added": res.n_completed, "regions": len(res.missing_regions),
+           **detection_metrics(res, obs, case["removed"]),
+           **completion_metrics(res.completed_points, case["truth"], case["diag"]),
+           "originals_bit_identical": res.points[:obs.shape[0]].tobytes() == obs.tobytes()}
+    if figure:
+        o3d_cpun.save_preview(res, figure, title=f"bottle, box {box}: observed (blue), "
+                              "completed (orange)", views=((15, -90), (15, 0)))
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--box", type=int, default=0)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--epochs", type=int, default=None)
+    ap.add_argument("--network", default=None)
+    ap.add_argument("--figure", default=None)
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args()
+    kw = {k: v for k, v in (("epochs", args.epochs), ("network", args.network)) if v}
+    out = run(args.box, args.seed, args.figure, **kw)
+    print(json.dumps(out, indent=1))
+    ok = (out["found"] >= 0.9 and out["false_flag"] < 0.05 and out["accuracy_rel"] <= 0.01
+          and out["coverage_2pct"] >= 0.9 and out["originals_bit_identical"])
+    print("acceptance (found >= 90 %, flagged < 5 %, accuracy <= 1 %, coverage >= 90 %,"
+          f" bit-identical): {'met' if ok else 'NOT met'}")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(out, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()

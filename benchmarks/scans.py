@@ -1,0 +1,49 @@
+"""The real scans of ../shared/data/scans with box-shaped parts removed (paper section 3.2)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from o3d_cpun.core import shapes
+
+SCANS = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "scans"
+FILES = {"bottle": "ycb_mustard_bottle.ply", "bunny": "stanford_bunny.ply"}
+
+#: Boxes as fractions of the bounding box (lo, hi): removed parts of 5 % to 25 % of the
+#: surface. The first is the acceptance case of the completion issue (bottle: 12 %).
+BOXES = {
+    "bottle": [((0.55, 0.0, 0.45), (1.0, 1.0, 0.75)), ((0.0, 0.0, 0.8), (1.0, 1.0, 1.0)),
+               ((0.0, 0.6, 0.2), (0.6, 1.0, 0.5)), ((0.5, 0.0, 0.4), (1.0, 1.0, 0.8))],
+    "bunny": [((0.6, 0.0, 0.3), (1.0, 1.0, 1.0)), ((0.0, 0.0, 0.75), (0.5, 1.0, 1.0)),
+              ((0.3, 0.7, 0.0), (0.8, 1.0, 0.6))],
+}
+
+
+def load_mesh(name: str):
+    """(vertices, triangles) of the named scan; FileNotFoundError when ../shared is absent."""
+    path = SCANS / FILES[name]
+    if not path.exists():
+        raise FileNotFoundError(f"{path} is absent: this needs ../shared/data/scans")
+    import open3d as o3d
+    m = o3d.io.read_triangle_mesh(str(path))
+    return np.asarray(m.vertices), np.asarray(m.triangles)
+
+
+def incomplete_scan(name: str, box: int = 0, n: int = 50000, seed: int = 0,
+                    n_truth: int = 200000):
+    """Sample ``n`` points, remove box ``box``; returns a dict with ``observed``,
+    ``removed`` (the sampled points in the box), ``truth`` (a dense sample of the removed
+    surface), ``diag`` (bounding-box diagonal), ``fraction`` (removed share of the area)."""
+    v, t = load_mesh(name)
+    pts = shapes.sample_mesh(v, t, n, seed)
+    lo, hi = pts.min(0), pts.max(0)
+    blo, bhi = BOXES[name][box]
+    b0, b1 = lo + np.array(blo) * (hi - lo), lo + np.array(bhi) * (hi - lo)
+    cut = shapes.cut_box(pts, b0, b1)
+    dense = shapes.sample_mesh(v, t, n_truth, seed + 1)
+    return {"observed": pts[~cut], "removed": pts[cut],
+            "truth": dense[shapes.cut_box(dense, b0, b1)],
+            "diag": float(np.linalg.norm(hi - lo)), "fraction": float(cut.mean()),
+            "box": (b0, b1)}

@@ -1,0 +1,94 @@
+import numpy as np
+import pytest
+
+from o3d_cpun import CompletionConfig, complete_points
+from o3d_cpun.core import shapes
+from o3d_cpun.core.metrics import detection_metrics
+
+from .conftest import FAST
+
+
+@pytest.fixture(scope="module")
+def sphere_result():
+    p, n = shapes.sphere(6000, seed=3)
+    cut = shapes.cut_cap(p, [0.8, 0.5, 0.3], np.radians(35))
+    res = complete_points(p[~cut], CompletionConfig(**FAST), normals=n[~cut])
+    return res, p[~cut], p[cut]
+
+
+def test_originals_come_back_bit_identical_and_in_order(sphere_result):
+    res, obs, _ = sphere_result
+    n = obs.shape[0]
+    assert res.points[:n].tobytes() == obs.tobytes()
+    assert res.source_index.tolist() == list(range(n))
+
+
+def test_mask_confidence_and_counts_agree(sphere_result):
+    res, obs, _ = sphere_result
+    m = res.points.shape[0] - obs.shape[0]
+    assert m > 0 and res.completed_mask.sum() == m == res.report["points_added"]
+    assert np.all(res.confidence[~res.completed_mask] == 1.0)
+    c = res.confidence[res.completed_mask]
+    assert np.all((c >= 0) & (c <= 1)) and c.std() > 0
+    assert np.isfinite(res.points).all() and np.isfinite(res.normals).all()
+
+
+def test_the_cap_is_detected_and_filled_on_the_surface(sphere_result):
+    res, obs, removed = sphere_result
+    d = detection_metrics(res, obs, removed)
+    assert d["found"] > 0.85 and d["false_flag"] < 0.05
+    r = np.linalg.norm(res.completed_points, axis=1)
+    assert np.abs(r - 1).mean() < 0.05          # unit sphere, even after 150 epochs
+
+
+def test_completed_density_matches_the_observed_density(sphere_result):
+    res, obs, removed = sphere_result
+    # the sphere is sampled uniformly by area: the hole should get about as many points
+    # as were removed (minus the part of rim cells that stays observed)
+    ratio = res.n_completed / removed.shape[0]
+    assert 0.6 < ratio < 1.4, ratio
+
+
+def test_completed_normals_point_outwards(sphere_result):
+    res, _, _ = sphere_result
+    p = res.completed_points
+    nrm = res.normals[res.completed_mask]
+    cos = np.einsum("ij,ij->i", nrm, p / np.linalg.norm(p, axis=1, keepdims=True))
+    assert np.all(cos > 0) and np.median(cos) > 0.95
+
+
+def test_nothing_missing_returns_the_input_unchanged():
+    p, _ = shapes.sphere(5000, seed=7)
+    res = complete_points(p, CompletionConfig(**FAST))
+    assert res.n_completed == 0 and res.points.tobytes() == p.tobytes()
+    assert res.model is None and res.missing_regions == []
+
+
+def test_float32_input_keeps_its_dtype_and_bits():
+    p, _ = shapes.sphere(4000, seed=8)
+    cut = shapes.cut_cap(p, [0, 1, 0], np.radians(30))
+    obs = p[~cut].astype(np.float32)
+    res = complete_points(obs, CompletionConfig(**FAST))
+    assert res.points.dtype == np.float32
+    assert res.points[:obs.shape[0]].tobytes() == obs.tobytes()
+    assert res.n_completed > 0
+
+
+def test_same_seed_same_completion():
+    p, _ = shapes.sphere(3000, seed=9)
+    obs = p[~shapes.cut_cap(p, [1, 0, 0], np.radians(30))]
+    cfg = CompletionConfig(**{**FAST, "epochs": 40})
+    a = complete_points(obs, cfg)
+    b = complete_points(obs, cfg)
+    assert a.points.tobytes() == b.points.tobytes()
+
+
+def test_report_is_json_serialisable_and_names_the_stages(sphere_result):
+    import json
+    res, _, _ = sphere_result
+    rep = json.loads(json.dumps(res.report))
+    for k in ("prepare", "detect", "fit", "generate", "total"):
+        assert k in rep["seconds"]
+    assert rep["regions"][0]["cells"] >= 1 and rep["seed"] == 0
+    assert rep["versions"]["torch"]
+    assert rep["max_extrapolation_deg"] > 0
