@@ -16,6 +16,7 @@ import numpy as np
 
 from .config import CompletionConfig
 from .core.pipeline import CompletionResult, complete_points
+from .colors import result_colors
 from .errors import CloudFileError, InputError
 
 __all__ = ["complete", "write_completed", "to_tensor_cloud", "show", "import_open3d"]
@@ -45,15 +46,6 @@ def _kind(cloud: Any) -> str:
         return "array"
     raise InputError(f"expected an open3d.geometry.PointCloud, an open3d.t.geometry.PointCloud "
                      f"or an (n, 3) array, got {type(cloud).__name__}")
-
-
-def _colors_for(result: CompletionResult, n_orig: int, orig_colors: np.ndarray | None,
-                cfg: CompletionConfig) -> np.ndarray:
-    """(n + m, 3) float64 colours: the input's (or observed_color), then completed_color."""
-    m = result.n_completed
-    base = (np.asarray(orig_colors, dtype=np.float64) if orig_colors is not None
-            else np.tile(np.asarray(cfg.observed_color, dtype=np.float64), (n_orig, 1)))
-    return np.vstack([base, np.tile(np.asarray(cfg.completed_color, dtype=np.float64), (m, 1))])
 
 
 def complete(cloud: Any, config: CompletionConfig | None = None,
@@ -100,7 +92,7 @@ def _legacy_out(res: CompletionResult, col: np.ndarray | None, cfg: CompletionCo
     n = res.source_index.shape[0]
     if col is not None:
         col = col[res.source_index]
-    out.colors = o3d.utility.Vector3dVector(_colors_for(res, n, col, cfg))
+    out.colors = o3d.utility.Vector3dVector(result_colors(res, n, col, cfg))
     if res.normals is not None:
         out.normals = o3d.utility.Vector3dVector(res.normals)
     return out
@@ -136,7 +128,7 @@ def _complete_tensor(cloud: Any, cfg: CompletionConfig, progress) -> CompletionR
         out.point[k] = o3d.core.Tensor(np.concatenate([a, new], axis=0))
     if "colors" not in attrs:
         out.point["colors"] = o3d.core.Tensor(
-            _colors_for(res, n, None, cfg).astype(np.float32))
+            result_colors(res, n, None, cfg).astype(np.float32))
     out.point["completed"] = o3d.core.Tensor(res.completed_mask.astype(np.uint8)[:, None])
     out.point["confidence"] = o3d.core.Tensor(res.confidence.astype(np.float32)[:, None])
     return dataclasses.replace(res, cloud=out)
@@ -155,7 +147,7 @@ def to_tensor_cloud(result: CompletionResult, config: CompletionConfig | None = 
     if result.cloud is not None and _kind(result.cloud) == "legacy" and result.cloud.has_colors():
         colors = np.asarray(result.cloud.colors)
     if colors is None:
-        colors = _colors_for(result, result.source_index.shape[0], None, cfg)
+        colors = result_colors(result, result.source_index.shape[0], None, cfg)
     out.point["colors"] = o3d.core.Tensor(colors.astype(np.float32))
     if result.normals is not None:
         out.point["normals"] = o3d.core.Tensor(result.normals.astype(np.float32))

@@ -128,7 +128,8 @@ def complete_points(points: Any, config: CompletionConfig | None = None,
     n = pts_in.shape[0]
 
     # work in a centred, unit-scale frame so offsets of 1e6 or scales of 1e-6 do not matter
-    p64 = pts_in.astype(np.float64)
+    # C order: the mean's rounding must not depend on the caller's memory layout
+    p64 = np.ascontiguousarray(pts_in, dtype=np.float64)
     centre = p64.mean(axis=0)
     scale = float(np.sqrt(np.mean(np.sum((p64 - centre) ** 2, axis=1))))
     q = (p64 - centre) / scale

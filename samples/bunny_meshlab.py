@@ -1,0 +1,91 @@
+"""The PyMeshLab filter on a real scan: the Stanford bunny, whose underside has real scanner
+holes, completed in a MeshSet and closed by screened Poisson; every layer is saved.
+
+    python samples/bunny_meshlab.py                     # the paper's 2500 epochs
+    python samples/bunny_meshlab.py --epochs 300 --out out/bunny_meshlab
+
+Reads ../shared/data/scans/stanford_bunny.ply (relative to the project root; it is not
+copied into the repository) and skips with a message when it is absent. Writes
+``<out>/stanford_bunny_cpun_completed.ply`` (the completed layer, with the vertex
+properties ``completed`` and ``confidence``), ``<out>/stanford_bunny_cpun_surface.ply``
+and ``<out>/report.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from pathlib import Path
+
+import o3d_cpun
+import meshlab_filter
+
+ROOT = Path(__file__).resolve().parents[1]
+SCAN = ROOT.parent / "shared" / "data" / "scans" / "stanford_bunny.ply"
+
+
+def save_layer(ms, mesh_id: int, path: Path) -> Path:
+    """Save one layer as binary PLY with normals and every custom vertex attribute (pymeshlab
+    writes those only when asked, one ``__ca_vs__<name>=True`` flag each)."""
+    ms.set_current_mesh(mesh_id)
+    flags = {k: True for k in ms.filter_parameter_values("ply") if k.startswith("__ca_vs__")}
+    ms.save_current_mesh(str(path), binary=True, save_vertex_normal=True, **flags)
+    return path
+
+
+def main() -> int:
+    cfg = o3d_cpun.CompletionConfig()
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scan", type=Path, default=SCAN)
+    ap.add_argument("--out", type=Path, default=Path("out") / "bunny_meshlab")
+    ap.add_argument("--epochs", type=int, default=cfg.epochs)
+    ap.add_argument("--seed", type=int, default=cfg.seed)
+    ap.add_argument("--poisson-depth", type=int, default=8)
+    ap.add_argument("--no-surface", action="store_true", help="skip the Poisson surface")
+    args = ap.parse_args()
+    if not args.scan.exists():
+        print(f"skipped: {args.scan} is absent (this sample reads the shared scans folder "
+              "../shared/data/scans beside the project; nothing to do)")
+        return 0
+
+    ml = meshlab_filter.import_pymeshlab()
+    ms = ml.MeshSet()
+    ms.load_new_mesh(str(args.scan))
+    src = ms.current_mesh()
+    print(f"{src.label()}: {src.vertex_number()} vertices, {src.face_number()} faces")
+
+    out = meshlab_filter.generate_cpun_shape_completion(
+        ms, epochs=args.epochs, seed=args.seed, reconstruct_surface=not args.no_surface,
+        poisson_depth=args.poisson_depth)
+    print(f"{out['points_added']} points added in {out['missing_regions']} missing region(s) "
+          f"in {out['seconds']:.1f} s (completion {out['completion_seconds']:.1f} s); "
+          f"final loss {out['final_loss']}, train MSE {out['train_mse']}")
+    for r in out["regions"]:
+        print(f"  region {r['label']}: {r['cells']} cells, "
+              f"{100 * r['solid_angle_fraction']:.1f} % of directions, towards "
+              f"{[round(v, 2) for v in r['direction']]}")
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    stem = re.sub(r"\W+", "_", Path(src.label()).stem)
+    written = [save_layer(ms, out["completed_mesh_id"],
+                          args.out / f"{stem}_cpun_completed.ply")]
+    if out["surface_mesh_id"] is not None:
+        s = ms.mesh(out["surface_mesh_id"])
+        print(f"surface ({out['normals_from']} normals, {out['poisson_threads']} thread(s), "
+              f"{out['surface_seconds']:.1f} s): {s.vertex_number()} vertices, "
+              f"{s.face_number()} faces")
+        written.append(save_layer(ms, out["surface_mesh_id"],
+                                  args.out / f"{stem}_cpun_surface.ply"))
+    ms.set_current_mesh(out["completed_mesh_id"])
+    report = args.out / "report.json"
+    report.write_text(json.dumps(out, indent=2, default=str))
+    written.append(report)
+    print("layers:", ", ".join(f"{ms.mesh(i).label()!r}" for i in range(ms.mesh_number())))
+    print("wrote", ", ".join(str(p) for p in written))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
