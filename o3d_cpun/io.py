@@ -371,13 +371,17 @@ def _check_text(path: Path) -> int:
             raise _err(path, f"the first line of a .pts file should be the point count, got "
                              f"{lines[0][:60]!r}")
         lines = lines[1:]
+    # every line has as many values as the first (a cut last line has fewer)
+    width = len(lines[0].split()) if lines else want
+    if width < want or (suffix == ".pts" and width not in (3, 4, 6, 7)):
+        raise _err(path, f"the first point has {width} value(s); a {suffix} file has "
+                         + ("3, 4, 6 or 7" if suffix == ".pts" else f"{want} or more"))
     for k, line in enumerate(lines):
         tok = line.split()
-        if len(tok) < want:
+        if len(tok) != width:
             raise _err(path, f"line {k + 1 + (declared is not None)} has {len(tok)} value(s), "
-                             f"a {suffix} file needs {want}: a cut or corrupt file "
-                             f"({line[:60]!r})")
-        _floats(path, tok[:want], f"line {k + 1 + (declared is not None)}")
+                             f"the first has {width}: a cut or corrupt file ({line[:60]!r})")
+        _floats(path, tok, f"line {k + 1 + (declared is not None)}")
     if declared is not None and declared != len(lines):
         raise _err(path, f"the first line declares {declared} points but the file has "
                          f"{len(lines)}")
@@ -510,6 +514,9 @@ def read_mesh(path: str | os.PathLike):
         mesh = o3d.io.read_triangle_mesh(str(path))
     nv, nt = len(mesh.vertices), len(mesh.triangles)
     if nv == 0:
+        if declared and suffix != ".stl":
+            raise _err(path, f"Open3D read no vertices, the file declares {declared} (Open3D "
+                             "reads no mesh without faces; a point cloud belongs in .ply)")
         raise _err(path, "the mesh has no vertices")
     if suffix in (".ply", ".off") and nv != declared:
         raise _err(path, f"Open3D read {nv} vertices, the header declares {declared}")
@@ -547,13 +554,29 @@ def read_cloud(path: str | os.PathLike, *, sample: int | None = None, seed: int 
         return _mesh_to_cloud(path, read_mesh(path), sample, seed)
     declared = check_file(path)
     with _quiet(o3d):
-        cloud = o3d.t.io.read_point_cloud(str(path))
+        if path.suffix.lower() in _TEXT_COLUMNS:
+            # Open3D 0.20's tensor readers of the text formats drop the last line, or
+            # corrupt the heap (.xyzn), when a file does not end with a newline; the legacy
+            # readers are sound
+            legacy = o3d.io.read_point_cloud(str(path))
+            cloud = _tensor_from_legacy(o3d, legacy)
+        else:
+            cloud = o3d.t.io.read_point_cloud(str(path))
     n = cloud.point.positions.shape[0] if "positions" in cloud.point else 0
     if n == 0:
         raise _err(path, "the file holds no points")
     if n != declared:
         raise _err(path, f"Open3D read {n} points, the file declares {declared}")
     return cloud
+
+
+def _tensor_from_legacy(o3d: Any, pc: Any):
+    out = o3d.t.geometry.PointCloud(o3d.core.Tensor(np.asarray(pc.points, dtype=np.float64)))
+    if pc.has_normals():
+        out.point["normals"] = o3d.core.Tensor(np.asarray(pc.normals, dtype=np.float64))
+    if pc.has_colors():
+        out.point["colors"] = o3d.core.Tensor(np.asarray(pc.colors, dtype=np.float64))
+    return out
 
 
 def _mesh_to_cloud(path: Path, mesh: Any, sample: int | None, seed: int):

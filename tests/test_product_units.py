@@ -52,3 +52,19 @@ def test_layer_sizes_follow_the_paper_by_default():
     assert CompletionConfig(network="nn").hidden_layers == (10, 120)
     assert CompletionConfig(network="nn-l").hidden_layers == (20, 240)
     assert CompletionConfig(layers=(4, 30)).hidden_layers == (4, 30)
+
+
+def test_hand_derived_gradients_equal_autograd():
+    from o3d_cpun.core.train import network_loss
+    g = torch.Generator().manual_seed(0)
+    p = pu.init_params(g, 3, 2, 10, 120)
+    p["b1r"] = p["b1r"] - 0.8          # some units on the complex branch
+    x = torch.rand(300, 2, generator=g, dtype=torch.float64)
+    y = torch.rand(300, generator=g, dtype=torch.float64)
+    q = {k: v.clone().requires_grad_(True) for k, v in p.items()}
+    auto = network_loss("cpun", q, x, y)
+    auto.sum().backward()
+    loss, grads = pu.loss_and_grad_pairs(p, x, y)
+    assert torch.allclose(loss, auto.detach(), rtol=1e-13)
+    for k in p:
+        assert torch.allclose(grads[k], q[k].grad, rtol=1e-10, atol=1e-14), k

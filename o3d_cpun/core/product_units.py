@@ -113,3 +113,67 @@ def n_parameters(h1: int, h2: int, n_in: int = 2) -> int:
     """Real parameter count of one CPUN (each complex parameter counts twice)."""
     return 2 * (h1 * n_in + h1 + h2 * h1 + h2 + 1)
 
+
+
+def loss_and_grad_pairs(p: dict[str, torch.Tensor], x: torch.Tensor, y: torch.Tensor
+                        ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    """CMSE per restart (R,) and its gradient for every parameter, derived by hand.
+
+    The same numbers as autograd through :func:`forward_pairs` and :func:`cmse` (a test
+    checks it), with about half the passes over the (R, N, h2) product-unit tensors,
+    which dominate the cost: the fast engine's inner loop.
+    """
+    N = x.shape[0]
+    W1r, W1i, W2r, W2i = p["W1r"], p["W1i"], p["W2r"], p["W2i"]
+    W3r, W3i = p["W3r"], p["W3i"]
+    zr = torch.einsum("rhi,ni->rnh", W1r, x) + p["b1r"][:, None, :]
+    zi = torch.einsum("rhi,ni->rnh", W1i, x) + p["b1i"][:, None, :]
+    m2 = torch.clamp(zr * zr + zi * zi, min=LOG_EPS)
+    L = 0.5 * torch.log(m2)
+    A = torch.atan2(zi, zr)
+    W2rT, W2iT = W2r.transpose(1, 2), W2i.transpose(1, 2)
+    sr = torch.baddbmm(torch.bmm(L, W2rT), A, W2iT, alpha=-1.0)
+    si = torch.baddbmm(torch.bmm(L, W2iT), A, W2rT)
+    e = torch.exp(sr)
+    yr = torch.cos(si).mul_(e)
+    yi = torch.sin(si).mul_(e)
+    del sr, si, e
+    o_r = (torch.bmm(yr, W3r[:, :, None]) - torch.bmm(yi, W3i[:, :, None])).squeeze(-1) \
+        + p["b3r"][:, None]
+    o_i = (torch.bmm(yr, W3i[:, :, None]) + torch.bmm(yi, W3r[:, :, None])).squeeze(-1) \
+        + p["b3i"][:, None]
+    d_r = o_r - y
+    loss = (d_r * d_r + o_i * o_i).mean(dim=-1)
+    g_or = d_r * (2.0 / N)                      # (R, N)
+    g_oi = o_i * (2.0 / N)
+    G = torch.stack([g_or, g_oi], dim=1)        # (R, 2, N)
+    # output unit
+    YrYi_r = torch.bmm(G, yr)                   # (R, 2, h2): [g_or.yr, g_oi.yr]
+    YrYi_i = torch.bmm(G, yi)                   # [g_or.yi, g_oi.yi]
+    g_W3r = YrYi_r[:, 0] + YrYi_i[:, 1]
+    g_W3i = YrYi_r[:, 1] - YrYi_i[:, 0]
+    g_b3r, g_b3i = g_or.sum(-1), g_oi.sum(-1)
+    # d loss / d y:  g_yr = g_or W3r + g_oi W3i ; g_yi = g_oi W3r - g_or W3i
+    g_yr = torch.baddbmm(g_or[:, :, None] * W3r[:, None, :], g_oi[:, :, None], W3i[:, None, :])
+    g_yi = torch.baddbmm(g_oi[:, :, None] * W3r[:, None, :], g_or[:, :, None], W3i[:, None, :],
+                         alpha=-1.0)
+    # through y = exp(s): g_sr = g_yr yr + g_yi yi ; g_si = g_yi yr - g_yr yi
+    g_sr = g_yr * yr
+    g_sr.addcmul_(g_yi, yi)
+    g_si = g_yi.mul_(yr)
+    g_si.addcmul_(g_yr, yi, value=-1.0)
+    del g_yr, yr, yi
+    g_srT, g_siT = g_sr.transpose(1, 2), g_si.transpose(1, 2)
+    g_W2r = torch.bmm(g_srT, L) + torch.bmm(g_siT, A)
+    g_W2i = torch.bmm(g_siT, L) - torch.bmm(g_srT, A)
+    g_L = torch.baddbmm(torch.bmm(g_sr, W2r), g_si, W2i)
+    g_A = torch.baddbmm(torch.bmm(g_si, W2r), g_sr, W2i, alpha=-1.0)
+    # through log|z| and arg z
+    g_zr = (g_L * zr - g_A * zi) / m2
+    g_zi = (g_L * zi + g_A * zr) / m2
+    grads = {
+        "W1r": torch.einsum("rnh,ni->rhi", g_zr, x), "W1i": torch.einsum("rnh,ni->rhi", g_zi, x),
+        "b1r": g_zr.sum(1), "b1i": g_zi.sum(1), "W2r": g_W2r, "W2i": g_W2i,
+        "W3r": g_W3r, "W3i": g_W3i, "b3r": g_b3r, "b3i": g_b3i,
+    }
+    return loss, grads

@@ -113,12 +113,21 @@ def train_fast(network: str, params: dict[str, torch.Tensor], x: torch.Tensor, y
             g["lr"] = lr
         opt.zero_grad(set_to_none=True)
         p = dict(zip(names, leaves))
-        loss_r = network_loss(network, p, x, y)
-        finite = torch.isfinite(loss_r)
-        # a diverged restart must not stop the others: it leaves the sum
-        total = torch.where(finite, loss_r, torch.zeros_like(loss_r)).sum()
-        total.backward()
+        if network == "cpun":
+            # hand-derived gradients (product_units.loss_and_grad_pairs): same numbers,
+            # half the passes over the product-unit tensors
+            with torch.no_grad():
+                loss_r, grads = product_units.loss_and_grad_pairs(
+                    {k: t.detach() for k, t in p.items()}, x, y)
+            for k, t in p.items():
+                t.grad = grads[k]
+        else:
+            loss_r = network_loss(network, p, x, y)
+            finite = torch.isfinite(loss_r)
+            torch.where(finite, loss_r, torch.zeros_like(loss_r)).sum().backward()
+            loss_r = loss_r.detach()
         with torch.no_grad():
+            # a diverged restart must not stop the others: its gradients are zeroed
             for t in leaves:
                 if t.grad is not None:
                     t.grad.nan_to_num_(nan=0.0, posinf=0.0, neginf=0.0)

@@ -1,0 +1,172 @@
+"""The robustness cases: every bad input gets a clear, typed answer; nothing is lost."""
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import o3d_cpun
+from o3d_cpun import CompletionConfig, complete_points
+from o3d_cpun.core import regressor as regressor_mod
+from o3d_cpun.core import shapes
+from o3d_cpun.errors import (DegenerateCloudError, InvalidPointsError, NotStarShapedError,
+                             TooFewPointsError, TrainingDivergedError)
+
+from .conftest import FAST
+
+CFG = CompletionConfig(**{**FAST, "epochs": 40})
+
+
+def _holed(n=3000, seed=0, angle=35):
+    p, nrm = shapes.sphere(n, seed=seed)
+    cut = shapes.cut_cap(p, [0.2, 0.9, -0.3], np.radians(angle))
+    return p[~cut], nrm[~cut]
+
+
+def test_empty_cloud_and_too_few_points_name_the_count():
+    with pytest.raises(TooFewPointsError, match=r"empty \(0 points"):
+        complete_points(np.zeros((0, 3)), CFG)
+    p, _ = shapes.sphere(30, seed=0)
+    with pytest.raises(TooFewPointsError, match="30 valid point.*min_points=50"):
+        complete_points(p, CFG)
+
+
+def test_nan_and_inf_raise_with_the_count_by_default():
+    p, _ = _holed()
+    bad = p.copy()
+    bad[[5, 17]] = np.nan
+    bad[40, 1] = np.inf
+    with pytest.raises(InvalidPointsError, match="3 of .* NaN or infinite .*row 5"):
+        complete_points(bad, CFG)
+
+
+def test_nan_and_inf_dropped_on_request_keep_order_and_mapping():
+    p, _ = _holed()
+    bad = p.copy()
+    bad[[5, 17]] = np.nan
+    bad[40, 1] = np.inf
+    res = complete_points(bad, CFG.replace(on_invalid="drop"))
+    keep = np.setdiff1d(np.arange(p.shape[0]), [5, 17, 40])
+    n = keep.size
+    assert res.points[:n].tobytes() == p[keep].tobytes()
+    assert np.array_equal(res.source_index, keep)
+    assert res.report["points_dropped_invalid"] == 3 and res.report["dropped_rows"] == [5, 17, 40]
+    assert np.isfinite(res.points).all()
+
+
+@pytest.mark.parametrize("make, what", [
+    (lambda: np.ones((200, 3)) * 3.0, "identical"),
+    (lambda: np.outer(np.linspace(-1, 1, 200), [1.0, 2.0, 3.0]), "collinear"),
+    (lambda: np.c_[np.random.default_rng(0).random((200, 2)), np.full(200, 0.5)], "coplanar"),
+])
+def test_degenerate_clouds_say_so(make, what):
+    with pytest.raises(DegenerateCloudError, match=what):
+        complete_points(make(), CFG)
+
+
+def test_points_at_the_centre_are_excluded_and_counted():
+    p, _ = shapes.sphere(1500, seed=1)
+    p = np.round(p * 4096) / 4096               # dyadic coordinates: sums are exact
+    p = np.vstack([p, -p])                      # antipodal pairs: the mean is exactly 0
+    cut = shapes.cut_cap(p, [1, 0, 0], np.radians(30)) | shapes.cut_cap(p, [-1, 0, 0], np.radians(30))
+    q = np.vstack([p[~cut], np.zeros((3, 3))])  # three points exactly at the centre
+    assert np.all(q.mean(axis=0) == 0)
+    res = complete_points(q, CFG)
+    n = q.shape[0]
+    assert res.report["points_at_centre"] == 3
+    assert res.report["at_centre_rows"] == [n - 3, n - 2, n - 1]
+    assert res.report["points_observed"] == n - 3
+    assert res.points[:n].tobytes() == q.tobytes() and np.isfinite(res.points).all()
+
+
+def _two_shells():
+    a, _ = shapes.sphere(3000, seed=2)
+    b, _ = shapes.sphere(3000, seed=3, radius=0.4)
+    return np.vstack([a, b])                     # every direction sees two surfaces
+
+
+def test_not_star_shaped_is_measured_and_warned():
+    with pytest.warns(o3d_cpun.NotStarShapedWarning, match="not star-shaped"):
+        res = complete_points(_two_shells(), CFG)
+    assert res.report["non_star_share"] > 0.5
+
+
+def test_not_star_shaped_raises_on_request():
+    with pytest.raises(NotStarShapedError, match="star_tolerance=10.0"):
+        complete_points(_two_shells(), CFG.replace(on_not_star="raise"))
+
+
+def test_a_star_shaped_cloud_reports_a_small_share():
+    p, _ = _holed()
+    res = complete_points(p, CFG)
+    assert res.report["non_star_share"] < 0.02
+
+
+def test_divergence_is_retried_with_a_new_seed_and_a_smaller_lr(monkeypatch):
+    real = regressor_mod.train_fast
+    calls = []
+
+    def flaky(*args, **kw):
+        res = real(*args, **kw)
+        calls.append(kw["lr0"])
+        if len(calls) == 1:                      # the first attempt "diverges"
+            res.best_val[:] = np.inf
+            res.diverged[:] = True
+        return res
+
+    monkeypatch.setattr(regressor_mod, "train_fast", flaky)
+    p, _ = _holed()
+    res = complete_points(p, CFG)
+    assert res.report["fit"]["retries"] == 1
+    assert calls == [0.01, 0.005]
+    assert np.isfinite(res.points).all()
+
+
+def test_divergence_on_every_attempt_is_a_typed_error(monkeypatch):
+    real = regressor_mod.train_fast
+
+    def always(*args, **kw):
+        res = real(*args, **kw)
+        res.best_val[:] = np.inf
+        return res
+
+    monkeypatch.setattr(regressor_mod, "train_fast", always)
+    p, _ = _holed()
+    with pytest.raises(TrainingDivergedError, match="diverged .* on all 2 attempt"):
+        complete_points(p, CFG.replace(max_retries=1))
+
+
+def test_a_huge_learning_rate_never_yields_nan():
+    p, _ = _holed()
+    res = complete_points(p, CFG.replace(lr=10.0, epochs=30))
+    assert np.isfinite(res.points).all() and np.isfinite(res.confidence).all()
+
+
+def test_half_the_object_missing_completes_and_reports_the_extrapolation():
+    p, _ = shapes.sphere(4000, seed=4)
+    half = p[p[:, 0] < 0.05]
+    res = complete_points(half, CFG)
+    # the mean of a hemisphere lies inside the observed side, so the missing half is seen
+    # under a smaller solid angle and gets fewer points than it had (about 45 % here)
+    assert res.n_completed > 0.3 * half.shape[0]
+    assert res.report["max_extrapolation_deg"] > 30
+
+
+@settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(scale=st.sampled_from([1e-6, 1e-3, 1.0, 1e3, 1e6]),
+       offset=st.sampled_from([0.0, -3.0, 1e6]),
+       dtype=st.sampled_from([np.float64, np.float32]))
+def test_offset_and_scale_do_not_change_the_completion(scale, offset, dtype):
+    if dtype is np.float32 and abs(offset) / scale > 1e3:
+        dtype = np.float64          # float32 cannot hold a unit cloud 1e6 units away
+    p, _ = _holed(1500, seed=5)
+    cfg = CFG.replace(epochs=20)
+    ref = complete_points(p, cfg)
+    moved = (p * scale + offset).astype(dtype)
+    res = complete_points(moved, cfg)
+    assert res.points.dtype == dtype
+    assert res.points[:p.shape[0]].tobytes() == moved.tobytes()
+    assert res.n_completed == ref.n_completed
+    back = (res.completed_points.astype(np.float64) - offset) / scale
+    tol = 1e-3 if dtype is np.float64 else 5e-3
+    assert np.abs(back - ref.completed_points).max() < tol
