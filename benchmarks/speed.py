@@ -30,13 +30,15 @@ def main() -> None:
     ap.add_argument("--shape", default="cone")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--epochs", type=int, default=2500)
+    ap.add_argument("--engines", nargs="+", default=["reference", "fast"],
+                    help="for quick runs; the recorded ratio needs both")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     train, extrap = split_case(args.shape, args.seed)
     out = {"shape": args.shape, "train_points": int(train["r"].shape[0]),
            "torch_threads": torch.get_num_threads(), "machine": platform.processor() or
            platform.machine()}
-    for engine in ("reference", "fast"):
+    for engine in args.engines:
         cfg = CompletionConfig(engine=engine, epochs=args.epochs, seed=args.seed)
         t = time.perf_counter()
         m = RadialRegressor(cfg).fit(train["theta"], train["phi"], train["r"])
@@ -45,8 +47,9 @@ def main() -> None:
                        **losses(m, train, extrap)}
         print(f"{engine:9s} {wall:8.1f} s  interp {1e4 * out[engine]['interp']:.3f}e-4  "
               f"extrap {1e4 * out[engine]['extrap']:.3f}e-4  epochs {m.epochs_run_}", flush=True)
-    out["speedup"] = out["reference"]["seconds"] / out["fast"]["seconds"]
-    print(f"speed-up (reference / fast wall time): {out['speedup']:.1f}x")
+    if "reference" in out and "fast" in out:
+        out["speedup"] = out["reference"]["seconds"] / out["fast"]["seconds"]
+        print(f"speed-up (reference / fast wall time): {out['speedup']:.1f}x")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(out, f, indent=1)

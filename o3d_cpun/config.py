@@ -58,7 +58,7 @@ class CompletionConfig:
     restarts: int = _f(4, "independent initialisations trained together (fast engine); the best "
                        "on held-out points predicts, their spread feeds the confidence",
                        lo=1, hi=64)
-    max_fit_points: int = _f(2000, "the fast engine fits on at most this many observed points "
+    max_fit_points: int = _f(1200, "the fast engine fits on at most this many observed points "
                              "(a random subsample)", lo=16, hi=100_000_000)
     validation_fraction: float = _f(0.1, "share of the fitting points held out for early "
                                     "stopping and restart selection (fast engine)",

@@ -154,9 +154,10 @@ def loss_and_grad_pairs(p: dict[str, torch.Tensor], x: torch.Tensor, y: torch.Te
     g_W3i = YrYi_r[:, 1] - YrYi_i[:, 0]
     g_b3r, g_b3i = g_or.sum(-1), g_oi.sum(-1)
     # d loss / d y:  g_yr = g_or W3r + g_oi W3i ; g_yi = g_oi W3r - g_or W3i
-    g_yr = torch.baddbmm(g_or[:, :, None] * W3r[:, None, :], g_oi[:, :, None], W3i[:, None, :])
-    g_yi = torch.baddbmm(g_oi[:, :, None] * W3r[:, None, :], g_or[:, :, None], W3i[:, None, :],
-                         alpha=-1.0)
+    gor, goi = g_or[:, :, None], g_oi[:, :, None]
+    w3r, w3i = W3r[:, None, :], W3i[:, None, :]
+    g_yr = torch.addcmul(gor * w3r, goi, w3i)
+    g_yi = torch.addcmul(goi * w3r, gor, w3i, value=-1.0)
     # through y = exp(s): g_sr = g_yr yr + g_yi yi ; g_si = g_yi yr - g_yr yi
     g_sr = g_yr * yr
     g_sr.addcmul_(g_yi, yi)
