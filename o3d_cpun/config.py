@@ -85,6 +85,12 @@ class CompletionConfig:
     min_region_cells: int = _f(2, "connected missing regions smaller than this many cells are "
                                "ignored (noise)", lo=1, hi=1_000_000)
 
+    recenter_rounds: int = _f(0, "re-centre on the completed cloud and complete again, at most "
+                              "this many times (0 = the paper's mean centre)", lo=0, hi=10)
+    recenter_tolerance: float = _f(0.5, "stop re-centring when the centre moves less than this "
+                                   "percentage of the cloud's RMS radius", lo=0.0, hi=100.0,
+                                   kind="percent")
+
     # --- generation ---
     density_scale: float = _f(1.0, "completed points per unit area, relative to the observed "
                               "surface density", lo=0.0, hi=100.0, lo_open=True)

@@ -92,3 +92,16 @@ def test_report_is_json_serialisable_and_names_the_stages(sphere_result):
     assert rep["regions"][0]["cells"] >= 1 and rep["seed"] == 0
     assert rep["versions"]["torch"]
     assert rep["max_extrapolation_deg"] > 0
+
+
+def test_recentring_moves_the_centre_toward_the_true_one():
+    p, _ = shapes.sphere(4000, seed=12)
+    half = p[p[:, 0] < 0.1]
+    cfg = CompletionConfig(**{**FAST, "epochs": 60})
+    plain = complete_points(half, cfg)
+    rec = complete_points(half, cfg.replace(recenter_rounds=2))
+    assert rec.report["recenter_rounds_run"] >= 1
+    # the mean of a hemisphere sits at x ~ -0.45; the true centre is the origin
+    assert abs(rec.report["centre"][0]) < abs(plain.report["centre"][0])
+    assert rec.report["mean"] == plain.report["mean"]
+    assert rec.points[:half.shape[0]].tobytes() == half.tobytes()

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 import o3d_cpun
@@ -152,13 +152,15 @@ def test_half_the_object_missing_completes_and_reports_the_extrapolation():
     assert res.report["max_extrapolation_deg"] > 30
 
 
-@settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                             HealthCheck.filter_too_much])
 @given(scale=st.sampled_from([1e-6, 1e-3, 1.0, 1e3, 1e6]),
        offset=st.sampled_from([0.0, -3.0, 1e6]),
        dtype=st.sampled_from([np.float64, np.float32]))
 def test_offset_and_scale_do_not_change_the_completion(scale, offset, dtype):
-    if dtype is np.float32 and abs(offset) / scale > 1e3:
-        dtype = np.float64          # float32 cannot hold a unit cloud 1e6 units away
+    # a cloud of size `scale` at distance `offset` is representable only while the
+    # coordinates' resolution (offset * eps) is far below its size
+    assume(abs(offset) / scale <= (1e6 if dtype is np.float64 else 1.0))
     p, _ = _holed(1500, seed=5)
     cfg = CFG.replace(epochs=20)
     ref = complete_points(p, cfg)

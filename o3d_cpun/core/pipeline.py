@@ -133,61 +133,32 @@ def complete_points(points: Any, config: CompletionConfig | None = None,
     centre = p64.mean(axis=0)
     scale = float(np.sqrt(np.mean(np.sum((p64 - centre) ** 2, axis=1))))
     q = (p64 - centre) / scale
-    sph = to_spherical(q, centre=np.zeros(3))
     seconds["prepare"] = time.perf_counter() - t_start
-    if len(sph) < cfg.min_points:
-        from ..errors import TooFewPointsError
-        raise TooFewPointsError(f"{len(sph)} point(s) with a direction from the centre, fewer"
-                                f" than min_points={cfg.min_points}")
 
-    t = time.perf_counter()
-    star = non_star_share(sph.theta, sph.phi, sph.r)
-    if star * 100.0 > cfg.star_tolerance:
-        msg = (f"{100 * star:.1f} % of occupied directions see more than one surface from the "
-               f"centre (star_tolerance={cfg.star_tolerance} %): the cloud is not star-shaped, "
-               "completion along those directions is unreliable")
-        if cfg.on_not_star == "raise":
-            raise NotStarShapedError(msg)
-        warnings.warn(msg, NotStarShapedWarning, stacklevel=2)
-    grid = make_grid(len(sph), cfg.grid_theta, cfg.points_per_cell)
-    det = detect_missing(sph.theta, sph.phi, grid, cfg.density_threshold / 100.0,
-                         cfg.min_region_cells)
-    seconds["detect"] = time.perf_counter() - t
-
-    rng = np.random.default_rng(cfg.seed)
-    model = None
-    new_q = np.zeros((0, 3))
-    new_n = np.zeros((0, 3))
-    conf_new = np.zeros(0)
-    gen = None
-    fit_report: dict[str, Any] = {}
-    if det.regions:
-        t = time.perf_counter()
-        model = RadialRegressor(cfg).fit(sph.theta, sph.phi, sph.r, progress=progress)
-        seconds["fit"] = time.perf_counter() - t
-        t = time.perf_counter()
-        gen = generate_directions(model.predict, det, sph.theta, sph.phi, rng,
-                                  density_scale=cfg.density_scale, max_points=cfg.max_new_points)
-        if gen.theta.size:
-            r_new, spread = model.predict_with_spread(gen.theta, gen.phi)
-            capped = model.n_capped_
-            _, _, nrm = surface_frame(model.predict, gen.theta, gen.phi)
-            new_q = unit_directions(gen.theta, gen.phi) * r_new[:, None]
-            new_n = nrm
-            conf_new = confidence_of(gen.nearest_observed, spread, r_new)
-        else:
-            capped = 0
-        seconds["generate"] = time.perf_counter() - t
-        fit_report = {
-            "network": cfg.network, "engine": cfg.engine, "layers": list(cfg.hidden_layers),
-            "epochs_run": model.epochs_run_, "fit_points": model.n_fit_,
-            "train_mse": model.train_mse_ * scale ** 2,
-            "final_loss": float(model.loss_curve_[-1]),
-            "restart_scores": [float(s) if math.isfinite(s) else None
-                               for s in model.restart_scores_],
-            "best_restart": model.best_restart_, "retries": model.retries_,
-            "capped_predictions": int(capped), "training_seconds": model.training_seconds_,
-        }
+    # one pass about the mean; with recenter_rounds, again about the completed cloud's
+    # centre, which the missing part no longer pulls toward the observed side
+    c_q = np.zeros(3)
+    passes = []
+    for rnd in range(cfg.recenter_rounds + 1):
+        ps = _one_pass(q, c_q, cfg, progress, check_star=(rnd == 0))
+        passes.append(ps)
+        if rnd == cfg.recenter_rounds or not ps.new_q.shape[0]:
+            break
+        new_c = np.concatenate([q, ps.new_q]).mean(axis=0)
+        moved = float(np.linalg.norm(new_c - c_q))
+        ps.report_extra["centre_moved"] = moved * scale
+        if moved < cfg.recenter_tolerance / 100.0:
+            break
+        c_q = new_c
+    ps = passes[-1]
+    for key in ("detect", "fit", "generate"):
+        seconds[key] = sum(p_.seconds.get(key, 0.0) for p_ in passes)
+    sph, det, model, gen = ps.sph, ps.det, ps.model, ps.gen
+    star, grid, fit_report = passes[0].star, ps.det.grid, ps.fit_report
+    new_q, new_n, conf_new = ps.new_q, ps.new_n, ps.conf_new
+    if fit_report:
+        fit_report["train_mse"] = fit_report["train_mse"] * scale ** 2
+    sph_centre = centre + c_q * scale
 
     # back to the input frame; originals are the input rows themselves (bit-identical)
     t = time.perf_counter()
@@ -215,7 +186,10 @@ def complete_points(points: Any, config: CompletionConfig | None = None,
         "points_observed": int(len(sph)),
         "points_added": int(m),
         "points_out": int(n + m),
-        "centre": centre.tolist(),
+        "centre": sph_centre.tolist(),
+        "mean": centre.tolist(),
+        "recenter_rounds_run": len(passes) - 1,
+        "centre_shifts": [p_.report_extra.get("centre_moved") for p_ in passes[:-1]],
         "scale": scale,
         "non_star_share": star,
         "grid": list(grid.shape),
@@ -274,4 +248,74 @@ def check_result(res: CompletionResult, originals: np.ndarray) -> None:
         raise CompletionError("strict check failed: " + "; ".join(problems))
 
 
+@dataclass
+class _Pass:
+    sph: Any
+    det: Detection
+    star: float
+    model: RadialRegressor | None
+    gen: Any
+    new_q: np.ndarray
+    new_n: np.ndarray
+    conf_new: np.ndarray
+    fit_report: dict
+    seconds: dict
+    report_extra: dict = field(default_factory=dict)
 
+
+def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
+              check_star: bool) -> _Pass:
+    """Detect, fit and generate about the centre ``c_q`` (unit frame); new points in the
+    unit frame (relative to its origin)."""
+    seconds: dict[str, float] = {}
+    sph = to_spherical(q, centre=c_q)
+    if len(sph) < cfg.min_points:
+        from ..errors import TooFewPointsError
+        raise TooFewPointsError(f"{len(sph)} point(s) with a direction from the centre, fewer"
+                                f" than min_points={cfg.min_points}")
+    t = time.perf_counter()
+    star = non_star_share(sph.theta, sph.phi, sph.r)
+    if check_star and star * 100.0 > cfg.star_tolerance:
+        msg = (f"{100 * star:.1f} % of occupied directions see more than one surface from the "
+               f"centre (star_tolerance={cfg.star_tolerance} %): the cloud is not star-shaped, "
+               "completion along those directions is unreliable")
+        if cfg.on_not_star == "raise":
+            raise NotStarShapedError(msg)
+        warnings.warn(msg, NotStarShapedWarning, stacklevel=3)
+    grid = make_grid(len(sph), cfg.grid_theta, cfg.points_per_cell)
+    det = detect_missing(sph.theta, sph.phi, grid, cfg.density_threshold / 100.0,
+                         cfg.min_region_cells)
+    seconds["detect"] = time.perf_counter() - t
+    rng = np.random.default_rng(cfg.seed)
+    model, gen = None, None
+    new_q, new_n, conf_new = np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
+    fit_report: dict[str, Any] = {}
+    if det.regions:
+        t = time.perf_counter()
+        model = RadialRegressor(cfg).fit(sph.theta, sph.phi, sph.r, progress=progress)
+        seconds["fit"] = time.perf_counter() - t
+        t = time.perf_counter()
+        gen = generate_directions(model.predict, det, sph.theta, sph.phi, rng,
+                                  density_scale=cfg.density_scale, max_points=cfg.max_new_points)
+        capped = 0
+        if gen.theta.size:
+            r_new, spread = model.predict_with_spread(gen.theta, gen.phi)
+            capped = model.n_capped_
+            _, _, new_n = surface_frame(model.predict, gen.theta, gen.phi)
+            new_q = c_q + unit_directions(gen.theta, gen.phi) * r_new[:, None]
+            conf_new = confidence_of(gen.nearest_observed, spread, r_new)
+        seconds["generate"] = time.perf_counter() - t
+        fit_report = {
+            "network": cfg.network, "engine": cfg.engine, "layers": list(cfg.hidden_layers),
+            "epochs_run": model.epochs_run_, "fit_points": model.n_fit_,
+            "train_mse": model.train_mse_,
+            "final_loss": float(model.loss_curve_[-1]),
+            "loss_units": "CMSE (eq. 6) or MSE (eq. 7) of r / median(r), the network's units",
+            "restart_scores": [float(v) if math.isfinite(v) else None
+                               for v in model.restart_scores_],
+            "best_restart": model.best_restart_, "retries": model.retries_,
+            "validation": model.validation_kind_,
+            "capped_predictions": int(capped), "training_seconds": model.training_seconds_,
+        }
+    return _Pass(sph=sph, det=det, star=star, model=model, gen=gen, new_q=new_q, new_n=new_n,
+                 conf_new=conf_new, fit_report=fit_report, seconds=seconds)

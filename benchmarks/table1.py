@@ -1,0 +1,90 @@
+"""Table 1 of the paper, side by side with ours (protocol in docs/BENCHMARKS.md).
+
+For each shape, network and run (seed): sample 30,000 points, split by azimuth (or polar
+angle with --split polar), fit on the training set, report the MSE of r on the
+interpolation (training) set, the extrapolation set and pooled, and the training seconds.
+Prints a markdown table with the paper's values beside the means (and spreads) of ours,
+and writes JSON {"results": {shape: {network: {"interp", "extrap", "total", "seconds",
+"runs"}}}}.
+
+    python benchmarks/table1.py                        # 4 shapes x 3 networks x 5 runs
+    python benchmarks/table1.py --shapes cone --runs 2 --epochs 500 --split polar
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+
+import numpy as np
+import torch
+
+from o3d_cpun import CompletionConfig, RadialRegressor
+
+try:
+    from benchmarks.protocol import NN_LR, PAPER, losses, split_case
+except ImportError:
+    from protocol import NN_LR, PAPER, losses, split_case
+
+NETWORKS = ("cpun", "nn", "nn-l")
+
+
+def run_one(shape: str, network: str, seed: int, split: str, epochs: int, engine: str) -> dict:
+    train, extrap = split_case(shape, seed, split)
+    lr = 0.01 if network == "cpun" else NN_LR[shape]
+    cfg = CompletionConfig(network=network, lr=lr, epochs=epochs, seed=seed, engine=engine)
+    t = time.perf_counter()
+    m = RadialRegressor(cfg).fit(train["theta"], train["phi"], train["r"])
+    return {**losses(m, train, extrap), "seconds": time.perf_counter() - t}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--shapes", nargs="+", default=list(PAPER))
+    ap.add_argument("--networks", nargs="+", default=list(NETWORKS))
+    ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--epochs", type=int, default=2500)
+    ap.add_argument("--split", choices=("azimuth", "polar"), default="azimuth")
+    ap.add_argument("--engine", choices=("fast", "reference"), default="fast")
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args()
+    results: dict = {}
+    for shape in args.shapes:
+        for net in args.networks:
+            runs = []
+            for seed in range(args.runs):
+                runs.append(run_one(shape, net, seed, args.split, args.epochs, args.engine))
+                r = runs[-1]
+                print(f"{shape:9s} {net:5s} seed {seed}: interp {1e4 * r['interp']:9.3f}  "
+                      f"extrap {1e4 * r['extrap']:9.3f}  total {1e4 * r['total']:9.3f} [1e-4]"
+                      f"  {r['seconds']:6.1f} s", flush=True)
+            agg = {k: float(np.mean([r[k] for r in runs]))
+                   for k in ("interp", "extrap", "total", "seconds")}
+            agg["spread"] = {k: float(np.std([r[k] for r in runs]))
+                             for k in ("interp", "extrap", "total")}
+            agg["runs"] = runs
+            results.setdefault(shape, {})[net] = agg
+    meta = {"split": args.split, "epochs": args.epochs, "runs": args.runs,
+            "engine": args.engine, "torch_threads": torch.get_num_threads(),
+            "machine": f"{platform.machine()} {platform.processor()}".strip()}
+    print(f"\n{args.split} split, {args.runs} run(s), {args.epochs} epochs, engine "
+          f"{args.engine}; MSE of r [1e-4], ours as mean (std); paper in brackets\n")
+    print("| shape | network | interp | extrap | total | seconds |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for shape, per in results.items():
+        for net, a in per.items():
+            pi, pe, pt = PAPER[shape][net]
+            s = a["spread"]
+            print(f"| {shape} | {net} | {1e4 * a['interp']:.3f} ({1e4 * s['interp']:.3f}) [{pi}] "
+                  f"| {1e4 * a['extrap']:.3f} ({1e4 * s['extrap']:.3f}) [{pe}] "
+                  f"| {1e4 * a['total']:.3f} ({1e4 * s['total']:.3f}) [{pt}] "
+                  f"| {a['seconds']:.1f} |")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"meta": meta, "results": results}, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
