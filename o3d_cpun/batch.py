@@ -302,9 +302,12 @@ def completion_record(job: Job, options: JobOptions, notes: Sequence[str]) -> di
 
 
 def is_complete(job: Job, options: JobOptions) -> bool:
-    """True when the job's output and report exist, the report parses, names the output,
-    matches its size and input, and was made with the same configuration (threads aside)."""
+    """True when the job's output and report (and preview, if wanted) exist, the report
+    parses, names the output, matches its size and input, and was made with the same
+    configuration (threads aside)."""
     o, r = Path(job.output), Path(job.report)
+    if job.preview and not os.path.exists(job.preview):
+        return False
     try:
         rep = json.loads(r.read_text())
         return (isinstance(rep, dict) and rep.get("output") == o.name

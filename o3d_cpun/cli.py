@@ -253,6 +253,9 @@ def _cmd_complete(args: argparse.Namespace, cfg: CompletionConfig) -> int:
             rep.update(batch.completion_record(job, batch.JobOptions(cfg, args.sample), notes))
             batch.write_json(args.report, rep)
     except (CompletionError, OSError) as e:
+        for p in (out, args.preview):                 # all or nothing
+            if p is not None and p.exists():
+                p.unlink()
         _error(" ".join(str(e).split()) if str(out) in str(e) else f"{out}: {e}")
         return EXIT_FAILED
     r = result.report

@@ -32,6 +32,8 @@ ROOT = Path(__file__).resolve().parents[1]
 #: One torch thread: two threads on two cores crawl whenever anything else runs there.
 FAST = ["--epochs", "40", "--restarts", "1", "--max-fit-points", "1000", "--patience", "100",
         "--strict", "--threads", "1"]
+#: Slower files for the tests that must catch a batch mid-way.
+STEADY = [a if a != "40" else "150" for a in FAST]
 FAST_CFG = CompletionConfig(epochs=40, restarts=1, max_fit_points=1000, patience=100,
                             strict=True, threads=1)
 
@@ -397,7 +399,7 @@ def test_a_running_batch_keeps_its_summary_current(tmp_path, monkeypatch):
 def test_killed_batch_leaves_complete_outputs_and_resume_finishes(tmp_path):
     good, bad = make_tree(tmp_path / "in", 18)
     out = tmp_path / "out"
-    args = ["batch", "in", "--out", "out", "--jobs", "2", "--progress", "log", *FAST]
+    args = ["batch", "in", "--out", "out", "--jobs", "2", "--progress", "log", *STEADY]
     proc = cli(*args, cwd=tmp_path)
     wait_for_reports(out, 3, proc)
     os.killpg(proc.pid, signal.SIGKILL)                  # the batch and its workers, at once
@@ -446,7 +448,7 @@ def _workers_of(pid: int) -> list[int]:
 def test_a_killed_worker_costs_no_file(tmp_path):
     make_tree(tmp_path / "in", 9)
     out = tmp_path / "out"
-    proc = cli("batch", "in", "--out", "out", "--jobs", "2", "--progress", "log", *FAST,
+    proc = cli("batch", "in", "--out", "out", "--jobs", "2", "--progress", "log", *STEADY,
                cwd=tmp_path)
     wait_for_reports(out, 2, proc)
     workers = _workers_of(proc.pid)
@@ -466,9 +468,9 @@ def test_a_killed_worker_costs_no_file(tmp_path):
 def test_ctrl_c_stops_cleanly(tmp_path):
     make_tree(tmp_path / "in", 12, corrupt=False)
     out = tmp_path / "out"
-    proc = cli("batch", "in", "--out", "out", "--jobs", "2", "--progress", "log", *FAST,
+    proc = cli("batch", "in", "--out", "out", "--jobs", "2", "--progress", "log", *STEADY,
                cwd=tmp_path)
-    wait_for_reports(out, 2, proc)
+    wait_for_reports(out, 1, proc)
     os.killpg(proc.pid, signal.SIGINT)                   # what Ctrl-C sends
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
