@@ -28,7 +28,6 @@ import os
 import re
 import signal
 import sys
-import tempfile
 import time
 import warnings
 from collections import deque
@@ -38,6 +37,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
+from .atomic import atomic_path
 from .config import CompletionConfig
 from .errors import CompletionError
 from .io import INPUT_SUFFIXES, OUTPUT_SUFFIXES
@@ -267,7 +267,6 @@ def _run_job(job: Job, options: JobOptions) -> Outcome:
         if job.preview:
             from .preview import save_preview
             save_preview(result, job.preview, title=job.rel)
-        public_mode(job.output, job.preview)
         write_s = time.perf_counter() - t
         report = dict(result.report)
         report["seconds"] = {**report.get("seconds", {}), "read": read_s, "write": write_s,
@@ -369,27 +368,6 @@ def _remove_stale_temps(path: Path) -> None:
             _unlink(str(path.parent / n))
 
 
-def _umask() -> int:
-    try:
-        with open("/proc/self/status") as f:          # Linux: read it without changing it
-            for line in f:
-                if line.startswith("Umask:"):
-                    return int(line.split()[1], 8)
-    except (OSError, ValueError):
-        pass
-    old = os.umask(0o022)
-    os.umask(old)
-    return old
-
-
-def public_mode(*paths: str | os.PathLike | None) -> None:
-    """Give files the mode a plain ``open`` would (``mkstemp`` makes them 0600)."""
-    mode = 0o666 & ~_umask()
-    for p in paths:
-        if p:
-            os.chmod(p, mode)
-
-
 def _finite(x: Any) -> Any:
     """JSON-safe: non-finite floats become None (strict JSON has no NaN)."""
     if isinstance(x, float):
@@ -407,18 +385,9 @@ def write_json(path: str | os.PathLike, data: Any) -> None:
 
 
 def _atomic_text(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as f:
+    with atomic_path(path) as tmp:
+        with open(tmp, "w", encoding="utf-8", newline="") as f:
             f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        public_mode(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        _unlink(tmp)
-        raise
 
 
 def write_summary(path: str | os.PathLike, outcomes: Iterable[Outcome]) -> Path:

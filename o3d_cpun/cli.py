@@ -244,7 +244,6 @@ def _cmd_complete(args: argparse.Namespace, cfg: CompletionConfig) -> int:
         if args.preview is not None:
             from .preview import save_preview
             save_preview(result, args.preview, title=Path(args.input).name)
-        batch.public_mode(out, args.preview)
         if args.report is not None:
             rep = dict(result.report)
             rep["seconds"] = {**rep.get("seconds", {}), "job": time.perf_counter() - t0}

@@ -58,6 +58,9 @@ class CompletionConfig:
     restarts: int = _f(4, "independent initialisations trained together (fast engine); the best "
                        "on held-out points predicts, their spread feeds the confidence",
                        lo=1, hi=64)
+    combine: str = _f("median", "how restarts predict: 'median' of those whose held-out loss is "
+                      "within 10x the best (robust to one that extrapolates wildly) or 'best'",
+                      choices=("median", "best"))
     max_fit_points: int = _f(1200, "the fast engine fits on at most this many observed points "
                              "(a random subsample)", lo=16, hi=100_000_000)
     validation_fraction: float = _f(0.1, "share of the fitting points held out for early "

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import tempfile
 from pathlib import Path
 from typing import Any, Callable
 
@@ -16,6 +15,7 @@ import numpy as np
 
 from .config import CompletionConfig
 from .core.pipeline import CompletionResult, complete_points
+from .atomic import atomic_path
 from .colors import result_colors
 from .errors import CloudFileError, InputError
 
@@ -137,7 +137,7 @@ def _complete_tensor(cloud: Any, cfg: CompletionConfig, progress) -> CompletionR
 def to_tensor_cloud(result: CompletionResult, config: CompletionConfig | None = None):
     """An ``open3d.t.geometry.PointCloud`` of the result with ``completed`` and ``confidence``."""
     o3d = import_open3d()
-    if _kind(result.cloud) == "tensor" if result.cloud is not None else False:
+    if result.cloud is not None and _kind(result.cloud) == "tensor":
         return result.cloud
     cfg = config if config is not None else CompletionConfig(**{
         k: tuple(v) if isinstance(v, list) else v
@@ -156,24 +156,6 @@ def to_tensor_cloud(result: CompletionResult, config: CompletionConfig | None = 
     return out
 
 
-def _atomic_write(path: Path, write: Callable[[str], bool]) -> None:
-    """Write through a temporary file in the same folder, then rename it into place."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    try:
-        if not write(tmp):
-            raise CloudFileError(f"{path}: Open3D could not write the file")
-        with open(tmp, "rb+") as f:
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def write_completed(path: str | os.PathLike, result: CompletionResult,
                     config: CompletionConfig | None = None) -> Path:
     """Write the augmented cloud to ``path`` (.ply or .pcd), atomically.
@@ -187,7 +169,9 @@ def write_completed(path: str | os.PathLike, result: CompletionResult,
     if path.suffix.lower() not in (".ply", ".pcd"):
         raise CloudFileError(f"{path}: unsupported output type {path.suffix!r}; use .ply or .pcd")
     tcloud = to_tensor_cloud(result, config)
-    _atomic_write(path, lambda tmp: o3d.t.io.write_point_cloud(tmp, tcloud))
+    with atomic_path(path) as tmp:
+        if not o3d.t.io.write_point_cloud(tmp, tcloud):
+            raise CloudFileError(f"{path}: Open3D could not write the file")
     return path
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Any, Callable
 
 import numpy as np
@@ -19,6 +20,8 @@ __all__ = ["RadialRegressor"]
 #: units far outside the data can overflow; a capped value is counted in
 #: ``n_capped_`` and the pipeline gives such points zero confidence.
 R_CAP_FACTOR = 4.0
+#: Restarts whose held-out (rim) loss is within this factor of the best predict together.
+COMBINE_FACTOR = 10.0
 #: Seed offset between divergence retries (a prime, so retries never reuse a seed).
 RETRY_SEED_STEP = 7919
 
@@ -240,11 +243,32 @@ class RadialRegressor:
         with np.errstate(invalid="ignore", over="ignore"):
             return out * self.r_scale_
 
-    def _finish(self, all_r: np.ndarray) -> np.ndarray:
-        """The best restart's radius with finite fallbacks, clipped to [0, R_CAP_FACTOR*r_max]."""
-        order = np.argsort(self.restart_scores_)
-        pred = all_r[order[0]].copy()
-        for j in order[1:]:
+    def selected_restarts_(self) -> np.ndarray:
+        """Indices of the restarts that predict: finite held-out loss within
+        ``COMBINE_FACTOR`` times the best (all of them with ``combine="median"``), or the
+        best alone with ``combine="best"``."""
+        s = self.restart_scores_
+        if self.config.combine == "best":
+            return np.array([self.best_restart_])
+        return np.flatnonzero(np.isfinite(s) & (s <= COMBINE_FACTOR * s.min()))
+
+    def _combine(self, all_r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Prediction and spread (k,) from the restarts' radii (R, k).
+
+        The prediction is the median over the selected restarts, skipping non-finite
+        values; where none is finite, the other restarts in order of their score are
+        tried; then it is clipped to [0, R_CAP_FACTOR * r_max]. The spread is the standard
+        deviation over the selected restarts (0 with one), inf where a value was capped
+        or non-finite.
+        """
+        sel = self.selected_restarts_()
+        sub = all_r[sel]
+        with np.errstate(invalid="ignore", over="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)      # all-NaN columns
+            fin = np.where(np.isfinite(sub), sub, np.nan)
+            pred = np.nanmedian(fin, axis=0)
+            spread = np.nanstd(fin, axis=0) if sel.size > 1 else np.zeros(all_r.shape[1])
+        for j in np.argsort(self.restart_scores_):
             bad = ~np.isfinite(pred)
             if not bad.any():
                 break
@@ -253,32 +277,17 @@ class RadialRegressor:
         cap = R_CAP_FACTOR * self.r_max_
         capped = ~np.isfinite(pred) | (pred > cap)
         self.n_capped_ = int(capped.sum())
-        pred = np.where(np.isnan(pred), cap, pred)
-        return np.clip(pred, 0.0, cap)
+        pred = np.clip(np.where(np.isnan(pred), cap, pred), 0.0, cap)
+        spread = np.where(np.isfinite(spread) & ~capped, spread, np.inf)
+        return pred, spread
 
     def predict(self, theta: Any, phi: Any) -> np.ndarray:
-        """Predicted radius (k,) float64 of the selected restart; always finite and >= 0."""
-        return self._finish(self.predict_restarts(theta, phi))
+        """Predicted radius (k,) float64 (see :meth:`_combine`); always finite and >= 0."""
+        return self._combine(self.predict_restarts(theta, phi))[0]
 
     def predict_with_spread(self, theta: Any, phi: Any) -> tuple[np.ndarray, np.ndarray]:
-        """Prediction and the spread across good restarts, both (k,) float64.
-
-        The spread is the standard deviation of the radius over the restarts whose held-out
-        loss is within 3 times the best (0 with a single such restart); a capped or
-        non-finite prediction gets the spread ``inf``.
-        """
-        all_r = self.predict_restarts(theta, phi)
-        pred = self._finish(all_r)
-        s = self.restart_scores_
-        good = np.isfinite(s) & (s <= 3.0 * s.min())
-        sub = all_r[good]
-        with np.errstate(invalid="ignore"):
-            spread = sub.std(axis=0) if sub.shape[0] > 1 else np.zeros(pred.shape)
-        spread = np.where(np.isfinite(spread), spread, np.inf)
-        capped = ~np.isfinite(all_r[self.best_restart_]) | (
-            all_r[self.best_restart_] > R_CAP_FACTOR * self.r_max_)
-        spread[capped] = np.inf
-        return pred, spread
+        """Prediction and the spread across the selected restarts, both (k,) float64."""
+        return self._combine(self.predict_restarts(theta, phi))
 
     def __repr__(self) -> str:
         c = self.config
