@@ -69,6 +69,9 @@ class CompletionConfig:
     validation: str = _f("rim", "how the fast engine holds points out: 'rim' (the points nearest "
                          "the edge of the observed directions, so that restarts are chosen by "
                          "how well they extrapolate) or 'random'", choices=("rim", "random"))
+    checkpoint: str = _f("best", "fast engine: keep each restart's weights at its best held-out "
+                         "loss ('best', with early stopping) or its final weights ('last')",
+                         choices=("best", "last"))
     patience: int = _f(300, "fast engine: stop when the held-out loss has not improved for this "
                        "many epochs", lo=1, hi=1_000_000)
     max_retries: int = _f(3, "retries with a new seed and half the learning rate when training "

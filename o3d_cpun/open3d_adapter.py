@@ -18,18 +18,14 @@ from .core.pipeline import CompletionResult, complete_points
 from .atomic import atomic_path
 from .colors import result_colors
 from .errors import CloudFileError, InputError
+from .optional import require
 
 __all__ = ["complete", "write_completed", "to_tensor_cloud", "show", "import_open3d"]
 
 
 def import_open3d():
     """``import open3d`` with an error that names the extra to install."""
-    try:
-        import open3d as o3d
-    except ImportError as e:  # pragma: no cover - depends on the environment
-        raise ImportError("this needs Open3D: pip install 'o3d-cpun[open3d]' (open3d-cpu on "
-                          f"Linux); the import failed with: {e}") from e
-    return o3d
+    return require("open3d", "open3d", "Open3D", " (open3d-cpu on Linux)")
 
 
 def _kind(cloud: Any) -> str:

@@ -10,6 +10,7 @@ import numpy as np
 
 from .atomic import atomic_path
 from .core.pipeline import CompletionResult
+from .optional import require
 
 __all__ = ["save_preview"]
 
@@ -18,13 +19,9 @@ COMPLETED = (1.0, 0.55, 0.0)
 
 
 def _pyplot():
-    try:
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError as e:  # pragma: no cover
-        raise ImportError("figures need matplotlib: pip install 'o3d-cpun[viz]'") from e
-    return plt
+    matplotlib = require("matplotlib", "viz", "matplotlib")
+    matplotlib.use("Agg")
+    return require("matplotlib.pyplot", "viz", "matplotlib")
 
 
 def save_preview(result: CompletionResult, path: str | os.PathLike, title: str = "",

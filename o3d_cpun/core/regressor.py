@@ -215,7 +215,8 @@ class RadialRegressor:
             else:
                 res = train_fast(cfg.network, params, xt, yt, xv, yv, epochs=cfg.epochs,
                                  lr0=lr, lr_final_fraction=cfg.lr_final_fraction,
-                                 patience=cfg.patience, progress=progress)
+                                 patience=cfg.patience, progress=progress,
+                                 checkpoint=cfg.checkpoint)
             if np.isfinite(res.best_val).any():
                 return res, attempt
             lr *= 0.5

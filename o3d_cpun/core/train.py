@@ -96,8 +96,13 @@ def _adam(params: dict[str, torch.Tensor], lr: float) -> tuple[list[torch.Tensor
 def train_fast(network: str, params: dict[str, torch.Tensor], x: torch.Tensor, y: torch.Tensor,
                x_val: torch.Tensor | None, y_val: torch.Tensor | None, *, epochs: int,
                lr0: float, lr_final_fraction: float, patience: int,
-               eval_every: int = 10, progress=None) -> TrainResult:
-    """Batched Adam over restarts on real tensors, keeping each restart's best weights."""
+               eval_every: int = 10, progress=None, checkpoint: str = "best") -> TrainResult:
+    """Batched Adam over restarts on real tensors.
+
+    ``checkpoint="best"`` keeps each restart's weights at its best held-out loss (and stops
+    when no restart improved for ``patience`` epochs); ``"last"`` trains every epoch and
+    keeps the final weights, the held-out loss at the end ranking the restarts.
+    """
     t0 = time.perf_counter()
     names = list(params)
     leaves, opt = _adam(params, lr0)
@@ -157,9 +162,15 @@ def train_fast(network: str, params: dict[str, torch.Tensor], x: torch.Tensor, y
             if progress is not None:
                 progress(epoch + 1, epochs, float(np.min(best_val)))
             alive = ~diverged & np.isfinite(best_val)
-            if not alive.any() or (has_val and np.all(epoch - last_improve[alive] >= patience)):
+            if not alive.any() or (checkpoint == "best" and has_val
+                                   and np.all(epoch - last_improve[alive] >= patience)):
                 break
     n = epoch + 1
+    if checkpoint == "last":
+        # every restart keeps its final weights; the held-out loss only ranks them
+        with torch.no_grad():
+            best = {k: t.detach().clone() for k, t in zip(names, leaves)}
+        best_val = np.where(diverged, np.inf, val_curve[-1]) if val_curve else best_val
     return TrainResult(params=best, train_curve=curve[:n], val_curve=np.array(val_curve),
                        val_epochs=np.array(val_epochs, dtype=np.int64), best_val=best_val,
                        diverged=diverged, seconds=time.perf_counter() - t0, epochs_run=n)
