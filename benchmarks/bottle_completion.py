@@ -6,6 +6,7 @@ Prints detection (share of the removed area found, share of the observed area fl
 accuracy and coverage relative to the bounding-box diagonal, and the bit-identity check.
 
     python benchmarks/bottle_completion.py [--box 0] [--epochs N] [--json out.json]
+        [--set combine=best max_fit_points=2000]
 """
 
 from __future__ import annotations
@@ -50,8 +51,13 @@ def main() -> None:
     ap.add_argument("--network", default=None)
     ap.add_argument("--figure", default=None)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
+                    help="other CompletionConfig fields, e.g. combine=best max_fit_points=2000")
     args = ap.parse_args()
     kw = {k: v for k, v in (("epochs", args.epochs), ("network", args.network)) if v}
+    for item in args.set:
+        k, v = item.split("=", 1)
+        kw[k] = int(v) if v.lstrip("-").isdigit() else v
     out = run(args.box, args.seed, args.figure, **kw)
     print(json.dumps(out, indent=1))
     ok = (out["found"] >= 0.9 and out["false_flag"] < 0.05 and out["accuracy_rel"] <= 0.01

@@ -1,0 +1,73 @@
+"""Fig. 4 of the paper: predicted against ground-truth r for 200 random points
+(interpolation and extrapolation mixed), one panel per shape and network, the identity
+line in black. Protocol as benchmarks/table1.py (one seed).
+
+    python benchmarks/figures.py [--seed 0] [--split azimuth] [--out docs/fig4_azimuth.png]
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from o3d_cpun import CompletionConfig, RadialRegressor
+from o3d_cpun.atomic import atomic_path
+from o3d_cpun.optional import require
+
+try:
+    from benchmarks.protocol import NN_LR, PAPER, split_case
+except ImportError:
+    from protocol import NN_LR, PAPER, split_case
+
+NETWORKS = ("cpun", "nn", "nn-l")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--split", choices=("azimuth", "polar"), default="azimuth")
+    ap.add_argument("--epochs", type=int, default=2500)
+    ap.add_argument("--out", default="docs/fig4_azimuth.png")
+    args = ap.parse_args()
+    mpl = require("matplotlib", "viz", "matplotlib")
+    mpl.use("Agg")
+    plt = require("matplotlib.pyplot", "viz", "matplotlib")
+    shapes = list(PAPER)
+    fig, axes = plt.subplots(len(shapes), len(NETWORKS), figsize=(9, 12), dpi=100)
+    rng = np.random.default_rng(args.seed)
+    for i, shape in enumerate(shapes):
+        train, extrap = split_case(shape, args.seed, args.split)
+        it = rng.choice(train["r"].shape[0], 100, replace=False)
+        ie = rng.choice(extrap["r"].shape[0], 100, replace=False)
+        for j, net in enumerate(NETWORKS):
+            lr = 0.01 if net == "cpun" else NN_LR[shape]
+            m = RadialRegressor(CompletionConfig(network=net, lr=lr, epochs=args.epochs,
+                                                 seed=args.seed))
+            m.fit(train["theta"], train["phi"], train["r"])
+            ax = axes[i, j]
+            for idx, d, col, lab in ((it, train, "tab:blue", "interpolation"),
+                                     (ie, extrap, "tab:orange", "extrapolation")):
+                ax.scatter(d["r"][idx], m.predict(d["theta"][idx], d["phi"][idx]), s=5,
+                           c=col, label=lab)
+            lo = min(train["r"].min(), extrap["r"].min())
+            hi = max(train["r"].max(), extrap["r"].max())
+            ax.plot([lo, hi], [lo, hi], "k-", lw=1)
+            ax.set_xlim(lo, hi)
+            ax.set_ylim(lo - 0.2 * (hi - lo), hi + 0.2 * (hi - lo))
+            ax.set_title(f"{shape}, {net.upper()}", fontsize=9)
+            if i == len(shapes) - 1:
+                ax.set_xlabel("ground-truth r")
+            if j == 0:
+                ax.set_ylabel("predicted r")
+            print(f"{shape} {net} done", flush=True)
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle(f"Predicted vs ground-truth r, {args.split} split, seed {args.seed}")
+    fig.tight_layout()
+    with atomic_path(args.out) as tmp:
+        fig.savefig(tmp, format="png")
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
