@@ -172,3 +172,19 @@ def test_offset_and_scale_do_not_change_the_completion(scale, offset, dtype):
     back = (res.completed_points.astype(np.float64) - offset) / scale
     tol = 1e-3 if dtype is np.float64 else 5e-3
     assert np.abs(back - ref.completed_points).max() < tol
+
+
+def test_large_input_fits_a_subsample_and_predicts_in_chunks():
+    """Memory stays bounded: fitting uses at most max_fit_points, prediction goes through
+    chunks of prediction_chunk points with the same result (benchmarks/scale.py measures
+    the peak memory at 1M points)."""
+    p, _ = shapes.ellipsoid(100_000, seed=6)
+    obs = p[~shapes.cut_cap(p, [1, 0, 0.3], np.radians(30))]
+    cfg = CFG.replace(epochs=15)
+    big = complete_points(obs, cfg)
+    small = complete_points(obs, cfg.replace(prediction_chunk=997))
+    assert big.report["fit"]["fit_points"] == cfg.max_fit_points
+    assert big.n_completed > 1000
+    # float32 matrix products round differently with the batch size: equal to 1e-6
+    assert big.points.shape == small.points.shape
+    assert np.allclose(big.points, small.points, rtol=0, atol=1e-6)
