@@ -56,7 +56,6 @@ def test_hole_at_a_pole_is_one_region():
 
 
 def test_small_noise_regions_are_dropped():
-    rng = np.random.default_rng(0)
     p, _ = shapes.sphere(20000, seed=5)
     th, ph = _dirs(p)
     grid = make_grid(len(th))
@@ -65,4 +64,3 @@ def test_small_noise_regions_are_dropped():
     keep = ~((i == 10) & (j == 20))
     assert detect_missing(th[keep], ph[keep], grid, 0.35, 2).regions == []
     assert len(detect_missing(th[keep], ph[keep], grid, 0.35, 1).regions) == 1
-    _ = rng
