@@ -72,6 +72,9 @@ class CompletionConfig:
     checkpoint: str = _f("best", "fast engine: keep each restart's weights at its best held-out "
                          "loss ('best', with early stopping) or its final weights ('last')",
                          choices=("best", "last"))
+    checkpoint_after: float = _f(0.0, "fast engine: percentage of the epochs before which no "
+                                 "checkpoint counts (and no early stop happens)", lo=0.0,
+                                 hi=100.0, kind="percent")
     patience: int = _f(300, "fast engine: stop when the held-out loss has not improved for this "
                        "many epochs", lo=1, hi=1_000_000)
     max_retries: int = _f(3, "retries with a new seed and half the learning rate when training "

@@ -114,3 +114,11 @@ def test_top_level_exports():
     assert issubclass(ConfigError, ValueError)
     for name in o3d_cpun.__all__:
         assert hasattr(o3d_cpun, name)
+
+
+def test_checkpoint_after_delays_checkpoints_and_early_stopping():
+    th, ph, r = _data()
+    m = RadialRegressor(epochs=200, restarts=2, patience=10, checkpoint_after=50.0).fit(th, ph, r)
+    assert m.epochs_run_ >= 100
+    last = RadialRegressor(epochs=60, restarts=2, checkpoint="last").fit(th, ph, r)
+    assert last.epochs_run_ == 60

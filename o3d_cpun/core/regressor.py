@@ -216,7 +216,8 @@ class RadialRegressor:
                 res = train_fast(cfg.network, params, xt, yt, xv, yv, epochs=cfg.epochs,
                                  lr0=lr, lr_final_fraction=cfg.lr_final_fraction,
                                  patience=cfg.patience, progress=progress,
-                                 checkpoint=cfg.checkpoint)
+                                 checkpoint=cfg.checkpoint,
+                                 checkpoint_after=cfg.checkpoint_after / 100.0)
             if np.isfinite(res.best_val).any():
                 return res, attempt
             lr *= 0.5

@@ -96,7 +96,8 @@ def _adam(params: dict[str, torch.Tensor], lr: float) -> tuple[list[torch.Tensor
 def train_fast(network: str, params: dict[str, torch.Tensor], x: torch.Tensor, y: torch.Tensor,
                x_val: torch.Tensor | None, y_val: torch.Tensor | None, *, epochs: int,
                lr0: float, lr_final_fraction: float, patience: int,
-               eval_every: int = 10, progress=None, checkpoint: str = "best") -> TrainResult:
+               eval_every: int = 10, progress=None, checkpoint: str = "best",
+               checkpoint_after: float = 0.0) -> TrainResult:
     """Batched Adam over restarts on real tensors.
 
     ``checkpoint="best"`` keeps each restart's weights at its best held-out loss (and stops
@@ -151,7 +152,13 @@ def train_fast(network: str, params: dict[str, torch.Tensor], x: torch.Tensor, y
             v = np.where(np.isfinite(v) & ~diverged, v, np.inf)
             val_curve.append(v)
             val_epochs.append(epoch)
-            better = v < best_val
+            # before `checkpoint_after` of the schedule no checkpoint counts: an early,
+            # nearly flat model can score best on a held-out rim band
+            if epoch + 1 >= checkpoint_after * epochs:
+                better = v < best_val
+            else:
+                better = np.zeros(R, dtype=bool)
+                last_improve[:] = epoch
             if better.any():
                 idx = torch.as_tensor(np.flatnonzero(better))
                 with torch.no_grad():
@@ -161,9 +168,13 @@ def train_fast(network: str, params: dict[str, torch.Tensor], x: torch.Tensor, y
                 last_improve[better] = epoch
             if progress is not None:
                 progress(epoch + 1, epochs, float(np.min(best_val)))
-            alive = ~diverged & np.isfinite(best_val)
-            if not alive.any() or (checkpoint == "best" and has_val
-                                   and np.all(epoch - last_improve[alive] >= patience)):
+            counting = epoch + 1 >= checkpoint_after * epochs
+            if counting:
+                alive = ~diverged & np.isfinite(best_val)
+                if not alive.any() or (checkpoint == "best" and has_val
+                                       and np.all(epoch - last_improve[alive] >= patience)):
+                    break
+            elif diverged.all():
                 break
     n = epoch + 1
     if checkpoint == "last":
