@@ -15,7 +15,6 @@ import argparse
 import json
 import time
 
-import numpy as np
 
 import o3d_cpun
 from o3d_cpun.core.metrics import completion_metrics, detection_metrics
