@@ -22,6 +22,7 @@ import numpy as np
 from o3d_cpun.config import CompletionConfig
 from o3d_cpun.core.pipeline import CompletionResult, complete_points
 from o3d_cpun.colors import result_colors  # the adapter's colouring, shared on purpose
+from o3d_cpun.optional import require
 
 from .errors import MeshSetError
 from .parameters import SurfaceOptions, resolve_parameters
@@ -44,12 +45,7 @@ _MESH_SUFFIXES = {".ply", ".obj", ".stl", ".off", ".xyz", ".pts", ".ptx", ".asc"
 
 def import_pymeshlab():
     """``import pymeshlab`` with an error that names the extra to install."""
-    try:
-        import pymeshlab
-    except ImportError as e:  # pragma: no cover - depends on the environment
-        raise ImportError("this needs PyMeshLab: pip install 'o3d-cpun[meshlab]'; the import "
-                          f"failed with: {e}") from e
-    return pymeshlab
+    return require("pymeshlab", "meshlab", "PyMeshLab")
 
 
 @dataclass(frozen=True)
