@@ -31,20 +31,23 @@ def test_empty_cloud_and_too_few_points_name_the_count():
         complete_points(p, CFG)
 
 
-def test_nan_and_inf_raise_with_the_count_by_default():
+def _with_invalid():
+    """A holed sphere and a copy with NaN in rows 5 and 17 and an inf in row 40."""
     p, _ = _holed()
     bad = p.copy()
     bad[[5, 17]] = np.nan
     bad[40, 1] = np.inf
+    return p, bad
+
+
+def test_nan_and_inf_raise_with_the_count_by_default():
+    _, bad = _with_invalid()
     with pytest.raises(InvalidPointsError, match="3 of .* NaN or infinite .*row 5"):
         complete_points(bad, CFG)
 
 
 def test_nan_and_inf_dropped_on_request_keep_order_and_mapping():
-    p, _ = _holed()
-    bad = p.copy()
-    bad[[5, 17]] = np.nan
-    bad[40, 1] = np.inf
+    p, bad = _with_invalid()
     res = complete_points(bad, CFG.replace(on_invalid="drop"))
     keep = np.setdiff1d(np.arange(p.shape[0]), [5, 17, 40])
     n = keep.size
