@@ -37,7 +37,7 @@ def main() -> None:
     print(f"input: {len(pcd.points)} observed points, {removed.sum()} removed (ground truth)")
 
     from tqdm import tqdm
-    bar = tqdm(total=args.epochs, desc="fitting", unit="epoch", leave=False)
+    bar = tqdm(total=args.epochs, desc="fitting", unit="epoch", leave=False, disable=None)
 
     def progress(epoch, epochs, loss):
         bar.n = epoch
