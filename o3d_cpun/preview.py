@@ -29,7 +29,9 @@ def save_preview(result: CompletionResult, path: str | os.PathLike, title: str =
                  max_points: int = 30000, truth: np.ndarray | None = None) -> Path:
     """Write a PNG with one 3-D scatter per view (elevation, azimuth), atomically.
 
-    ``truth`` (k, 3), when given, is drawn in grey (the removed ground truth).
+    ``truth`` (k, 3), when given, is drawn faint grey (the removed ground truth). Layers
+    are drawn in order, observed, truth, completed, so completed points are never hidden
+    behind observed ones: a review figure, not a depth-correct rendering.
     """
     plt = _pyplot()
     pts = np.asarray(result.points, dtype=np.float64)
@@ -47,11 +49,14 @@ def save_preview(result: CompletionResult, path: str | os.PathLike, title: str =
     mid, half = (lo + hi) / 2, (hi - lo).max() / 2
     for k, (elev, azim) in enumerate(views):
         ax = fig.add_subplot(1, len(views), k + 1, projection="3d")
+        ax.computed_zorder = False      # draw in call order: completed points on top
         ax.scatter(*obs.T, s=0.4, c=[OBSERVED], label=f"observed ({(~mask).sum()})",
                    depthshade=False)
         if truth is not None and len(truth):
-            ax.scatter(*sub(np.asarray(truth)).T, s=0.4, c=[(0.6, 0.6, 0.6)],
-                       label="removed (truth)", depthshade=False)
+            # faint and sparse, so the completed points stay visible through it
+            ax.scatter(*sub(np.asarray(truth))[: max_points // 6].T, s=0.3,
+                       c=[(0.55, 0.55, 0.55)], alpha=0.25, label="removed (truth)",
+                       depthshade=False)
         if new.shape[0]:
             ax.scatter(*new.T, s=0.8, c=[COMPLETED], label=f"completed ({mask.sum()})",
                        depthshade=False)
