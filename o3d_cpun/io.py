@@ -332,12 +332,9 @@ def _check_pcd(path: Path) -> int:
             raise _err(path, f"the header declares {points} points but the file has "
                              f"{len(lines)} data line(s)")
         want = sum(count)
-        for k, line in enumerate(lines):
-            tok = line.split()
-            if len(tok) != want:
-                raise _err(path, f"point {k} has {len(tok)} value(s), the header declares "
-                                 f"{want}: a cut or corrupt file")
-            _floats(path, tok, f"point {k}")
+        _check_rows(path, lines, want, lambda k: f"point {k}",
+                    lambda k, n, line: f"point {k} has {n} value(s), the header declares "
+                                       f"{want}: a cut or corrupt file")
         return points
     else:
         raise _err(path, f"unknown PCD DATA type {kind!r} (expected ascii, binary or "
@@ -353,6 +350,16 @@ def _check_pcd(path: Path) -> int:
             raise _err(path, f"the header declares {points} points ({need} bytes with the "
                              f"header) but the file has {total} bytes")
     return points
+
+
+def _check_rows(path: Path, lines: list, width: int, name, mismatch) -> None:
+    """Every line has ``width`` numbers; ``name(k)`` labels row k in errors and
+    ``mismatch(k, n, line)`` words a row with n values."""
+    for k, line in enumerate(lines):
+        tok = line.split()
+        if len(tok) != width:
+            raise _err(path, mismatch(k, len(tok), line))
+        _floats(path, tok, name(k))
 
 
 # --- text formats: .xyz .xyzn .xyzrgb .pts -------------------------------------------------
@@ -376,12 +383,10 @@ def _check_text(path: Path) -> int:
     if width < want or (suffix == ".pts" and width not in (3, 4, 6, 7)):
         raise _err(path, f"the first point has {width} value(s); a {suffix} file has "
                          + ("3, 4, 6 or 7" if suffix == ".pts" else f"{want} or more"))
-    for k, line in enumerate(lines):
-        tok = line.split()
-        if len(tok) != width:
-            raise _err(path, f"line {k + 1 + (declared is not None)} has {len(tok)} value(s), "
-                             f"the first has {width}: a cut or corrupt file ({line[:60]!r})")
-        _floats(path, tok, f"line {k + 1 + (declared is not None)}")
+    first = 1 + (declared is not None)
+    _check_rows(path, lines, width, lambda k: f"line {k + first}",
+                lambda k, n, line: f"line {k + first} has {n} value(s), the first has "
+                                   f"{width}: a cut or corrupt file ({line[:60]!r})")
     if declared is not None and declared != len(lines):
         raise _err(path, f"the first line declares {declared} points but the file has "
                          f"{len(lines)}")

@@ -183,7 +183,6 @@ class RadialRegressor:
         finally:
             if cfg.threads:
                 torch.set_num_threads(threads_before)
-        self._result = res
         self.dtype_ = dtype
         self.params_ = res.params
         self.restart_scores_ = res.best_val

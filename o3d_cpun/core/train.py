@@ -16,7 +16,7 @@ Two engines:
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -58,7 +58,6 @@ class TrainResult:
     diverged: np.ndarray
     seconds: float
     epochs_run: int = 0
-    extra: dict = field(default_factory=dict)
 
 
 def linear_lr(epoch: int, epochs: int, lr0: float, final_fraction: float) -> float:
