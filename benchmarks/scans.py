@@ -12,11 +12,11 @@ SCANS = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "scans"
 FILES = {"bottle": "ycb_mustard_bottle.ply", "bunny": "stanford_bunny.ply"}
 
 #: Boxes as fractions of the bounding box (lo, hi): removed parts of 5 % to 25 % of the
-#: surface. The first is the acceptance case of the completion issue (bottle: 12 %).
+#: surface. The first is the acceptance case of the completion issue (bottle: 14 %).
 BOXES = {
     "bottle": [((0.55, 0.0, 0.45), (1.0, 1.0, 0.75)), ((0.0, 0.0, 0.8), (1.0, 1.0, 1.0)),
                ((0.0, 0.6, 0.2), (0.6, 1.0, 0.5)), ((0.5, 0.0, 0.4), (1.0, 1.0, 0.8))],
-    "bunny": [((0.6, 0.0, 0.3), (1.0, 1.0, 1.0)), ((0.0, 0.0, 0.75), (0.5, 1.0, 1.0)),
+    "bunny": [((0.64, 0.0, 0.3), (1.0, 1.0, 1.0)), ((0.0, 0.0, 0.75), (0.5, 1.0, 1.0)),
               ((0.3, 0.7, 0.0), (0.8, 1.0, 0.6))],
 }
 

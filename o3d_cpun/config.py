@@ -16,10 +16,12 @@ from .errors import ConfigError
 
 __all__ = ["CompletionConfig", "NETWORKS", "ENGINES", "PAPER_LAYERS", "config_fields"]
 
-NETWORKS = ("cpun", "nn", "nn-l")
+NETWORKS = ("cpun", "nn", "nn-l", "sh", "auto")
 ENGINES = ("fast", "reference")
 #: Hidden layer sizes of section 2.4: (first layer, second layer).
-PAPER_LAYERS = {"cpun": (10, 120), "nn": (10, 120), "nn-l": (20, 240)}
+PAPER_LAYERS = {"cpun": (10, 120), "nn": (10, 120), "nn-l": (20, 240),
+                "sh": (0, 0),   # spherical harmonics: no hidden layers
+                "auto": (10, 120)}  # auto: each candidate uses its own (core/select.py)
 
 
 def _f(default: Any, doc: str, *, lo: float | None = None, hi: float | None = None,
@@ -40,11 +42,15 @@ class CompletionConfig:
     """
 
     # --- the model (paper section 2.4) ---
-    network: str = _f("cpun", "radial model: complex product-unit network or a ReLU baseline",
+    network: str = _f("cpun", "radial model: complex product-unit network ('cpun'), a ReLU "
+                      "baseline ('nn', 'nn-l'), spherical-harmonics least squares ('sh'), or "
+                      "'auto': the one that best predicts a pseudo-hole of observed points",
                       choices=NETWORKS)
     layers: tuple[int, int] | None = _f(
         None, "hidden layer sizes (first, second); None = the paper's for the network",
         kind="layers")
+    sh_max_degree: int = _f(16, "network='sh': the highest degree tried; the degree is chosen "
+                            "on the held-out points", lo=0, hi=60)
     engine: str = _f("fast", "training engine: 'fast' (real arithmetic, subsampled, restarts, "
                      "early stopping) or 'reference' (the paper's full-batch complex training)",
                      choices=ENGINES)
@@ -94,6 +100,10 @@ class CompletionConfig:
     min_region_cells: int = _f(2, "connected missing regions smaller than this many cells are "
                                "ignored (noise)", lo=1, hi=1_000_000)
 
+    pose: str = _f("none", "orientation before the spherical transform: 'none' (the paper's: "
+                   "the input's axes) or 'auto' (principal axes, turned so that the missing "
+                   "part keeps away from the poles and the phi = +-pi seam; undone on output)",
+                   choices=("none", "auto"))
     recenter_rounds: int = _f(0, "re-centre on the completed cloud and complete again, at most "
                               "this many times (0 = the paper's mean centre)", lo=0, hi=10)
     recenter_tolerance: float = _f(0.5, "stop re-centring when the centre moves less than this "

@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .pipeline import CompletionResult
-from .spherical import to_spherical
+from .pipeline import CompletionResult, frame_angles
 
 __all__ = ["completion_metrics", "detection_metrics"]
 
@@ -42,12 +41,11 @@ def detection_metrics(result: CompletionResult, observed: np.ndarray,
     share of the observed points that lie in one (``false_flag``), both by area since the
     points are uniform by area."""
     det = result.detection
-    centre = np.asarray(result.report["centre"])
 
     def in_missing(p: np.ndarray) -> np.ndarray:
         if p.shape[0] == 0 or det is None:
             return np.zeros(p.shape[0], dtype=bool)
-        s = to_spherical(np.asarray(p, dtype=np.float64), centre=centre)
+        s = frame_angles(result, p)
         i, j = det.grid.cell_of(s.theta, s.phi)
         return det.missing[i, j]
 

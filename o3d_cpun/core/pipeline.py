@@ -3,6 +3,7 @@ new points, augmented cloud out (paper sections 2.3-2.5 and 3.2)."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import platform
 import time
@@ -14,14 +15,17 @@ import numpy as np
 
 from ..config import CompletionConfig
 from ..errors import CompletionError, NotStarShapedError
+from . import pose as pose_mod
 from .detect import Detection, detect_missing, make_grid
 from .generate import generate_directions, surface_frame
 from .regressor import RadialRegressor
+from .select import select_network
 from .spherical import to_spherical, unit_directions
 from .star import non_star_share
 from .validate import check_points
 
-__all__ = ["CompletionResult", "complete_points", "NotStarShapedWarning", "confidence_of"]
+__all__ = ["CompletionResult", "complete_points", "NotStarShapedWarning", "confidence_of",
+           "frame_angles"]
 
 #: Angular distance (radians) from the nearest observed direction at which the distance
 #: part of the confidence falls to 1/e.
@@ -48,7 +52,9 @@ class CompletionResult:
     normals : (n + m, 3) float64 or None; the input's normals then the fitted surface's.
     source_index : (n,) int64, the input row of each original point (differs from
         ``arange`` only when invalid points were dropped).
-    missing_regions : list of MissingRegion
+    missing_regions : list of MissingRegion; ``direction`` in the input's axes, the angle
+        ranges in the frame the completion worked in (``rotation``, identity unless
+        ``pose="auto"``).
     model : RadialRegressor (None when nothing was missing and no fit was needed)
     report : dict, JSON-serialisable: counts, regions, losses, seconds per stage, seed, versions.
     cloud : the augmented cloud in the caller's type (set by the adapters; the array
@@ -66,6 +72,12 @@ class CompletionResult:
     report: dict
     cloud: Any = None
     detection: Detection | None = field(default=None, repr=False)
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """(3, 3) float64: the pose rotation the completion worked in (identity with
+        ``pose="none"``); see :func:`frame_angles`."""
+        return np.asarray(self.report.get("pose", {}).get("rotation", np.eye(3)), dtype=np.float64)
 
     @property
     def n_completed(self) -> int:
@@ -87,6 +99,43 @@ def confidence_of(nearest_angle: np.ndarray, spread: np.ndarray, r: np.ndarray) 
         rel = np.where(r > 0, spread / np.maximum(r, 1e-300), np.inf)
     c = np.exp(-nearest_angle / CONF_ANGLE) * np.exp(-rel / CONF_SPREAD)
     return np.clip(np.nan_to_num(c, nan=0.0, posinf=0.0, neginf=0.0), 0.0, 1.0)
+
+
+def frame_angles(result: CompletionResult, points: np.ndarray):
+    """Spherical coordinates of ``points`` (k, 3) in the frame the completion detected
+    and fitted in (its centre, unit scale and pose rotation): the frame of
+    ``result.detection`` and of the regions' angles."""
+    q = (np.asarray(points, dtype=np.float64) - np.asarray(result.report["centre"])) \
+        / result.report["scale"]
+    return to_spherical(q @ result.rotation.T, centre=np.zeros(3))
+
+
+def _auto_pose(q: np.ndarray, cfg: CompletionConfig) -> tuple[np.ndarray, dict]:
+    """``pose="auto"`` (see :mod:`.pose`): rotation (3, 3) for the unit-frame points ``q``
+    and what decided it."""
+    # a quick spherical-harmonics fill, so the principal axes are those of the whole object
+    quick = cfg.replace(network="sh", sh_max_degree=min(cfg.sh_max_degree, 8),
+                        recenter_rounds=0)
+    fill = _one_pass(q, np.zeros(3), quick, None, check_star=False).new_q
+    axes, variances = pose_mod.principal_frame(np.concatenate([q, fill]))
+    qa = q @ axes.T
+    grid = make_grid(qa.shape[0], cfg.grid_theta, cfg.points_per_cell)
+
+    def detect(frame: np.ndarray) -> np.ndarray:
+        """Missing directions (principal frame) found with the points turned by ``frame``."""
+        sph = to_spherical(qa @ frame.T, centre=np.zeros(3))
+        det = detect_missing(sph.theta, sph.phi, grid, cfg.density_threshold / 100.0,
+                             cfg.min_region_cells)
+        return pose_mod.missing_directions(det)
+
+    # polar cells are long slivers that a small polar hole only partly empties: look with
+    # each principal axis on z in turn and keep what each look finds away from its poles
+    dirs = pose_mod.probe_directions(detect)
+    k, clear = pose_mod.choose_orientation(dirs)
+    rot = pose_mod.orientations()[k] @ axes
+    return rot, {"principal_variances": variances.tolist(), "fill_points": int(fill.shape[0]),
+                 "missing_directions": int(dirs.shape[0]), "orientation": k,
+                 "clearance_deg": float(clear[k]), "clearance_identity_deg": float(clear[0])}
 
 
 def _versions() -> dict:
@@ -135,16 +184,24 @@ def complete_points(points: Any, config: CompletionConfig | None = None,
     q = (p64 - centre) / scale
     seconds["prepare"] = time.perf_counter() - t_start
 
+    # with pose="auto", detect and fit in a canonical frame: q_f = q @ rot.T
+    rot, pose_info = np.eye(3), {}
+    if cfg.pose == "auto":
+        t = time.perf_counter()
+        rot, pose_info = _auto_pose(q, cfg)
+        seconds["pose"] = time.perf_counter() - t
+    q_f = q @ rot.T if cfg.pose == "auto" else q
+
     # one pass about the mean; with recenter_rounds, again about the completed cloud's
     # centre, which the missing part no longer pulls toward the observed side
     c_q = np.zeros(3)
     passes = []
     for rnd in range(cfg.recenter_rounds + 1):
-        ps = _one_pass(q, c_q, cfg, progress, check_star=(rnd == 0))
+        ps = _one_pass(q_f, c_q, cfg, progress, check_star=(rnd == 0))
         passes.append(ps)
         if rnd == cfg.recenter_rounds or not ps.new_q.shape[0]:
             break
-        new_c = np.concatenate([q, ps.new_q]).mean(axis=0)
+        new_c = np.concatenate([q_f, ps.new_q]).mean(axis=0)
         moved = float(np.linalg.norm(new_c - c_q))
         ps.report_extra["centre_moved"] = moved * scale
         if moved < cfg.recenter_tolerance / 100.0:
@@ -155,10 +212,12 @@ def complete_points(points: Any, config: CompletionConfig | None = None,
         seconds[key] = sum(p_.seconds.get(key, 0.0) for p_ in passes)
     sph, det, model, gen = ps.sph, ps.det, ps.model, ps.gen
     star, grid, fit_report = passes[0].star, ps.det.grid, ps.fit_report
-    new_q, new_n, conf_new = ps.new_q, ps.new_n, ps.conf_new
+    # back from the pose frame (rot is orthonormal: its inverse is its transpose)
+    new_q, new_n, conf_new = ps.new_q @ rot, ps.new_n @ rot, ps.conf_new
     if fit_report:
         fit_report["train_mse"] = fit_report["train_mse"] * scale ** 2
-    sph_centre = centre + c_q * scale
+    sph_centre = centre + (c_q @ rot) * scale
+    regions = [dataclasses.replace(r, direction=r.direction @ rot) for r in det.regions]
 
     # back to the input frame; originals are the input rows themselves (bit-identical)
     t = time.perf_counter()
@@ -195,7 +254,8 @@ def complete_points(points: Any, config: CompletionConfig | None = None,
         "grid": list(grid.shape),
         "cells_missing": det.n_missing_cells,
         "cells_total": int(grid.n_theta * grid.n_phi),
-        "regions": [r.to_dict() for r in det.regions],
+        "regions": [r.to_dict() for r in regions],
+        "pose": {"mode": cfg.pose, "rotation": rot.tolist(), **pose_info},
         "region_density": {str(k): v / scale ** 2 for k, v in (gen.density.items() if gen else [])},
         "max_extrapolation_deg": math.degrees(max_angle),
         "fit": fit_report,
@@ -206,7 +266,7 @@ def complete_points(points: Any, config: CompletionConfig | None = None,
     }
     res = CompletionResult(points=all_pts, completed_mask=mask, confidence=conf,
                            normals=out_normals, source_index=chk.source_index,
-                           missing_regions=list(det.regions), model=model, report=report,
+                           missing_regions=regions, model=model, report=report,
                            cloud=all_pts, detection=det)
     if cfg.strict:
         check_result(res, pts_in)
@@ -234,9 +294,7 @@ def check_result(res: CompletionResult, originals: np.ndarray) -> None:
         problems.append("original points are not bit-identical")
     det = res.detection
     if det is not None and res.n_completed:
-        c = res.completed_points.astype(np.float64)
-        q = (c - np.asarray(res.report["centre"])) / res.report["scale"]
-        s = to_spherical(q, centre=np.zeros(3))
+        s = frame_angles(res, res.completed_points)
         i, j = det.grid.cell_of(s.theta, s.phi)
         # float round trip can move a point across a cell edge: allow the 1-cell border
         from scipy import ndimage
@@ -292,7 +350,11 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
     fit_report: dict[str, Any] = {}
     if det.regions:
         t = time.perf_counter()
-        model = RadialRegressor(cfg).fit(sph.theta, sph.phi, sph.r, progress=progress)
+        selection = None
+        if cfg.network == "auto":
+            model, selection = select_network(sph.theta, sph.phi, sph.r, det, cfg, progress)
+        else:
+            model = RadialRegressor(cfg).fit(sph.theta, sph.phi, sph.r, progress=progress)
         seconds["fit"] = time.perf_counter() - t
         t = time.perf_counter()
         gen = generate_directions(model.predict, det, sph.theta, sph.phi, rng,
@@ -317,5 +379,10 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
             "validation": model.validation_kind_,
             "capped_predictions": int(capped), "training_seconds": model.training_seconds_,
         }
+        fit_report["network"] = model.config.network
+        if model.config.network == "sh":
+            fit_report["sh_degree"] = model.sh_.degree
+        if selection is not None:
+            fit_report["selection"] = selection
     return _Pass(sph=sph, det=det, star=star, model=model, gen=gen, new_q=new_q, new_n=new_n,
                  conf_new=conf_new, fit_report=fit_report, seconds=seconds)

@@ -10,8 +10,9 @@ import numpy as np
 import torch
 
 from ..config import CompletionConfig
-from ..errors import InputError, NotFittedError, TooFewPointsError, TrainingDivergedError
-from . import baselines, product_units
+from ..errors import (ConfigError, InputError, NotFittedError, TooFewPointsError,
+                      TrainingDivergedError)
+from . import baselines, harmonics, product_units
 from .train import TrainResult, forward_r, train_fast, train_reference
 
 __all__ = ["RadialRegressor"]
@@ -22,6 +23,9 @@ __all__ = ["RadialRegressor"]
 R_CAP_FACTOR = 4.0
 #: Restarts whose held-out (rim) loss is within this factor of the best predict together.
 COMBINE_FACTOR = 10.0
+#: ``network="sh"`` fits on at most this many points (least squares is cheap; the degree
+#: limit of 3 points per coefficient then allows the full ``sh_max_degree``).
+SH_FIT_POINTS = 20000
 #: Seed offset between divergence retries (a prime, so retries never reuse a seed).
 RETRY_SEED_STEP = 7919
 
@@ -97,7 +101,7 @@ class RadialRegressor:
     Parameters
     ----------
     config : CompletionConfig, optional
-        ``network`` ("cpun", "nn", "nn-l"), ``layers``, ``engine``, ``epochs``, ``lr``,
+        ``network`` ("cpun", "nn", "nn-l", "sh"), ``layers``, ``engine``, ``epochs``, ``lr``,
         ``seed``, ``restarts`` and the other training fields. Keyword overrides are applied
         with :meth:`CompletionConfig.replace`.
 
@@ -121,11 +125,19 @@ class RadialRegressor:
     r_max_ : float, the largest fitted radius.
     n_fit_ : int, points used for fitting (after subsampling).
     train_mse_ : float, MSE of r on the fitting points, in the units of r.
+    sh_ : harmonics.SHFit (``network="sh"`` only): the chosen degree, its coefficients and
+        the held-out MSE of every degree tried (also in ``val_curve_``, index = degree).
+        With "sh" there are no epochs: ``epochs_run_`` is 0 and ``loss_curve_`` holds the
+        one training MSE (scaled units).
     """
 
     def __init__(self, config: CompletionConfig | None = None, **overrides: Any) -> None:
         cfg = config if config is not None else CompletionConfig()
         self.config = cfg.replace(**overrides) if overrides else cfg
+        if self.config.network == "auto":
+            raise ConfigError("RadialRegressor fits one model: network='auto' chooses among "
+                              "them inside a completion (o3d_cpun.complete); name one of "
+                              "'cpun', 'nn', 'nn-l', 'sh'")
 
     # ------------------------------------------------------------------ fitting
     def fit(self, theta: Any, phi: Any, r: Any,
@@ -148,8 +160,10 @@ class RadialRegressor:
             raise InputError(f"{int((r <= 0).sum())} radius value(s) are <= 0")
         rng = np.random.default_rng(cfg.seed)
         fit_idx = np.arange(n)
-        if cfg.engine == "fast" and n > cfg.max_fit_points:
-            fit_idx = np.sort(rng.choice(n, size=cfg.max_fit_points, replace=False))
+        is_sh = cfg.network == "sh"
+        cap = max(cfg.max_fit_points, SH_FIT_POINTS) if is_sh else cfg.max_fit_points
+        if (cfg.engine == "fast" or is_sh) and n > cap:
+            fit_idx = np.sort(rng.choice(n, size=cap, replace=False))
         th, ph, rr = theta[fit_idx], phi[fit_idx], r[fit_idx]
         self.r_scale_ = float(np.median(rr))
         self.r_max_ = float(r.max())
@@ -161,7 +175,7 @@ class RadialRegressor:
             else torch.float32
         val_mask = np.zeros(x.shape[0], dtype=bool)
         self.validation_kind_ = "none"
-        if cfg.engine == "fast" and cfg.validation_fraction > 0:
+        if (cfg.engine == "fast" or is_sh) and cfg.validation_fraction > 0:
             k = int(round(cfg.validation_fraction * x.shape[0]))
             if k >= 1 and x.shape[0] - k >= 8:
                 if cfg.validation == "rim":
@@ -170,6 +184,8 @@ class RadialRegressor:
                 if not val_mask.any():
                     val_mask[rng.choice(x.shape[0], size=k, replace=False)] = True
                     self.validation_kind_ = "random"
+        if is_sh:
+            return self._fit_sh(th, ph, rr, y, val_mask)
         xt = torch.as_tensor(x[~val_mask], dtype=dtype)
         yt = torch.as_tensor(y[~val_mask], dtype=dtype)
         xv = torch.as_tensor(x[val_mask], dtype=dtype)
@@ -196,6 +212,25 @@ class RadialRegressor:
         self.n_capped_ = 0
         pred = self.predict(th, ph)
         self.train_mse_ = float(np.mean((pred - rr) ** 2))
+        return self
+
+    def _fit_sh(self, th, ph, rr, y, val_mask) -> "RadialRegressor":
+        """network="sh": least squares on the harmonics, degree chosen on ``val_mask``."""
+        import time
+        t = time.perf_counter()
+        self.sh_ = harmonics.fit_degree(th, ph, y, val_mask, self.config.sh_max_degree)
+        self.dtype_ = torch.float64
+        self.params_ = {}
+        s = self.sh_.scores[self.sh_.degree]
+        self.restart_scores_ = np.array([s if np.isfinite(s) else self.sh_.train_mse])
+        self.best_restart_ = 0
+        self.retries_ = 0
+        self.loss_curve_ = np.array([self.sh_.train_mse])
+        self.val_curve_ = self.sh_.scores.copy()
+        self.epochs_run_ = 0
+        self.n_capped_ = 0
+        self.training_seconds_ = time.perf_counter() - t
+        self.train_mse_ = float(np.mean((self.predict(th, ph) - rr) ** 2))
         return self
 
     def _train_with_retries(self, xt, yt, xv, yv, dtype, progress) -> tuple[TrainResult, int]:
@@ -234,8 +269,13 @@ class RadialRegressor:
         """Predicted radius of every restart, (R, k) float64; inf/NaN where a restart overflows."""
         self._check_fitted()
         theta, phi = _check_angles(theta, phi)
-        out = np.empty((self.params_[next(iter(self.params_))].shape[0], theta.shape[0]))
         chunk = self.config.prediction_chunk
+        if self.config.network == "sh":
+            out = np.empty((1, theta.shape[0]))
+            for s in range(0, theta.shape[0], chunk):
+                out[0, s:s + chunk] = self.sh_.predict(theta[s:s + chunk], phi[s:s + chunk])
+            return out * self.r_scale_
+        out = np.empty((self.params_[next(iter(self.params_))].shape[0], theta.shape[0]))
         with torch.no_grad():
             for s in range(0, theta.shape[0], chunk):
                 x = scale_inputs(theta[s:s + chunk], phi[s:s + chunk])

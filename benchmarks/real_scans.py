@@ -1,0 +1,237 @@
+"""The real-scan task of paper section 3.2, CPUN against what users would pick instead.
+
+For each object (the YCB mustard bottle, the Stanford bunny; ../shared/data/scans) and each
+removed box of benchmarks/scans.py (5 % to 25 % of the surface), the same incomplete
+50,000-point cloud goes to every method:
+
+- ``cpun``, ``nn-l``, ``sh``, ``auto``: ``o3d_cpun.complete`` with that ``network``
+  (detection, fitting, generation at the observed density), defaults otherwise; its
+  completed points are the prediction. ``auto`` chooses among cpun, nn, nn-l and sh per
+  cloud on a pseudo-hole of observed points (``core/select.py``).
+- ``o3d-poisson-8``, ``o3d-poisson-9``: Open3D normals (hybrid KD-tree search), oriented
+  by a consistent tangent plane (k = 15), Poisson reconstruction at that depth, vertices
+  below the 1 % density quantile trimmed (Open3D's documented recipe); the prediction is
+  the surface sampled at the input's density and kept inside the removed box.
+  ``o3d-poisson-9-untrimmed``: the same at depth 9 without the trimming, which removes
+  exactly the hole's fill (its vertices have the lowest densities).
+- ``meshlab-poisson``: PyMeshLab normals for point clouds (k = 10) turned outward, screened
+  Poisson at depth 9; the prediction is sampled likewise.
+
+The two Poisson peers are told where the hole is (points are kept inside the true box);
+the radial models find it themselves. Metrics against a dense sample of the true removed
+surface, tau = 1 % of the bounding-box diagonal: accuracy (mean distance prediction ->
+truth), completeness (truth -> prediction), F-score at tau, seconds (the whole method:
+normals and orientation included for Poisson; detection and generation for the radial
+models). Writes a Fig. 5 style figure per object (one column per method, the largest box).
+
+    python benchmarks/real_scans.py [--objects bottle bunny] [--boxes 0 1 2]
+        [--methods cpun nn-l sh auto o3d-poisson-8 o3d-poisson-9 o3d-poisson-9-untrimmed
+                   meshlab-poisson]
+        [--epochs N] [--json out/real_scans.json] [--figures docs]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+import o3d_cpun
+from o3d_cpun.atomic import atomic_path
+from o3d_cpun.core import shapes
+from o3d_cpun.core.metrics import completion_metrics, detection_metrics
+from o3d_cpun.optional import require
+
+try:
+    from benchmarks.scans import BOXES, SCANS, FILES, incomplete_scan, load_mesh
+except ImportError:  # run as a script from benchmarks/
+    from scans import BOXES, SCANS, FILES, incomplete_scan, load_mesh
+
+RADIAL = ("cpun", "nn-l", "sh", "auto")
+PEERS = ("o3d-poisson-8", "o3d-poisson-9", "o3d-poisson-9-untrimmed", "meshlab-poisson")
+METHODS = RADIAL + PEERS
+TRIM_QUANTILE = 0.01
+
+
+def mesh_area(v: np.ndarray, t: np.ndarray) -> float:
+    a, b, c = v[t[:, 0]], v[t[:, 1]], v[t[:, 2]]
+    return float(0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum())
+
+
+def in_box(p: np.ndarray, box) -> np.ndarray:
+    lo, hi = box
+    return np.all((p >= lo) & (p <= hi), axis=1)
+
+
+def surface_in_box(v: np.ndarray, t: np.ndarray, box, density: float, seed: int) -> np.ndarray:
+    """Points of the mesh (v, t) inside ``box``, uniform by area at ``density`` per unit area."""
+    if t.shape[0] == 0:
+        return np.zeros((0, 3))
+    n = int(min(max(density * mesh_area(v, t), 1), 2_000_000))
+    p = shapes.sample_mesh(v, t, n, seed)
+    return p[in_box(p, box)]
+
+
+def open3d_poisson(obs: np.ndarray, depth: int, trim: bool = True
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    o3d = require("open3d", "open3d", "open3d-cpu")
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(obs))
+    diag = float(np.linalg.norm(obs.max(0) - obs.min(0)))
+    pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=0.02 * diag, max_nn=30))
+    pcd.orient_normals_consistent_tangent_plane(15)
+    mesh, dens = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(pcd, depth=depth)
+    dens = np.asarray(dens)
+    if trim:
+        mesh.remove_vertices_by_mask(dens < np.quantile(dens, TRIM_QUANTILE))
+    return np.asarray(mesh.vertices), np.asarray(mesh.triangles)
+
+
+def meshlab_poisson(obs: np.ndarray, depth: int = 9) -> tuple[np.ndarray, np.ndarray]:
+    ml = require("pymeshlab", "meshlab", "pymeshlab")
+    from meshlab_filter import poisson_threads
+    ms = ml.MeshSet()
+    ms.add_mesh(ml.Mesh(vertex_matrix=np.ascontiguousarray(obs, dtype=np.float64)), "cloud")
+    ms.compute_normal_for_point_clouds(k=10)
+    nrm = ms.current_mesh().vertex_normal_matrix()
+    if np.mean(np.einsum("ij,ij->i", nrm, obs - obs.mean(0)) > 0) < 0.5:
+        nrm = -nrm        # consistent but of either sign: turn it outward as a whole
+    ms.add_mesh(ml.Mesh(vertex_matrix=obs, v_normals_matrix=nrm), "oriented")
+    ms.generate_surface_reconstruction_screened_poisson(depth=depth,
+                                                        threads=poisson_threads(0))
+    m = ms.current_mesh()
+    return m.vertex_matrix(), m.face_matrix()
+
+
+def run_case(name: str, box: int, methods, seed: int = 0, **overrides) -> dict:
+    case = incomplete_scan(name, box=box, seed=seed)
+    obs, truth, diag = case["observed"], case["truth"], case["diag"]
+    v, t = load_mesh(name)
+    density = 50000 / mesh_area(v, t)       # the input's points per unit area
+    out = {"object": name, "box": box, "removed_fraction": case["fraction"],
+           "points_in": int(obs.shape[0]), "methods": {}}
+    preds = {}
+    for method in methods:
+        t0 = time.perf_counter()
+        extra: dict = {}
+        if method in RADIAL:
+            res = o3d_cpun.complete(obs, network=method, seed=seed, **overrides)
+            pred = res.completed_points
+            extra = detection_metrics(res, obs, case["removed"])
+            extra["epochs_run"] = res.report["fit"].get("epochs_run")
+            if method in ("sh", "auto"):
+                extra["sh_degree"] = res.report["fit"].get("sh_degree")
+            if method == "auto":
+                sel = res.report["fit"].get("selection", {})
+                extra["choice"], extra["scores"] = sel.get("choice"), sel.get("scores")
+        else:
+            if method.startswith("o3d-poisson"):
+                mv, mt = open3d_poisson(obs, int(method.split("-")[2]),
+                                        trim=not method.endswith("untrimmed"))
+            else:
+                mv, mt = meshlab_poisson(obs)
+            pred = surface_in_box(mv, mt, case["box"], density, seed + 2)
+        secs = time.perf_counter() - t0
+        m = completion_metrics(pred, truth, diag, tau=0.01)
+        out["methods"][method] = {"seconds": secs, **m, **extra}
+        preds[method] = pred
+        print(f"{name} box {box} ({100 * case['fraction']:.1f} %) {method:16s} "
+              f"acc {100 * m['accuracy_rel']:.2f} %  comp {100 * m['completeness_rel']:.2f} %  "
+              f"F {m['fscore']:.3f}  {secs:6.1f} s", flush=True)
+    return out, obs, preds
+
+
+def figure(name: str, box: int, fraction: float, obs: np.ndarray, preds: dict, path: Path,
+           view: tuple[float, float]) -> None:
+    matplotlib = require("matplotlib", "viz", "matplotlib")
+    matplotlib.use("Agg")
+    plt = require("matplotlib.pyplot", "viz", "matplotlib")
+    rng = np.random.default_rng(0)
+    o = obs[rng.choice(obs.shape[0], min(12000, obs.shape[0]), replace=False)]
+    lo, hi = obs.min(0), obs.max(0)
+    mid, half = (lo + hi) / 2, (hi - lo).max() / 2
+    cols = min(4, len(preds))
+    rows = -(-len(preds) // cols)
+    fig = plt.figure(figsize=(3.6 * cols, 3.6 * rows + 0.4), dpi=110)
+    for k, (method, p) in enumerate(preds.items()):
+        ax = fig.add_subplot(rows, cols, k + 1, projection="3d")
+        ax.computed_zorder = False
+        ax.scatter(*o.T, s=0.3, c=[(0.12, 0.35, 0.75)], depthshade=False)
+        if p.shape[0]:
+            p = p[rng.choice(p.shape[0], min(6000, p.shape[0]), replace=False)]
+            ax.scatter(*p.T, s=0.6, c=[(1.0, 0.55, 0.0)], depthshade=False)
+        for setlim, mm in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), mid):
+            setlim(mm - half, mm + half)
+        ax.view_init(elev=view[0], azim=view[1])
+        ax.set_box_aspect((1, 1, 1))
+        for ticks in (ax.set_xticklabels, ax.set_yticklabels, ax.set_zticklabels):
+            ticks([])
+        ax.set_title(method, fontsize=9)
+    fig.suptitle(f"{name}, box {box} ({100 * fraction:.0f} % removed): observed blue, "
+                 "predicted orange")
+    fig.tight_layout()
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, format="png")
+    finally:
+        plt.close(fig)
+
+
+VIEWS = {"bottle": (15, -90), "bunny": (20, -60)}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--objects", nargs="+", default=list(FILES), choices=list(FILES))
+    ap.add_argument("--boxes", nargs="+", type=int, default=None,
+                    help="box indices (default: all of benchmarks/scans.py)")
+    ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--epochs", type=int, default=None)
+    ap.add_argument("--json", default=None)
+    ap.add_argument("--figures", default=None, help="folder for real_scans_<object>.png")
+    args = ap.parse_args()
+    if not SCANS.exists():
+        print(f"skipped: {SCANS} is absent (the shared scans beside the project)")
+        return 0
+    kw = {"epochs": args.epochs} if args.epochs else {}
+    rows = []
+    for name in args.objects:
+        boxes = args.boxes if args.boxes is not None else range(len(BOXES[name]))
+        biggest = None
+        for b in boxes:
+            row, obs, preds = run_case(name, b, args.methods, args.seed, **kw)
+            rows.append(row)
+            if biggest is None or row["removed_fraction"] > biggest[0]["removed_fraction"]:
+                biggest = (row, obs, preds)
+        if args.figures and biggest is not None:
+            row, obs, preds = biggest
+            figure(name, row["box"], row["removed_fraction"], obs, preds,
+                   Path(args.figures) / f"real_scans_{name}.png", VIEWS[name])
+    print("\n| object | box | removed | method | accuracy [% diag] | completeness [% diag] "
+          "| F-score (tau 1 %) | seconds |\n| --- | --- | --- | --- | --- | --- | --- | --- |")
+    for row in rows:
+        for method, m in row["methods"].items():
+            print(f"| {row['object']} | {row['box']} | {100 * row['removed_fraction']:.1f} % | "
+                  f"{method} | {100 * m['accuracy_rel']:.2f} | {100 * m['completeness_rel']:.2f}"
+                  f" | {m['fscore']:.3f} | {m['seconds']:.1f} |")
+    # the end-to-end target of the speed issue: complete() against Poisson depth 9
+    for row in rows:
+        ms = row["methods"]
+        if "cpun" in ms and "o3d-poisson-9" in ms:
+            print(f"{row['object']} box {row['box']}: complete() / Open3D Poisson depth 9 "
+                  f"wall time = {ms['cpun']['seconds'] / ms['o3d-poisson-9']['seconds']:.2f}")
+    if args.json:
+        out = {"machine": platform.processor() or platform.machine(),
+               "python": platform.python_version(), "rows": rows}
+        with atomic_path(Path(args.json)) as tmp:
+            Path(tmp).write_text(json.dumps(out, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,97 @@
+"""Rotation robustness (pose normalisation): the bottle with a removed box, under random
+rotations, completed with ``pose="none"`` (the paper's) and ``pose="auto"``.
+
+The same incomplete 50,000-point cloud (benchmarks/scans.py) is turned by each of
+``--rotations`` random rotations (seeded, uniform on SO(3)); the truth turns with it and
+the diagonal is the unrotated one. Prints mean, spread (standard deviation) and range of
+the accuracy (mean distance of the completed points to the removed surface, % of the
+diagonal) per mode, the unrotated case for both, and the ratio of the spreads.
+
+    python benchmarks/rotation.py [--box 0] [--rotations 20] [--epochs N] [--json out.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+import o3d_cpun
+from o3d_cpun.core.metrics import completion_metrics, detection_metrics
+
+try:
+    from benchmarks.scans import incomplete_scan
+except ImportError:
+    from scans import incomplete_scan
+
+
+def random_rotation(rng: np.random.Generator) -> np.ndarray:
+    """Uniform on SO(3): QR of a Gaussian matrix with the sign convention fixed."""
+    q, r = np.linalg.qr(rng.normal(size=(3, 3)))
+    q = q * np.sign(np.diag(r))
+    return q if np.linalg.det(q) > 0 else -q
+
+
+def run_one(case: dict, R: np.ndarray, pose: str, seed: int, **kw) -> dict:
+    obs, truth = case["observed"] @ R.T, case["truth"] @ R.T
+    t = time.perf_counter()
+    res = o3d_cpun.complete(obs, pose=pose, seed=seed, **kw)
+    secs = time.perf_counter() - t
+    m = completion_metrics(res.completed_points, truth, case["diag"])
+    d = detection_metrics(res, obs, case["removed"] @ R.T)
+    return {"accuracy_rel": m["accuracy_rel"], "coverage_2pct": m["coverage_2pct"],
+            "fscore": m["fscore"], "found": d["found"], "false_flag": d["false_flag"],
+            "points_added": res.n_completed, "seconds": secs,
+            "clearance_deg": res.report["pose"].get("clearance_deg")}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--object", default="bottle")
+    ap.add_argument("--box", type=int, default=0)
+    ap.add_argument("--rotations", type=int, default=20)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--epochs", type=int, default=None)
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args()
+    kw = {"epochs": args.epochs} if args.epochs else {}
+    case = incomplete_scan(args.object, box=args.box, seed=args.seed)
+    rng = np.random.default_rng(12345)
+    rotations = [np.eye(3)] + [random_rotation(rng) for _ in range(args.rotations)]
+    out = {"object": args.object, "box": args.box, "removed_fraction": case["fraction"],
+           "runs": {"none": [], "auto": []}}
+    for k, R in enumerate(rotations):
+        for pose in ("none", "auto"):
+            row = run_one(case, R, pose, args.seed, **kw)
+            out["runs"][pose].append(row)
+            print(f"rotation {k:2d} {'(unrotated)' if k == 0 else '':11s} pose={pose:4s} "
+                  f"accuracy {100 * row['accuracy_rel']:6.2f} %  coverage "
+                  f"{100 * row['coverage_2pct']:5.1f} %  found {100 * row['found']:5.1f} %  "
+                  f"{row['seconds']:5.1f} s", flush=True)
+    summary = {}
+    for pose, rows in out["runs"].items():
+        acc = np.array([r["accuracy_rel"] for r in rows[1:]]) * 100
+        summary[pose] = {"unrotated": 100 * rows[0]["accuracy_rel"], "mean": float(acc.mean()),
+                         "std": float(acc.std()), "min": float(acc.min()),
+                         "max": float(acc.max()),
+                         "mean_seconds": float(np.mean([r["seconds"] for r in rows]))}
+    summary["spread_ratio"] = summary["none"]["std"] / max(summary["auto"]["std"], 1e-12)
+    out["summary"] = summary
+    print("\n| pose | unrotated | mean over rotations | spread (std) | min | max | seconds |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+    for pose in ("none", "auto"):
+        s = summary[pose]
+        print(f"| {pose} | {s['unrotated']:.2f} | {s['mean']:.2f} | {s['std']:.2f} | "
+              f"{s['min']:.2f} | {s['max']:.2f} | {s['mean_seconds']:.1f} |")
+    print(f"spread falls {summary['spread_ratio']:.1f}x (target 5x); auto's mean "
+          f"{summary['auto']['mean']:.2f} % vs the unrotated paper case "
+          f"{summary['none']['unrotated']:.2f} %")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(out, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()

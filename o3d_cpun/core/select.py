@@ -1,0 +1,115 @@
+"""``network="auto"``: choose the radial model per cloud by how well it extrapolates.
+
+Which model completes best depends on the object. The choice is made on the observed
+points alone: a pseudo-hole the shape of each detected region is moved onto observed
+surface beside it (shifted in phi by the region's width, to the side where it covers
+the fewest missing cells), its points are hidden, every candidate is fitted on the rest,
+and the one with the lowest MSE of r on the hidden points wins. It is then refitted on
+every observed point. Where no shifted copy lands on observed surface (a polar cap or a
+band all around), the hidden points are the band of observed cells nearest the hole.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any, Callable
+
+import numpy as np
+
+from ..config import CompletionConfig
+from .detect import Detection
+from .regressor import RadialRegressor
+
+__all__ = ["CANDIDATES", "pseudo_hole", "select_network"]
+
+#: The models ``network="auto"`` chooses among (the CPUN is itself a median ensemble of
+#: its restarts).
+CANDIDATES = ("cpun", "nn", "nn-l", "sh")
+#: A pseudo-hole must hide at least this share of the observed points to be scored on.
+MIN_HIDDEN = 0.02
+
+
+def _rim_band(det: Detection, i: np.ndarray, j: np.ndarray, fraction: float) -> np.ndarray:
+    from scipy import ndimage
+    w = det.grid.n_phi
+    padded = np.pad(~det.missing, ((1, 1), (w, w)), mode="wrap")
+    padded[0], padded[-1] = True, True          # the poles are not edges
+    dist = ndimage.distance_transform_cdt(padded, metric="chessboard")[1:-1, w:-w]
+    d = dist[i, j]
+    for band in range(1, int(d.max(initial=0)) + 1):
+        mask = d <= band
+        if mask.mean() >= fraction:
+            if mask.mean() > 0.5:
+                # a coarse grid: one band is most of the cloud; hide a seeded share of it
+                idx = np.flatnonzero(mask)
+                keep = np.random.default_rng(0).choice(
+                    idx, size=int(round(fraction * i.shape[0])), replace=False)
+                mask = np.zeros(i.shape[0], dtype=bool)
+                mask[keep] = True
+            return mask
+    return np.zeros(i.shape[0], dtype=bool)
+
+
+def pseudo_hole(det: Detection, theta: np.ndarray, phi: np.ndarray,
+                fraction: float = 0.1) -> tuple[np.ndarray, str]:
+    """Observed points (n,) bool to hide, and how they were chosen ("shifted" or "rim").
+
+    Each region's cells are shifted in phi by the region's width in columns, in the
+    direction whose copy overlaps fewer missing cells; cells that are missing themselves
+    are left out of the copy.
+    """
+    i, j = det.grid.cell_of(theta, phi)
+    n_phi = det.grid.n_phi
+    hole = np.zeros(det.missing.shape, dtype=bool)
+    for reg in det.regions:
+        rows, cols = reg.cells[:, 0], reg.cells[:, 1]
+        width = np.unique(cols).shape[0]
+        if width >= n_phi // 2:
+            continue                            # all around: no room beside it
+        best = None
+        for sign in (1, -1):
+            c2 = (cols + sign * width) % n_phi
+            overlap = det.missing[rows, c2].mean()
+            if best is None or overlap < best[0]:
+                best = (overlap, c2)
+        if best[0] < 0.5:
+            hole[rows, best[1]] = True
+    hole &= ~det.missing
+    mask = hole[i, j]
+    if mask.mean() >= MIN_HIDDEN and mask.mean() <= 0.5:
+        return mask, "shifted"
+    return _rim_band(det, i, j, max(fraction, MIN_HIDDEN)), "rim"
+
+
+def select_network(theta: np.ndarray, phi: np.ndarray, r: np.ndarray, det: Detection,
+                   cfg: CompletionConfig,
+                   progress: Callable[[int, int, float], None] | None = None
+                   ) -> tuple[RadialRegressor, dict[str, Any]]:
+    """Fit every candidate without the pseudo-hole, refit the best on all points.
+
+    Returns the fitted model and a report: ``scores`` (MSE of r on the hidden points per
+    candidate, None where it failed), ``choice``, ``hidden_points``, ``pseudo_hole``
+    ("shifted" or "rim") and ``seconds`` per candidate.
+    """
+    hidden, how = pseudo_hole(det, theta, phi, cfg.validation_fraction or 0.1)
+    scores: dict[str, float | None] = {}
+    secs: dict[str, float] = {}
+    if hidden.any() and (~hidden).sum() >= cfg.min_points:
+        for name in CANDIDATES:
+            t = time.perf_counter()
+            try:
+                m = RadialRegressor(cfg.replace(network=name, layers=None)).fit(
+                    theta[~hidden], phi[~hidden], r[~hidden])
+                err = float(np.mean((m.predict(theta[hidden], phi[hidden]) - r[hidden]) ** 2))
+                scores[name] = err if math.isfinite(err) else None
+            except Exception as exc:  # a candidate that cannot fit is not chosen
+                scores[name] = None
+                secs[name + "_error"] = str(exc)   # type: ignore[assignment]
+            secs[name] = time.perf_counter() - t
+    valid = {k: v for k, v in scores.items() if v is not None}
+    choice = min(valid, key=valid.get) if valid else "cpun"
+    model = RadialRegressor(cfg.replace(network=choice, layers=None)).fit(
+        theta, phi, r, progress=progress)
+    return model, {"choice": choice, "scores": scores, "hidden_points": int(hidden.sum()),
+                   "pseudo_hole": how, "seconds": secs}
