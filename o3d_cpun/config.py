@@ -100,15 +100,21 @@ class CompletionConfig:
     min_region_cells: int = _f(2, "connected missing regions smaller than this many cells are "
                                "ignored (noise)", lo=1, hi=1_000_000)
 
-    pose: str = _f("none", "orientation before the spherical transform: 'none' (the paper's: "
-                   "the input's axes) or 'auto' (principal axes, turned so that the missing "
-                   "part keeps away from the poles and the phi = +-pi seam; undone on output)",
+    pose: str = _f("auto", "orientation before the spherical transform: 'auto' (principal "
+                   "axes, turned so that the missing part keeps away from the poles and the "
+                   "phi = +-pi seam; undone on output) or 'none' (the paper's: the input's "
+                   "axes)",
                    choices=("none", "auto"))
     recenter_rounds: int = _f(0, "re-centre on the completed cloud and complete again, at most "
                               "this many times (0 = the paper's mean centre)", lo=0, hi=10)
     recenter_tolerance: float = _f(0.5, "stop re-centring when the centre moves less than this "
                                    "percentage of the cloud's RMS radius", lo=0.0, hi=100.0,
                                    kind="percent")
+
+    confidence: str = _f("agreement", "confidence of completed points: 'agreement' with an "
+                         "independent spherical-harmonics fit (measured best) or "
+                         "'extrapolation' (angle from the nearest observed direction and the "
+                         "spread of restarts)", choices=("agreement", "extrapolation"))
 
     # --- generation ---
     density_scale: float = _f(1.0, "completed points per unit area, relative to the observed "

@@ -105,3 +105,29 @@ def test_recentring_moves_the_centre_toward_the_true_one():
     assert abs(rec.report["centre"][0]) < abs(plain.report["centre"][0])
     assert rec.report["mean"] == plain.report["mean"]
     assert rec.points[:half.shape[0]].tobytes() == half.tobytes()
+
+
+def test_agreement_confidence_ranks_the_errors():
+    from scipy.spatial import cKDTree
+    from scipy.stats import spearmanr
+
+    p, _ = shapes.sample_shape("ellipsoid", 8000, 0)
+    cut = shapes.cut_cap(p, [0.7, -0.5, 0.5], np.radians(40))
+    res = complete_points(p[~cut], CompletionConfig(**FAST))
+    assert res.report["seconds"]["confidence"] > 0
+    err = cKDTree(p[cut]).query(res.completed_points)[0]
+    conf = res.confidence[res.completed_mask]
+    assert spearmanr(conf, err).statistic < -0.3
+    # the older measure is still there and still bounded
+    old = complete_points(p[~cut], CompletionConfig(**FAST, confidence="extrapolation"))
+    c = old.confidence[old.completed_mask]
+    assert np.all((c >= 0) & (c <= 1)) and old.report["seconds"]["confidence"] == 0
+    np.testing.assert_array_equal(old.points, res.points)   # the same completion
+
+
+def test_agreement_confidence_formula():
+    from o3d_cpun.core.pipeline import CONF_AGREE, agreement_confidence
+    r = np.array([1.0, 1.0, 2.0, 1.0])
+    c = agreement_confidence(r, np.array([1.0, 1.0 + CONF_AGREE, 2.0, 1.0]),
+                             np.array([0.0, 0.0, 0.0, np.inf]))
+    np.testing.assert_allclose(c, [1.0, np.exp(-1.0), 1.0, 0.0])

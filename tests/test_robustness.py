@@ -141,7 +141,9 @@ def test_divergence_on_every_attempt_is_a_typed_error(monkeypatch):
 
 def test_a_huge_learning_rate_never_yields_nan():
     p, _ = _holed()
-    res = complete_points(p, CFG.replace(lr=10.0, epochs=30))
+    # pose="none": in this frame some restarts survive lr=10 (the path under test); in
+    # others all four attempts diverge and TrainingDivergedError is the answer
+    res = complete_points(p, CFG.replace(lr=10.0, epochs=30, pose="none"))
     assert np.isfinite(res.points).all() and np.isfinite(res.confidence).all()
 
 

@@ -25,13 +25,17 @@ from .star import non_star_share
 from .validate import check_points
 
 __all__ = ["CompletionResult", "complete_points", "NotStarShapedWarning", "confidence_of",
-           "frame_angles"]
+           "agreement_confidence", "frame_angles"]
 
 #: Angular distance (radians) from the nearest observed direction at which the distance
 #: part of the confidence falls to 1/e.
 CONF_ANGLE = 0.35
+#: ``pose="auto"`` estimates the pose from at most this many points (a seeded subsample).
+POSE_MAX_POINTS = 100_000
 #: Restart spread, relative to the predicted radius, at which the spread part falls to 1/e.
 CONF_SPREAD = 0.03
+#: Relative disagreement |r - r_second| / r at which the agreement confidence is 1/e.
+CONF_AGREE = 0.05
 
 
 class NotStarShapedWarning(UserWarning):
@@ -48,7 +52,8 @@ class CompletionResult:
         The augmented cloud: every original (valid) point in input order and bit-identical,
         then the m completed points, in the dtype of the input.
     completed_mask : (n + m,) bool, True for the completed points.
-    confidence : (n + m,) float64 in [0, 1]; 1 for observed points (see :func:`confidence_of`).
+    confidence : (n + m,) float64 in [0, 1]; 1 for observed points (see
+        :func:`agreement_confidence` and :func:`confidence_of`).
     normals : (n + m, 3) float64 or None; the input's normals then the fitted surface's.
     source_index : (n,) int64, the input row of each original point (differs from
         ``arange`` only when invalid points were dropped).
@@ -89,7 +94,7 @@ class CompletionResult:
 
 
 def confidence_of(nearest_angle: np.ndarray, spread: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """Confidence in [0, 1] of completed points.
+    """``confidence="extrapolation"``: confidence in [0, 1] of completed points.
 
     ``exp(-angle / CONF_ANGLE) * exp(-(spread / r) / CONF_SPREAD)``: far from every observed
     direction the model extrapolates further, and where the restarts disagree the data
@@ -99,6 +104,30 @@ def confidence_of(nearest_angle: np.ndarray, spread: np.ndarray, r: np.ndarray) 
         rel = np.where(r > 0, spread / np.maximum(r, 1e-300), np.inf)
     c = np.exp(-nearest_angle / CONF_ANGLE) * np.exp(-rel / CONF_SPREAD)
     return np.clip(np.nan_to_num(c, nan=0.0, posinf=0.0, neginf=0.0), 0.0, 1.0)
+
+
+def agreement_confidence(r: np.ndarray, r_second: np.ndarray, spread: np.ndarray) -> np.ndarray:
+    """``confidence="agreement"`` (the default): ``exp(-|r - r_second| / r / CONF_AGREE)``.
+
+    ``r_second`` is a second, independent model's radius in the same directions (a
+    spherical-harmonics fit for the networks; for ``network="sh"`` the harmonics two
+    degrees lower): where two model families agree the completion is better determined
+    than where they part. A capped prediction (spread inf) gets 0.
+    """
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rel = np.abs(r - r_second) / np.maximum(r, 1e-300)
+    c = np.where(np.isfinite(spread) & (r > 0), np.exp(-rel / CONF_AGREE), 0.0)
+    return np.clip(np.nan_to_num(c, nan=0.0, posinf=0.0, neginf=0.0), 0.0, 1.0)
+
+
+def _second_opinion(model: RadialRegressor, sph, cfg: CompletionConfig) -> RadialRegressor:
+    """The independent model :func:`agreement_confidence` compares with."""
+    if model.config.network == "sh":
+        low = cfg.replace(network="sh", sh_max_degree=max(model.sh_.degree - 2, 1),
+                          validation_fraction=0.0)
+        return RadialRegressor(low).fit(sph.theta, sph.phi, sph.r)
+    return RadialRegressor(cfg.replace(network="sh", layers=None)).fit(sph.theta, sph.phi,
+                                                                        sph.r)
 
 
 def frame_angles(result: CompletionResult, points: np.ndarray):
@@ -113,10 +142,15 @@ def frame_angles(result: CompletionResult, points: np.ndarray):
 def _auto_pose(q: np.ndarray, cfg: CompletionConfig) -> tuple[np.ndarray, dict]:
     """``pose="auto"`` (see :mod:`.pose`): rotation (3, 3) for the unit-frame points ``q``
     and what decided it."""
+    # a seeded subsample is enough to find axes and holes, and keeps 1M-point clouds cheap
+    if q.shape[0] > POSE_MAX_POINTS:
+        rng = np.random.default_rng(cfg.seed)
+        q = q[np.sort(rng.choice(q.shape[0], POSE_MAX_POINTS, replace=False))]
     # a quick spherical-harmonics fill, so the principal axes are those of the whole object
     quick = cfg.replace(network="sh", sh_max_degree=min(cfg.sh_max_degree, 8),
                         recenter_rounds=0)
-    fill = _one_pass(q, np.zeros(3), quick, None, check_star=False).new_q
+    fill = _one_pass(q, np.zeros(3), quick, None, check_star=False,
+                     with_confidence=False).new_q
     axes, variances = pose_mod.principal_frame(np.concatenate([q, fill]))
     qa = q @ axes.T
     grid = make_grid(qa.shape[0], cfg.grid_theta, cfg.points_per_cell)
@@ -208,7 +242,7 @@ def complete_points(points: Any, config: CompletionConfig | None = None,
             break
         c_q = new_c
     ps = passes[-1]
-    for key in ("detect", "fit", "generate"):
+    for key in ("detect", "fit", "generate", "confidence"):
         seconds[key] = sum(p_.seconds.get(key, 0.0) for p_ in passes)
     sph, det, model, gen = ps.sph, ps.det, ps.model, ps.gen
     star, grid, fit_report = passes[0].star, ps.det.grid, ps.fit_report
@@ -322,7 +356,7 @@ class _Pass:
 
 
 def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
-              check_star: bool) -> _Pass:
+              check_star: bool, with_confidence: bool = True) -> _Pass:
     """Detect, fit and generate about the centre ``c_q`` (unit frame); new points in the
     unit frame (relative to its origin)."""
     seconds: dict[str, float] = {}
@@ -365,8 +399,17 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
             capped = model.n_capped_
             _, _, new_n = surface_frame(model.predict, gen.theta, gen.phi)
             new_q = c_q + unit_directions(gen.theta, gen.phi) * r_new[:, None]
-            conf_new = confidence_of(gen.nearest_observed, spread, r_new)
-        seconds["generate"] = time.perf_counter() - t
+            if not with_confidence:
+                conf_new = np.zeros(r_new.shape[0])
+            elif cfg.confidence == "agreement":
+                t2 = time.perf_counter()
+                second = _second_opinion(model, sph, cfg)
+                conf_new = agreement_confidence(r_new, second.predict(gen.theta, gen.phi),
+                                                spread)
+                seconds["confidence"] = time.perf_counter() - t2
+            else:
+                conf_new = confidence_of(gen.nearest_observed, spread, r_new)
+        seconds["generate"] = time.perf_counter() - t - seconds.get("confidence", 0.0)
         fit_report = {
             "network": cfg.network, "engine": cfg.engine, "layers": list(cfg.hidden_layers),
             "epochs_run": model.epochs_run_, "fit_points": model.n_fit_,
