@@ -8,6 +8,7 @@ the accuracy (mean distance of the completed points to the removed surface, % of
 diagonal) per mode, the unrotated case for both, and the ratio of the spreads.
 
     python benchmarks/rotation.py [--box 0] [--rotations 20] [--epochs N] [--json out.json]
+        [--baseline-seeds 5]     # with --rotations 0: only the seed spread, unrotated
 """
 
 from __future__ import annotations
@@ -54,6 +55,9 @@ def main() -> None:
     ap.add_argument("--rotations", type=int, default=20)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--epochs", type=int, default=None)
+    ap.add_argument("--baseline-seeds", type=int, default=0,
+                    help="also complete the unrotated cloud with seeds 0..N-1 in both modes "
+                         "(the seed-to-seed spread of one orientation)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     kw = {"epochs": args.epochs} if args.epochs else {}
@@ -70,6 +74,24 @@ def main() -> None:
                   f"accuracy {100 * row['accuracy_rel']:6.2f} %  coverage "
                   f"{100 * row['coverage_2pct']:5.1f} %  found {100 * row['found']:5.1f} %  "
                   f"{row['seconds']:5.1f} s", flush=True)
+    if args.baseline_seeds:
+        out["baseline"] = {}
+        for pose in ("none", "auto"):
+            accs = []
+            for seed in range(args.baseline_seeds):
+                row = run_one(case, np.eye(3), pose, seed, **kw)
+                accs.append(100 * row["accuracy_rel"])
+                print(f"unrotated pose={pose:4s} seed {seed}: accuracy {accs[-1]:.2f} %",
+                      flush=True)
+            out["baseline"][pose] = {"accuracy": accs, "mean": float(np.mean(accs)),
+                                     "std": float(np.std(accs))}
+            print(f"unrotated pose={pose}: mean {np.mean(accs):.2f} %, std {np.std(accs):.2f}"
+                  f" over {len(accs)} seeds", flush=True)
+        if args.rotations == 0:
+            if args.json:
+                with open(args.json, "w") as f:
+                    json.dump(out, f, indent=1)
+            return
     summary = {}
     for pose, rows in out["runs"].items():
         acc = np.array([r["accuracy_rel"] for r in rows[1:]]) * 100
