@@ -54,7 +54,8 @@ def main() -> None:
         row["cone"] = {"seconds": time.perf_counter() - t, **losses(model, train, extrap)}
         acc = [v["accuracy_rel"] * 100 for v in row["bottle"].values()]
         sec = [v["seconds"] for v in row["bottle"].values()]
-        row["bottle_mean_accuracy"], row["bottle_mean_seconds"] = float(np.mean(acc)), float(np.mean(sec))
+        row["bottle_mean_accuracy"] = float(np.mean(acc))
+        row["bottle_mean_seconds"] = float(np.mean(sec))
         out[pair] = row
         print(f"restarts {R} points {n}: bottle accuracy " + " ".join(f"{a:.2f}" for a in acc)
               + f" (mean {np.mean(acc):.2f} %), mean {np.mean(sec):.1f} s; cone fit "

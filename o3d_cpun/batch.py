@@ -50,6 +50,8 @@ SUMMARY_FIELDS = ("input", "output", "status", "points_in", "points_added", "sec
                   "error", "warnings")
 #: A running batch rewrites its summary this often (unfinished files "pending").
 SUMMARY_EVERY_S = 30.0
+#: How often a waiting batch checks that no worker died unnoticed (seconds).
+WEDGE_CHECK_S = 5.0
 _MAGIC = re.compile(r"[*?\[]")
 
 
@@ -551,13 +553,24 @@ def _pool_pass(jobs: Sequence[Job], queue: deque, opts: JobOptions, n: int,
         pool = ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"),
                                    initializer=_init_worker, initargs=(opts.threads,))
         running: dict[Future, int] = {}
+        broken = False
         try:
             while queue or running:
                 while queue and len(running) < n:
                     i = queue.popleft()
                     running[pool.submit(run_job, jobs[i], opts)] = i
-                done, _ = wait(running, return_when=FIRST_COMPLETED)
-                broken = False
+                done, _ = wait(running, timeout=WEDGE_CHECK_S, return_when=FIRST_COMPLETED)
+                if not done and _a_worker_died(pool):
+                    # the executor normally fails the futures of a dead worker within
+                    # milliseconds; its manager thread can also wedge (cpython gh-125451),
+                    # so a death with nothing finishing counts as a broken pool here
+                    time.sleep(WEDGE_CHECK_S)
+                    done = {f for f in running if f.done()}
+                    if not done:
+                        lost.extend(running.values())
+                        running.clear()
+                        broken = True
+                        break
                 for f in done:
                     i = running.pop(f)
                     try:
@@ -570,11 +583,40 @@ def _pool_pass(jobs: Sequence[Job], queue: deque, opts: JobOptions, n: int,
                     running.clear()
                     break
         except BaseException:
-            _terminate(pool)
+            broken = True
             raise
         finally:
-            pool.shutdown(wait=True, cancel_futures=True)
+            if broken:
+                # a broken pool's shutdown(wait=True) can deadlock on Python < 3.12.8
+                # (cpython gh-125451; seen here as a batch that never ended after a worker
+                # was killed): stop the survivors first, then reap them with a deadline
+                procs = _workers(pool)
+                _terminate(pool)
+                pool.shutdown(wait=False, cancel_futures=True)
+                _reap(procs)
+            else:
+                pool.shutdown(wait=True, cancel_futures=True)
     return lost
+
+
+def _workers(pool: ProcessPoolExecutor) -> list:
+    """The pool's worker processes (a private attribute: empty if it is not there)."""
+    return list((getattr(pool, "_processes", None) or {}).values())
+
+
+def _a_worker_died(pool: ProcessPoolExecutor) -> bool:
+    return any(p.exitcode is not None for p in _workers(pool))
+
+
+def _reap(procs: list, timeout: float = 30.0) -> None:
+    """Join terminated worker processes; SIGKILL any still alive at the deadline."""
+    deadline = time.monotonic() + timeout
+    for p in procs:
+        p.join(max(0.0, deadline - time.monotonic()))
+    for p in procs:
+        if p.is_alive():
+            p.kill()
+            p.join(5.0)
 
 
 def _terminate(pool: ProcessPoolExecutor) -> None:
@@ -583,7 +625,7 @@ def _terminate(pool: ProcessPoolExecutor) -> None:
     if stop is not None:
         stop()
         return
-    for p in list(getattr(pool, "_processes", {}).values()):
+    for p in _workers(pool):
         if p.is_alive():
             p.terminate()
 

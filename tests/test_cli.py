@@ -525,3 +525,20 @@ def test_dask_and_local_runs_give_identical_outputs(tmp_path):
         s1, s2 = read_summary(ref / "summary.csv"), read_summary(tmp_path / other /
                                                                 "summary.csv")
         assert {k: r["status"] for k, r in s1.items()} == {k: r["status"] for k, r in s2.items()}
+
+
+def test_a_pool_that_never_reports_a_dead_worker_counts_as_broken(tmp_path, monkeypatch):
+    # cpython gh-125451: the executor's manager thread can wedge after a worker is killed,
+    # so its futures never finish; the batch must notice the death itself and move on
+    import o3d_cpun.batch as batch
+    from collections import deque
+    make_tree(tmp_path / "in", 2, corrupt=False)
+    jobs = plan_jobs([tmp_path / "in"], tmp_path / "out")
+    monkeypatch.setattr(batch, "WEDGE_CHECK_S", 0.05)
+    monkeypatch.setattr(batch, "wait", lambda running, timeout, return_when: (set(), set()))
+    monkeypatch.setattr(batch, "_a_worker_died", lambda pool: True)
+    t = time.monotonic()
+    lost = batch._pool_pass(jobs, deque(range(len(jobs))), JobOptions(FAST_CFG), 2,
+                            lambda i, outcome: None)
+    assert sorted(lost) == list(range(len(jobs)))
+    assert time.monotonic() - t < 60

@@ -80,5 +80,10 @@ def test_probes_find_what_one_look_misses_at_its_poles():
 
 def test_pose_none_is_the_identity():
     p, _ = shapes.sample_shape("sphere", 3000, 0)
-    res = complete_points(p[p[:, 0] < 0.3], CompletionConfig(**FAST))
+    res = complete_points(p[p[:, 0] < 0.3], CompletionConfig(**FAST, pose="none"))
     np.testing.assert_array_equal(res.rotation, np.eye(3))
+    assert res.report["pose"] == {"mode": "none", "rotation": np.eye(3).tolist()}
+
+
+def test_pose_auto_is_the_default():
+    assert CompletionConfig().pose == "auto"

@@ -90,11 +90,13 @@ def select_network(theta: np.ndarray, phi: np.ndarray, r: np.ndarray, det: Detec
 
     Returns the fitted model and a report: ``scores`` (MSE of r on the hidden points per
     candidate, None where it failed), ``choice``, ``hidden_points``, ``pseudo_hole``
-    ("shifted" or "rim") and ``seconds`` per candidate.
+    ("shifted" or "rim"), ``seconds`` per candidate and ``errors`` (why a candidate
+    failed). With no usable pseudo-hole, the CPUN is fitted and ``scores`` is empty.
     """
     hidden, how = pseudo_hole(det, theta, phi, cfg.validation_fraction or 0.1)
     scores: dict[str, float | None] = {}
     secs: dict[str, float] = {}
+    errors: dict[str, str] = {}
     if hidden.any() and (~hidden).sum() >= cfg.min_points:
         for name in CANDIDATES:
             t = time.perf_counter()
@@ -105,11 +107,11 @@ def select_network(theta: np.ndarray, phi: np.ndarray, r: np.ndarray, det: Detec
                 scores[name] = err if math.isfinite(err) else None
             except Exception as exc:  # a candidate that cannot fit is not chosen
                 scores[name] = None
-                secs[name + "_error"] = str(exc)   # type: ignore[assignment]
+                errors[name] = f"{type(exc).__name__}: {exc}"
             secs[name] = time.perf_counter() - t
     valid = {k: v for k, v in scores.items() if v is not None}
     choice = min(valid, key=valid.get) if valid else "cpun"
     model = RadialRegressor(cfg.replace(network=choice, layers=None)).fit(
         theta, phi, r, progress=progress)
     return model, {"choice": choice, "scores": scores, "hidden_points": int(hidden.sum()),
-                   "pseudo_hole": how, "seconds": secs}
+                   "pseudo_hole": how, "seconds": secs, "errors": errors}
