@@ -1,7 +1,5 @@
 """``python -m o3d_cpun``: the same command line as the ``o3d-cpun`` script."""
 
-import sys
+from .cli import console
 
-from .cli import main
-
-sys.exit(main())
+console()

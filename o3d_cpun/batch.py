@@ -52,6 +52,8 @@ SUMMARY_FIELDS = ("input", "output", "status", "points_in", "points_added", "sec
 SUMMARY_EVERY_S = 30.0
 #: How often a waiting batch checks that no worker died unnoticed (seconds).
 WEDGE_CHECK_S = 5.0
+#: Executor manager threads still alive after their pool was torn down (see exit_status).
+WEDGED_MANAGERS: list = []
 _MAGIC = re.compile(r"[*?\[]")
 
 
@@ -591,12 +593,32 @@ def _pool_pass(jobs: Sequence[Job], queue: deque, opts: JobOptions, n: int,
                 # (cpython gh-125451; seen here as a batch that never ended after a worker
                 # was killed): stop the survivors first, then reap them with a deadline
                 procs = _workers(pool)
+                manager = getattr(pool, "_executor_manager_thread", None)
                 _terminate(pool)
                 pool.shutdown(wait=False, cancel_futures=True)
                 _reap(procs)
+                if manager is not None:
+                    manager.join(WEDGE_CHECK_S)
+                    if manager.is_alive():
+                        # it would block the interpreter's exit: see exit_status()
+                        WEDGED_MANAGERS.append(manager)
             else:
                 pool.shutdown(wait=True, cancel_futures=True)
     return lost
+
+
+def exit_status(status: int) -> None:
+    """Exit the process with ``status``; immediately (``os._exit``, after flushing the
+    standard streams) when a torn-down pool's manager thread is still alive.
+
+    Python joins those threads at exit, and after a killed worker one can be deadlocked
+    (cpython gh-125451, fixed in 3.12.8/3.13.1), which would hang a finished batch
+    forever. Every output is already written atomically and the summary is written."""
+    if any(t.is_alive() for t in WEDGED_MANAGERS):
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)
+    sys.exit(status)
 
 
 def _workers(pool: ProcessPoolExecutor) -> list:

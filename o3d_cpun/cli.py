@@ -363,5 +363,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_INTERRUPTED
 
 
+def console(argv: Sequence[str] | None = None) -> None:
+    """The ``o3d-cpun`` script and ``python -m o3d_cpun``: :func:`main`, then exit with its
+    status (see :func:`o3d_cpun.batch.exit_status`)."""
+    from .batch import exit_status
+    exit_status(main(argv))
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    console()

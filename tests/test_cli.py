@@ -111,12 +111,18 @@ def complete_outputs(out: Path) -> dict[str, int]:
     return done
 
 
+def _as_from_a_terminal() -> None:
+    # a shell without job control starts background jobs with SIGINT ignored, and Python
+    # keeps an inherited SIG_IGN (no KeyboardInterrupt): give the batch a terminal's default
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def cli(*args: str, cwd: Path, **kw) -> subprocess.Popen:
     """The batch as its own process group (so the test can kill it and its workers)."""
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     return subprocess.Popen([sys.executable, "-m", "o3d_cpun", *args], cwd=cwd, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True, **kw)
+                            start_new_session=True, preexec_fn=_as_from_a_terminal, **kw)
 
 
 def wait_for_reports(out: Path, k: int, proc: subprocess.Popen, timeout: float = 240) -> None:
@@ -542,3 +548,25 @@ def test_a_pool_that_never_reports_a_dead_worker_counts_as_broken(tmp_path, monk
                             lambda i, outcome: None)
     assert sorted(lost) == list(range(len(jobs)))
     assert time.monotonic() - t < 60
+
+
+def test_exit_is_immediate_only_when_a_manager_thread_is_wedged(monkeypatch):
+    import threading
+
+    import o3d_cpun.batch as batch
+    calls = []
+    monkeypatch.setattr(batch.os, "_exit", lambda status: calls.append(("_exit", status)))
+    monkeypatch.setattr(batch, "WEDGED_MANAGERS", [])
+    with pytest.raises(SystemExit) as e:
+        batch.exit_status(1)
+    assert e.value.code == 1 and not calls
+    stop = threading.Event()
+    alive = threading.Thread(target=stop.wait, daemon=True)
+    alive.start()
+    monkeypatch.setattr(batch, "WEDGED_MANAGERS", [alive])
+    try:
+        with pytest.raises(SystemExit):      # the mocked _exit returns; the real one does not
+            batch.exit_status(3)
+    finally:
+        stop.set()
+    assert calls == [("_exit", 3)]
