@@ -36,7 +36,7 @@ def test_bottle_originals_bit_identical_and_completion_near_the_truth(bottle):
     assert res.points[:obs.shape[0]].tobytes() == obs.tobytes()
     m = completion_metrics(res.completed_points, case["truth"], case["diag"])
     # the completion under-fills: 49 % of the true count with pose="auto", 70 % with
-    # "none" (docs/BENCHMARKS.md, the bottle's acceptance section)
+    # "none", mostly because the fitted area is 59 % of the true one (benchmarks/fill.py)
     assert res.n_completed > 0.4 * case["removed"].shape[0]
     assert m["accuracy_rel"] < 0.05, m
     assert np.isfinite(res.points).all()
