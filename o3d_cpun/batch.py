@@ -589,9 +589,10 @@ def _pool_pass(jobs: Sequence[Job], queue: deque, opts: JobOptions, n: int,
             raise
         finally:
             if broken:
-                # a broken pool's shutdown(wait=True) can deadlock on Python < 3.12.8
-                # (cpython gh-125451; seen here as a batch that never ended after a worker
-                # was killed): stop the survivors first, then reap them with a deadline
+                # a broken pool's shutdown(wait=True) can deadlock on Python 3.11 (cpython
+                # gh-125451, fixed in later 3.12/3.13 releases; seen here as a batch that
+                # never ended after a worker was killed): stop the survivors first, then
+                # reap them with a deadline
                 procs = _workers(pool)
                 manager = getattr(pool, "_executor_manager_thread", None)
                 _terminate(pool)
@@ -612,8 +613,9 @@ def exit_status(status: int) -> None:
     standard streams) when a torn-down pool's manager thread is still alive.
 
     Python joins those threads at exit, and after a killed worker one can be deadlocked
-    (cpython gh-125451, fixed in 3.12.8/3.13.1), which would hang a finished batch
-    forever. Every output is already written atomically and the summary is written."""
+    (cpython gh-125451, fixed in later 3.12/3.13 releases), which would hang a finished
+    batch forever. Every output is already written atomically and the summary is
+    written."""
     if any(t.is_alive() for t in WEDGED_MANAGERS):
         sys.stdout.flush()
         sys.stderr.flush()
