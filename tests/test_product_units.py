@@ -68,3 +68,27 @@ def test_hand_derived_gradients_equal_autograd():
     assert torch.allclose(loss, auto.detach(), rtol=1e-13)
     for k in p:
         assert torch.allclose(grads[k], q[k].grad, rtol=1e-10, atol=1e-14), k
+
+
+def test_flat_adam_matches_torch_adam():
+    from o3d_cpun.core.train import FlatAdam, linear_lr
+    g = torch.Generator().manual_seed(3)
+    p = pu.init_params(g, 2, 2, 10, 120)
+    x = torch.rand(200, 2, generator=g, dtype=torch.float64)
+    y = 1.0 + 0.3 * torch.rand(200, generator=g, dtype=torch.float64)
+    flat = FlatAdam(p)
+    leaves = [v.clone().requires_grad_(True) for v in p.values()]
+    ref = torch.optim.Adam(leaves, lr=0.01)
+    for epoch in range(25):
+        lr = linear_lr(epoch, 25, 0.01, 0.01)
+        _, grads = pu.loss_and_grad_pairs(flat.views, x, y)
+        flat.step(flat.flatten(grads), lr)
+        for grp in ref.param_groups:
+            grp["lr"] = lr
+        _, grads_ref = pu.loss_and_grad_pairs({k: t.detach() for k, t in zip(p, leaves)}, x, y)
+        for k, t in zip(p, leaves):
+            t.grad = grads_ref[k]
+        ref.step()
+    for k, t in zip(p, leaves):
+        assert torch.allclose(flat.views[k], t.detach(), rtol=1e-12, atol=1e-14), k
+    assert not torch.equal(flat.views["W2r"], p["W2r"])     # it did move

@@ -115,66 +115,95 @@ def n_parameters(h1: int, h2: int, n_in: int = 2) -> int:
 
 
 
+def _pair_columns(ar: torch.Tensor, ai: torch.Tensor,
+                  dim: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """For a complex matrix ``a = ar + i ai``: the two real matrices ``[ar; -ai]`` and
+    ``[ai; ar]`` stacked along ``dim``, so that ``[xr, xi] @ first`` and ``[xr, xi] @ second``
+    are the real and imaginary parts of ``x @ a``."""
+    return torch.cat([ar, -ai], dim=dim), torch.cat([ai, ar], dim=dim)
+
+
 def loss_and_grad_pairs(p: dict[str, torch.Tensor], x: torch.Tensor, y: torch.Tensor
                         ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     """CMSE per restart (R,) and its gradient for every parameter, derived by hand.
 
     The same numbers as autograd through :func:`forward_pairs` and :func:`cmse` (a test
-    checks it), with about half the passes over the (R, N, h2) product-unit tensors,
-    which dominate the cost: the fast engine's inner loop.
+    checks it). Gradients are written in the pair convention ``g = dL/d re + i dL/d im``;
+    for a holomorphic step ``w = f(u)`` that is ``g_u = g_w conj(f'(u))``. With
+    ``y = exp(L W2^T)`` and ``o = y W3 + b3`` the chain rule gives, per restart,
+
+    * ``g_W3 = conj(y^T conj(g_o))``,
+    * ``g_W2 = conj(W3 * (y^T (conj(g_o) * L)))``  (W3 broadcast over the h1 columns),
+    * ``g_L  = g_o * conj(y (W3 * W2))``,
+
+    so the backward pass is three matrix products over the (R, N, h2) product-unit
+    tensors and no element-wise work on them: the forward pass's ``exp``, ``cos`` and
+    ``sin`` are the only element-wise passes at that size. This is the fast engine's inner
+    loop.
     """
     N = x.shape[0]
-    W1r, W1i, W2r, W2i = p["W1r"], p["W1i"], p["W2r"], p["W2i"]
-    W3r, W3i = p["W3r"], p["W3i"]
-    zr = torch.einsum("rhi,ni->rnh", W1r, x) + p["b1r"][:, None, :]
-    zi = torch.einsum("rhi,ni->rnh", W1i, x) + p["b1i"][:, None, :]
+    h1 = p["W2r"].shape[2]
+    W2r, W2i = p["W2r"], p["W2i"]
+    W3r, W3i = p["W3r"][:, :, None], p["W3i"][:, :, None]       # (R, h2, 1)
+    # layer 1 for both parts in one product: [x, 1] @ [[W1r^T, W1i^T], [b1r, b1i]]
+    x1 = torch.cat([x, torch.ones_like(x[:, :1])], dim=1)      # (N, n_in + 1)
+    w1 = torch.cat([torch.cat([p["W1r"], p["b1r"][:, :, None]], dim=2),
+                    torch.cat([p["W1i"], p["b1i"][:, :, None]], dim=2)], dim=1)
+    z = torch.matmul(x1, w1.transpose(1, 2))                   # [zr, zi] (R, N, 2 h1)
+    zr, zi = z[..., :h1], z[..., h1:]
     m2 = torch.clamp(zr * zr + zi * zi, min=LOG_EPS)
-    L = 0.5 * torch.log(m2)
-    A = torch.atan2(zi, zr)
-    W2rT, W2iT = W2r.transpose(1, 2), W2i.transpose(1, 2)
-    sr = torch.baddbmm(torch.bmm(L, W2rT), A, W2iT, alpha=-1.0)
-    si = torch.baddbmm(torch.bmm(L, W2iT), A, W2rT)
+    Lr = 0.5 * torch.log(m2)                                    # log|z|
+    Li = torch.atan2(zi, zr)                                    # arg z
+    Lp = torch.cat([Lr, Li], dim=2)                             # (R, N, 2 h1)
+    # s = L W2^T on pairs, then y = exp(s)
+    w2_re, w2_im = _pair_columns(W2r.transpose(1, 2), W2i.transpose(1, 2), dim=1)
+    sr = torch.bmm(Lp, w2_re)                                   # (R, N, h2)
+    si = torch.bmm(Lp, w2_im)
     e = torch.exp(sr)
+    del sr
     yr = torch.cos(si).mul_(e)
     yi = torch.sin(si).mul_(e)
-    del sr, si, e
-    o_r = (torch.bmm(yr, W3r[:, :, None]) - torch.bmm(yi, W3i[:, :, None])).squeeze(-1) \
-        + p["b3r"][:, None]
-    o_i = (torch.bmm(yr, W3i[:, :, None]) + torch.bmm(yi, W3r[:, :, None])).squeeze(-1) \
-        + p["b3i"][:, None]
+    del si, e
+    # o = y W3 + b3: [o_r, o_i] = yr [W3r, W3i] + yi [-W3i, W3r]
+    out = torch.baddbmm(torch.bmm(yr, torch.cat([W3r, W3i], dim=2)), yi,
+                      torch.cat([-W3i, W3r], dim=2))            # (R, N, 2)
+    o_r = out[..., 0] + p["b3r"][:, None]
+    o_i = out[..., 1] + p["b3i"][:, None]
     d_r = o_r - y
     loss = (d_r * d_r + o_i * o_i).mean(dim=-1)
-    g_or = d_r * (2.0 / N)                      # (R, N)
+    g_or = d_r * (2.0 / N)                                      # (R, N)
     g_oi = o_i * (2.0 / N)
-    G = torch.stack([g_or, g_oi], dim=1)        # (R, 2, N)
-    # output unit
-    YrYi_r = torch.bmm(G, yr)                   # (R, 2, h2): [g_or.yr, g_oi.yr]
-    YrYi_i = torch.bmm(G, yi)                   # [g_or.yi, g_oi.yi]
-    g_W3r = YrYi_r[:, 0] + YrYi_i[:, 1]
-    g_W3i = YrYi_r[:, 1] - YrYi_i[:, 0]
-    g_b3r, g_b3i = g_or.sum(-1), g_oi.sum(-1)
-    # d loss / d y:  g_yr = g_or W3r + g_oi W3i ; g_yi = g_oi W3r - g_or W3i
-    gor, goi = g_or[:, :, None], g_oi[:, :, None]
-    w3r, w3i = W3r[:, None, :], W3i[:, None, :]
-    g_yr = torch.addcmul(gor * w3r, goi, w3i)
-    g_yi = torch.addcmul(goi * w3r, gor, w3i, value=-1.0)
-    # through y = exp(s): g_sr = g_yr yr + g_yi yi ; g_si = g_yi yr - g_yr yi
-    g_sr = g_yr * yr
-    g_sr.addcmul_(g_yi, yi)
-    g_si = g_yi.mul_(yr)
-    g_si.addcmul_(g_yr, yi, value=-1.0)
-    del g_yr, yr, yi
-    g_srT, g_siT = g_sr.transpose(1, 2), g_si.transpose(1, 2)
-    g_W2r = torch.bmm(g_srT, L) + torch.bmm(g_siT, A)
-    g_W2i = torch.bmm(g_siT, L) - torch.bmm(g_srT, A)
-    g_L = torch.baddbmm(torch.bmm(g_sr, W2r), g_si, W2i)
-    g_A = torch.baddbmm(torch.bmm(g_si, W2r), g_sr, W2i, alpha=-1.0)
-    # through log|z| and arg z
-    g_zr = (g_L * zr - g_A * zi) / m2
-    g_zi = (g_L * zi + g_A * zr) / m2
+    # output unit: g_W3 = conj(y^T conj(g_o))
+    G = torch.stack([g_or, g_oi], dim=1)                        # (R, 2, N)
+    GYr = torch.bmm(G, yr)                                      # [g_or.yr ; g_oi.yr]
+    GYi = torch.bmm(G, yi)                                      # [g_or.yi ; g_oi.yi]
+    g_W3r = GYr[:, 0] + GYi[:, 1]
+    g_W3i = GYr[:, 1] - GYi[:, 0]
+    # exponents: P = y^T M with M = conj(g_o) * L, then g_W2 = conj(W3 * P)
+    gr, gi = g_or[:, :, None], g_oi[:, :, None]
+    Mp = torch.addcmul(gr * Lp, gi, torch.cat([Li, -Lr], dim=2))   # [Mr, Mi] (R, N, 2 h1)
+    Br = torch.bmm(yr.transpose(1, 2), Mp)                      # (R, h2, 2 h1)
+    Bi = torch.bmm(yi.transpose(1, 2), Mp)
+    Pr = Br[..., :h1] - Bi[..., h1:]
+    Pi = Br[..., h1:] + Bi[..., :h1]
+    g_W2r = W3r * Pr - W3i * Pi
+    g_W2i = -(W3r * Pi + W3i * Pr)
+    # logarithms: g_L = g_o * conj(y V) with V = W3 * W2
+    Vr = W3r * W2r - W3i * W2i
+    Vi = W3r * W2i + W3i * W2r
+    Q = torch.baddbmm(torch.bmm(yr, torch.cat([Vr, Vi], dim=2)), yi,
+                      torch.cat([-Vi, Vr], dim=2))              # [Re, Im] of y V
+    Qr, Qi = Q[..., :h1], -Q[..., h1:]                          # conj(y V)
+    g_Lr = gr * Qr - gi * Qi
+    g_Li = gr * Qi + gi * Qr
+    # through log z (derivative 1/z): g_z = g_L z / |z|^2
+    inv = 1.0 / m2
+    g_z = torch.cat([(g_Lr * zr - g_Li * zi) * inv, (g_Lr * zi + g_Li * zr) * inv], dim=2)
+    g_w1 = torch.matmul(g_z.transpose(1, 2), x1)               # (R, 2 h1, n_in + 1)
+    n_in = x.shape[1]
     grads = {
-        "W1r": torch.einsum("rnh,ni->rhi", g_zr, x), "W1i": torch.einsum("rnh,ni->rhi", g_zi, x),
-        "b1r": g_zr.sum(1), "b1i": g_zi.sum(1), "W2r": g_W2r, "W2i": g_W2i,
-        "W3r": g_W3r, "W3i": g_W3i, "b3r": g_b3r, "b3i": g_b3i,
+        "W1r": g_w1[:, :h1, :n_in], "W1i": g_w1[:, h1:, :n_in],
+        "b1r": g_w1[:, :h1, n_in], "b1i": g_w1[:, h1:, n_in], "W2r": g_W2r, "W2i": g_W2i,
+        "W3r": g_W3r, "W3i": g_W3i, "b3r": g_or.sum(-1), "b3i": g_oi.sum(-1),
     }
     return loss, grads

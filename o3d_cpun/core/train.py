@@ -15,6 +15,7 @@ Two engines:
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -23,7 +24,7 @@ import torch
 
 from . import baselines, product_units
 
-__all__ = ["TrainResult", "linear_lr", "train_fast", "train_reference", "forward_r",
+__all__ = ["FlatAdam", "TrainResult", "linear_lr", "train_fast", "train_reference", "forward_r",
            "network_loss"]
 
 
@@ -84,12 +85,46 @@ def network_loss(network: str, p: dict[str, torch.Tensor], x: torch.Tensor,
     return baselines.mse(y, baselines.forward(p, x))
 
 
-def _adam(params: dict[str, torch.Tensor], lr: float) -> tuple[list[torch.Tensor], torch.optim.Adam]:
-    leaves = [t.detach().clone().requires_grad_(True) for t in params.values()]
-    try:    # the fused CPU kernel (torch >= 2.4) saves a fifth of an epoch here
-        return leaves, torch.optim.Adam(leaves, lr=lr, fused=True)
-    except (RuntimeError, TypeError, ValueError):
-        return leaves, torch.optim.Adam(leaves, lr=lr)
+class FlatAdam:
+    """Adam on one flat buffer that holds every parameter of every restart.
+
+    The update is ``torch.optim.Adam``'s (betas 0.9 and 0.999, eps 1e-8, bias-corrected;
+    a test checks the two agree), done as a few element-wise operations on one
+    contiguous vector instead of a set per parameter tensor. It also keeps the fast
+    engine off ``torch.optim``, whose first use in a process imports ``torch._dynamo``
+    (1.2-2.5 s on this machine, development measurement with cProfile).
+
+    ``views`` maps each parameter name to a view into the buffer, shaped as the parameter,
+    so an update of the buffer is seen through them.
+    """
+
+    def __init__(self, params: dict[str, torch.Tensor], betas: tuple[float, float] = (0.9, 0.999),
+                 eps: float = 1e-8):
+        self.names = list(params)
+        shapes = [params[k].shape for k in self.names]
+        sizes = [params[k].numel() for k in self.names]
+        self.flat = torch.cat([params[k].detach().reshape(-1) for k in self.names]).clone()
+        self.views = {k: c.view(shape) for k, c, shape in
+                      zip(self.names, self.flat.split(sizes), shapes)}
+        self.m = torch.zeros_like(self.flat)
+        self.v = torch.zeros_like(self.flat)
+        self.betas = betas
+        self.eps = eps
+        self.t = 0
+
+    def flatten(self, grads: dict[str, torch.Tensor]) -> torch.Tensor:
+        """The gradients, one per parameter name, as one vector in the buffer's layout."""
+        return torch.cat([grads[k].reshape(-1) for k in self.names])
+
+    @torch.no_grad()
+    def step(self, grad: torch.Tensor, lr: float) -> None:
+        """One Adam update of the buffer with the flat gradient ``grad`` at rate ``lr``."""
+        self.t += 1
+        b1, b2 = self.betas
+        self.m.lerp_(grad, 1.0 - b1)
+        self.v.mul_(b2).addcmul_(grad, grad, value=1.0 - b2)
+        denom = (self.v.sqrt() / math.sqrt(1.0 - b2 ** self.t)).add_(self.eps)
+        self.flat.addcdiv_(self.m, denom, value=-lr / (1.0 - b1 ** self.t))
 
 
 def train_fast(network: str, params: dict[str, torch.Tensor], x: torch.Tensor, y: torch.Tensor,
@@ -105,7 +140,8 @@ def train_fast(network: str, params: dict[str, torch.Tensor], x: torch.Tensor, y
     """
     t0 = time.perf_counter()
     names = list(params)
-    leaves, opt = _adam(params, lr0)
+    opt = FlatAdam(params)
+    leaves = [opt.views[k] for k in names]
     R = leaves[0].shape[0]
     has_val = x_val is not None and x_val.shape[0] > 0
     best = {k: v.detach().clone() for k, v in zip(names, leaves)}
@@ -117,29 +153,22 @@ def train_fast(network: str, params: dict[str, torch.Tensor], x: torch.Tensor, y
     epoch = -1
     for epoch in range(epochs):
         lr = linear_lr(epoch, epochs, lr0, lr_final_fraction)
-        for g in opt.param_groups:
-            g["lr"] = lr
-        opt.zero_grad(set_to_none=True)
-        p = dict(zip(names, leaves))
         if network == "cpun":
-            # hand-derived gradients (product_units.loss_and_grad_pairs): same numbers,
-            # half the passes over the product-unit tensors
+            # hand-derived gradients (product_units.loss_and_grad_pairs): the backward
+            # pass is three matrix products
             with torch.no_grad():
-                loss_r, grads = product_units.loss_and_grad_pairs(
-                    {k: t.detach() for k, t in p.items()}, x, y)
-            for k, t in p.items():
-                t.grad = grads[k]
+                loss_r, grads = product_units.loss_and_grad_pairs(opt.views, x, y)
         else:
+            p = {k: t.detach().requires_grad_(True) for k, t in opt.views.items()}
             loss_r = network_loss(network, p, x, y)
             finite = torch.isfinite(loss_r)
             torch.where(finite, loss_r, torch.zeros_like(loss_r)).sum().backward()
             loss_r = loss_r.detach()
-        with torch.no_grad():
-            # a diverged restart must not stop the others: its gradients are zeroed
-            for t in leaves:
-                if t.grad is not None:
-                    t.grad.nan_to_num_(nan=0.0, posinf=0.0, neginf=0.0)
-        opt.step()
+            grads = {k: t.grad for k, t in p.items()}
+        grad = opt.flatten(grads)
+        # a diverged restart must not stop the others: its gradients are zeroed
+        grad.nan_to_num_(nan=0.0, posinf=0.0, neginf=0.0)
+        opt.step(grad, lr)
         lv = loss_r.detach().cpu().numpy().astype(np.float64)
         curve[epoch] = lv
         diverged |= ~np.isfinite(lv)
