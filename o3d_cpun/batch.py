@@ -519,6 +519,12 @@ def run_batch(jobs: Sequence[Job], config: CompletionConfig | None = None, *,
         close = getattr(report, "close", None)
         if close:
             close()
+    if interrupted:
+        # a worker may have finished a file (its report is written last) after the
+        # interrupt reached this process and before its result did: what is on disk counts
+        for i in todo:
+            if i not in outcomes and is_complete(jobs[i], base):
+                outcomes[i] = _from_report(jobs[i], "done")
     final = table("interrupted")
     path = write_summary(summary, final) if summary is not None else None
     res = BatchResult(final, path, interrupted, time.perf_counter() - t0)
@@ -527,9 +533,14 @@ def run_batch(jobs: Sequence[Job], config: CompletionConfig | None = None, *,
 
 
 def _skipped(job: Job) -> Outcome:
+    return _from_report(job, "skipped")
+
+
+def _from_report(job: Job, status: str) -> Outcome:
+    """The outcome of a job whose complete output and report are on disk."""
     rep = json.loads(Path(job.report).read_text())
     secs = rep.get("seconds", {})
-    return Outcome(job.input, job.output, "skipped", rep.get("points_in"),
+    return Outcome(job.input, job.output, status, rep.get("points_in"),
                    rep.get("points_added"), secs.get("job", secs.get("total")),
                    warnings=" | ".join(rep.get("warnings", [])))
 

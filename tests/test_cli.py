@@ -357,6 +357,28 @@ def test_batch_of_20_with_2_corrupt_files_on_2_jobs(tmp_path, capsys):
     assert not temp_files(out)
 
 
+def test_a_file_finished_as_ctrl_c_arrives_counts_as_done(tmp_path, monkeypatch):
+    # the race the subprocess Ctrl-C test hit under load: a worker writes a file's output
+    # and report, the interrupt reaches the batch before the file's result does
+    import o3d_cpun.batch as batch
+    make_tree(tmp_path / "in", 3, corrupt=False)
+    out = tmp_path / "out"
+    jobs = plan_jobs([tmp_path / "in"], out)
+    real = batch.run_job
+
+    def finishes_then_interrupted(job, options):
+        real(job, options)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(batch, "run_job", finishes_then_interrupted)
+    res = run_batch(jobs, FAST_CFG, workers=0, progress="none", summary=out / "s.csv")
+    assert res.interrupted
+    assert [o.status for o in res.outcomes] == ["done", "interrupted", "interrupted"]
+    rows = read_summary(out / "s.csv")
+    assert sum(r["status"] == "done" for r in rows.values()) == len(complete_outputs(out)) == 1
+    assert res.outcomes[0].points_in > 0 and res.outcomes[0].output == jobs[0].output
+
+
 def test_resume_redoes_exactly_the_incomplete(tmp_path, capsys):
     good, _ = make_tree(tmp_path / "in", 5, corrupt=False)
     out = tmp_path / "out"
