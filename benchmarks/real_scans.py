@@ -27,7 +27,7 @@ models). Writes a Fig. 5 style figure per object (one column per method, the lar
     python benchmarks/real_scans.py [--objects bottle bunny] [--boxes 0 1 2]
         [--methods cpun nn-l sh auto o3d-poisson-8 o3d-poisson-9 o3d-poisson-9-untrimmed
                    meshlab-poisson]
-        [--epochs N] [--json out/real_scans.json] [--figures docs]
+        [--epochs N] [--json out/real_scans.json] [--figures out]
 """
 
 from __future__ import annotations
