@@ -92,7 +92,7 @@ class FlatAdam:
     a test checks the two agree), done as a few element-wise operations on one
     contiguous vector instead of a set per parameter tensor. It also keeps the fast
     engine off ``torch.optim``, whose first use in a process imports ``torch._dynamo``
-    (1.2-2.5 s on this machine, development measurement with cProfile).
+    (1.9 s on the development machine: ``benchmarks/kernels.py``).
 
     ``views`` maps each parameter name to a view into the buffer, shaped as the parameter,
     so an update of the buffer is seen through them.
