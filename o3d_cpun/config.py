@@ -72,9 +72,13 @@ class CompletionConfig:
     validation_fraction: float = _f(0.1, "share of the fitting points held out for early "
                                     "stopping and restart selection (fast engine)",
                                     lo=0.0, hi=0.5)
-    validation: str = _f("rim", "how the fast engine holds points out: 'rim' (the points nearest "
-                         "the edge of the observed directions, so that restarts are chosen by "
-                         "how well they extrapolate) or 'random'", choices=("rim", "random"))
+    validation: str = _f("auto", "how the fast engine holds points out for early stopping and "
+                         "for ranking restarts: 'random' points, 'rim' (the points nearest the "
+                         "edge of the observed directions, which favours fits that extrapolate "
+                         "but stops the networks before they fit: benchmarks/scan_recipe.py) or "
+                         "'auto': 'random' for the networks, 'rim' for the spherical harmonics' "
+                         "degree (chosen on 'random' points they extrapolate wildly)",
+                         choices=("auto", "rim", "random"))
     checkpoint: str = _f("best", "fast engine: keep each restart's weights at its best held-out "
                          "loss ('best', with early stopping) or its final weights ('last')",
                          choices=("best", "last"))

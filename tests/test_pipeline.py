@@ -12,7 +12,10 @@ from .conftest import FAST
 def sphere_result():
     p, n = shapes.sphere(6000, seed=3)
     cut = shapes.cut_cap(p, [0.8, 0.5, 0.3], np.radians(35))
-    res = complete_points(p[~cut], CompletionConfig(**FAST), normals=n[~cut])
+    # at the tests' 150 epochs the rim hold-out fits this sphere better (mean |r - 1| 0.035
+    # against 0.060 with the default's random one); at the default 2,500 epochs random is
+    # better (0.026 against 0.039), see docs/BENCHMARKS.md, "Which points are held out"
+    res = complete_points(p[~cut], CompletionConfig(**FAST, validation="rim"), normals=n[~cut])
     return res, p[~cut], p[cut]
 
 

@@ -122,3 +122,19 @@ def test_checkpoint_after_delays_checkpoints_and_early_stopping():
     assert m.epochs_run_ >= 100
     last = RadialRegressor(epochs=60, restarts=2, checkpoint="last").fit(th, ph, r)
     assert last.epochs_run_ == 60
+
+
+def test_auto_validation_is_random_for_networks_and_rim_for_harmonics():
+    # half the directions observed, so a rim band exists
+    th, ph, r = _data(800)
+    keep = ph < 0.5
+    th, ph, r = th[keep], ph[keep], r[keep]
+    assert CompletionConfig().validation == "auto"
+    cpun = RadialRegressor(epochs=20, restarts=1).fit(th, ph, r)
+    assert cpun.validation_mode == "random" and cpun.validation_kind_ == "random"
+    sh = RadialRegressor(network="sh", sh_max_degree=4).fit(th, ph, r)
+    assert sh.validation_mode == "rim" and sh.validation_kind_ == "rim"
+    rim = RadialRegressor(epochs=20, restarts=1, validation="rim").fit(th, ph, r)
+    assert rim.validation_kind_ == "rim"
+    # the hold-out decides what the restarts are ranked on: different held-out sets here
+    assert not np.array_equal(cpun.predict(th, ph), rim.predict(th, ph))

@@ -21,7 +21,7 @@ __all__ = ["RadialRegressor"]
 #: units far outside the data can overflow; a capped value is counted in
 #: ``n_capped_`` and the pipeline gives such points zero confidence.
 R_CAP_FACTOR = 4.0
-#: Restarts whose held-out (rim) loss is within this factor of the best predict together.
+#: Restarts whose held-out loss is within this factor of the best predict together.
 COMBINE_FACTOR = 10.0
 #: ``network="sh"`` fits on at most this many points (least squares is cheap; the degree
 #: limit of 3 points per coefficient then allows the full ``sh_max_degree``).
@@ -139,6 +139,15 @@ class RadialRegressor:
                               "them inside a completion (o3d_cpun.complete); name one of "
                               "'cpun', 'nn', 'nn-l', 'sh'")
 
+    @property
+    def validation_mode(self) -> str:
+        """The hold-out in force: ``config.validation``, with "auto" resolved to "rim" for
+        ``network="sh"`` and "random" for the networks (see ``CompletionConfig.validation``)."""
+        v = self.config.validation
+        if v != "auto":
+            return v
+        return "rim" if self.config.network == "sh" else "random"
+
     # ------------------------------------------------------------------ fitting
     def fit(self, theta: Any, phi: Any, r: Any,
             progress: Callable[[int, int, float], None] | None = None) -> "RadialRegressor":
@@ -178,7 +187,7 @@ class RadialRegressor:
         if (cfg.engine == "fast" or is_sh) and cfg.validation_fraction > 0:
             k = int(round(cfg.validation_fraction * x.shape[0]))
             if k >= 1 and x.shape[0] - k >= 8:
-                if cfg.validation == "rim":
+                if self.validation_mode == "rim":
                     val_mask = rim_holdout(th, ph, cfg.validation_fraction)
                     self.validation_kind_ = "rim"
                 if not val_mask.any():
