@@ -3,6 +3,7 @@
 line in black. Protocol as benchmarks/table1.py (one seed).
 
     python benchmarks/figures.py [--seed 0] [--split azimuth] [--out docs/fig4_azimuth.png]
+        [--validation rim]     # docs/fig4_azimuth.png was drawn with the rim hold-out
 """
 
 from __future__ import annotations
@@ -29,6 +30,8 @@ def main() -> None:
     ap.add_argument("--split", choices=("azimuth", "polar"), default="azimuth")
     ap.add_argument("--epochs", type=int, default=2500)
     ap.add_argument("--out", default="docs/fig4_azimuth.png")
+    ap.add_argument("--validation", choices=("auto", "rim", "random"), default="auto",
+                    help="the fast engine's hold-out (the library's default: 'auto')")
     args = ap.parse_args()
     mpl = require("matplotlib", "viz", "matplotlib")
     mpl.use("Agg")
@@ -43,7 +46,7 @@ def main() -> None:
         for j, net in enumerate(NETWORKS):
             lr = 0.01 if net == "cpun" else NN_LR[shape]
             m = RadialRegressor(CompletionConfig(network=net, lr=lr, epochs=args.epochs,
-                                                 seed=args.seed))
+                                                 seed=args.seed, validation=args.validation))
             m.fit(train["theta"], train["phi"], train["r"])
             ax = axes[i, j]
             for idx, d, col, lab in ((it, train, "tab:blue", "interpolation"),

@@ -5,12 +5,23 @@ split's extrapolation set) and the bottle with its largest removed box (box 3 of
 benchmarks/scans.py). Error = mean distance from the completed points to the removed truth
 and coverage, relative to the bounding-box diagonal.
 
-    python benchmarks/recenter.py [--rounds 2] [--seeds 0 1]
+Three settings per case: no re-centring (``recenter_rounds=0``), re-centring forced
+(``--rounds`` rounds, ``recenter_min_missing=0``) and the defaults (which re-centre only
+when the detected regions cover at least ``recenter_min_missing`` of the directions).
+
+    python benchmarks/recenter.py [--rounds 2] [--seeds 0 1] [--json out/recenter.json]
+    python benchmarks/recenter.py --shares    # detected missing share of every case, fast
+
+``--shares`` prints, for these cases and every real-scan box of benchmarks/scans.py, the
+share of the directions (solid angle) that the first pass's detection marks missing, which
+is what ``recenter_min_missing`` compares with (pose and detection only, no fit).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import time
 
 import numpy as np
 
@@ -34,13 +45,62 @@ def azimuth_case(shape: str, seed: int):
     return {"observed": pts[order[:k]], "truth": pts[order[k:]], "diag": diag}
 
 
+def missing_share_of(points: np.ndarray) -> float:
+    """The detected missing share of a completion's first pass (pose and detection only)."""
+    from o3d_cpun import CompletionConfig
+    from o3d_cpun.core.detect import detect_missing, make_grid
+    from o3d_cpun.core.pipeline import _auto_pose, missing_share
+    from o3d_cpun.core.spherical import to_spherical
+    cfg = CompletionConfig()
+    p = np.asarray(points, dtype=np.float64)
+    c = p.mean(0)
+    q = (p - c) / np.sqrt(np.mean(np.sum((p - c) ** 2, axis=1)))
+    rot = _auto_pose(q, cfg)[0] if cfg.pose == "auto" else np.eye(3)
+    sph = to_spherical(q @ rot.T, centre=np.zeros(3))
+    det = detect_missing(sph.theta, sph.phi, make_grid(len(sph), cfg.grid_theta,
+                                                       cfg.points_per_cell),
+                         cfg.density_threshold / 100.0, cfg.min_region_cells)
+    return missing_share(det)
+
+
+def shares(seeds) -> None:
+    try:
+        from benchmarks.scans import BOXES
+    except ImportError:
+        from scans import BOXES
+    print("| case | seed | detected missing share |\n| --- | --- | --- |")
+    for name in ("cone", "cylinder"):
+        for seed in seeds:
+            share = missing_share_of(azimuth_case(name, seed)["observed"])
+            print(f"| {name} | {seed} | {100 * share:.1f} % |", flush=True)
+    for obj, boxes in BOXES.items():
+        for b in range(len(boxes)):
+            try:
+                obs = incomplete_scan(obj, box=b)["observed"]
+            except FileNotFoundError as e:
+                print(f"{obj} skipped: {e}")
+                break
+            print(f"| {obj} box {b} | 0 | {100 * missing_share_of(obs):.1f} % |", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
+    ap.add_argument("--json", default=None)
+    ap.add_argument("--shares", action="store_true",
+                    help="only print each case's detected missing share (no fit)")
     args = ap.parse_args()
-    print("| case | seed | rounds | centre shift / diag | accuracy [% diag] | coverage 2 % |")
-    print("| --- | --- | --- | --- | --- | --- |")
+    if args.shares:
+        shares(args.seeds)
+        return
+    settings = {"off": {"recenter_rounds": 0},
+                "forced": {"recenter_rounds": args.rounds, "recenter_min_missing": 0.0},
+                "default": {}}
+    rows = []
+    print("| case | seed | setting | missing share | rounds run | centre shift / diag | "
+          "accuracy [% diag] | coverage 2 % | seconds |")
+    print("| --- " * 9 + "|")
     for name in ("cone", "cylinder", "bottle"):
         for seed in args.seeds:
             if name == "bottle":
@@ -51,13 +111,26 @@ def main() -> None:
                     break
             else:
                 case = azimuth_case(name, seed)
-            for rounds in (0, args.rounds):
-                res = o3d_cpun.complete(case["observed"], seed=seed, recenter_rounds=rounds)
+            for setting, kw in settings.items():
+                t = time.perf_counter()
+                res = o3d_cpun.complete(case["observed"], seed=seed, **kw)
+                secs = time.perf_counter() - t
                 m = completion_metrics(res.completed_points, case["truth"], case["diag"])
                 shift = np.linalg.norm(np.subtract(res.report["centre"], res.report["mean"]))
-                print(f"| {name} | {seed} | {res.report['recenter_rounds_run']} | "
+                rows.append({"case": name, "seed": seed, "setting": setting, "seconds": secs,
+                             "missing_share": res.report["missing_share"],
+                             "rounds_run": res.report["recenter_rounds_run"],
+                             "shift_rel": float(shift / case["diag"]), **m})
+                print(f"| {name} | {seed} | {setting} | "
+                      f"{100 * res.report['missing_share']:.1f} % | "
+                      f"{res.report['recenter_rounds_run']} | "
                       f"{shift / case['diag']:.3f} | {100 * m['accuracy_rel']:.2f} | "
-                      f"{100 * m['coverage_2pct']:.1f} % |", flush=True)
+                      f"{100 * m['coverage_2pct']:.1f} % | {secs:.1f} |", flush=True)
+    if args.json:
+        from o3d_cpun.atomic import atomic_path
+        with atomic_path(args.json) as tmp:
+            with open(tmp, "w") as f:
+                json.dump({"rows": rows}, f, indent=1)
 
 
 if __name__ == "__main__":

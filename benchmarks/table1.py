@@ -31,10 +31,13 @@ except ImportError:
 NETWORKS = ("cpun", "nn", "nn-l")
 
 
-def run_one(shape: str, network: str, seed: int, split: str, epochs: int, engine: str) -> dict:
+def run_one(shape: str, network: str, seed: int, split: str, epochs: int, engine: str,
+            validation: str | None = None) -> dict:
     train, extrap = split_case(shape, seed, split)
     lr = 0.01 if network == "cpun" else NN_LR[shape]
-    cfg = CompletionConfig(network=network, lr=lr, epochs=epochs, seed=seed, engine=engine)
+    extra = {"validation": validation} if validation else {}
+    cfg = CompletionConfig(network=network, lr=lr, epochs=epochs, seed=seed, engine=engine,
+                           **extra)
     t = time.perf_counter()
     m = RadialRegressor(cfg).fit(train["theta"], train["phi"], train["r"])
     return {**losses(m, train, extrap), "seconds": time.perf_counter() - t}
@@ -48,6 +51,9 @@ def main() -> None:
     ap.add_argument("--epochs", type=int, default=2500)
     ap.add_argument("--split", choices=("azimuth", "polar"), default="azimuth")
     ap.add_argument("--engine", choices=("fast", "reference"), default="fast")
+    ap.add_argument("--validation", choices=("auto", "rim", "random"), default=None,
+                    help="fast engine's hold-out (default: the library's, 'auto'); the "
+                    "docs' Table 1 was measured with 'rim'")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     results: dict = {}
@@ -55,7 +61,8 @@ def main() -> None:
         for net in args.networks:
             runs = []
             for seed in range(args.runs):
-                runs.append(run_one(shape, net, seed, args.split, args.epochs, args.engine))
+                runs.append(run_one(shape, net, seed, args.split, args.epochs, args.engine,
+                                    args.validation))
                 r = runs[-1]
                 print(f"{shape:9s} {net:5s} seed {seed}: interp {1e4 * r['interp']:9.3f}  "
                       f"extrap {1e4 * r['extrap']:9.3f}  total {1e4 * r['total']:9.3f} [1e-4]"
@@ -67,7 +74,8 @@ def main() -> None:
             agg["runs"] = runs
             results.setdefault(shape, {})[net] = agg
     meta = {"split": args.split, "epochs": args.epochs, "runs": args.runs,
-            "engine": args.engine, "torch_threads": torch.get_num_threads(),
+            "engine": args.engine, "validation": args.validation or "auto (library default)",
+            "torch_threads": torch.get_num_threads(),
             "machine": f"{platform.machine()} {platform.processor()}".strip()}
     print(f"\n{args.split} split, {args.runs} run(s), {args.epochs} epochs, engine "
           f"{args.engine}; MSE of r [1e-4], ours as mean (std); paper in brackets\n")

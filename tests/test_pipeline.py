@@ -12,9 +12,9 @@ from .conftest import FAST
 def sphere_result():
     p, n = shapes.sphere(6000, seed=3)
     cut = shapes.cut_cap(p, [0.8, 0.5, 0.3], np.radians(35))
-    # at the tests' 150 epochs the rim hold-out fits this sphere better (mean |r - 1| 0.035
-    # against 0.060 with the default's random one); at the default 2,500 epochs random is
-    # better (0.026 against 0.039), see docs/BENCHMARKS.md, "Which points are held out"
+    # at the tests' 150 epochs the rim hold-out fits this sphere better than the default's
+    # random one, which was chosen at the full 2,500 epochs (docs/BENCHMARKS.md, "Which
+    # points are held out")
     res = complete_points(p[~cut], CompletionConfig(**FAST, validation="rim"), normals=n[~cut])
     return res, p[~cut], p[cut]
 
@@ -101,13 +101,29 @@ def test_recentring_moves_the_centre_toward_the_true_one():
     p, _ = shapes.sphere(4000, seed=12)
     half = p[p[:, 0] < 0.1]
     cfg = CompletionConfig(**{**FAST, "epochs": 60})
-    plain = complete_points(half, cfg)
+    plain = complete_points(half, cfg.replace(recenter_rounds=0))
+    assert plain.report["recenter_rounds_run"] == 0
     rec = complete_points(half, cfg.replace(recenter_rounds=2))
     assert rec.report["recenter_rounds_run"] >= 1
     # the mean of a hemisphere sits at x ~ -0.45; the true centre is the origin
     assert abs(rec.report["centre"][0]) < abs(plain.report["centre"][0])
     assert rec.report["mean"] == plain.report["mean"]
     assert rec.points[:half.shape[0]].tobytes() == half.tobytes()
+
+
+def test_recentring_runs_only_when_enough_is_missing():
+    p, _ = shapes.sphere(4000, seed=12)
+    half = p[p[:, 0] < 0.1]
+    cfg = CompletionConfig(**{**FAST, "epochs": 60, "recenter_rounds": 2})
+    share = complete_points(half, cfg.replace(recenter_rounds=0)).report["missing_share"]
+    # half the sphere is missing; seen from the mean, pulled toward the observed side,
+    # the hole spans fewer directions (about a quarter)
+    assert 0.15 < share < 0.6
+    below = complete_points(half, cfg.replace(recenter_min_missing=100 * share - 5))
+    above = complete_points(half, cfg.replace(recenter_min_missing=100 * share + 5))
+    assert below.report["recenter_rounds_run"] >= 1 and not below.report["recenter_skipped"]
+    assert above.report["recenter_rounds_run"] == 0 and above.report["recenter_skipped"]
+    assert above.report["centre"] == above.report["mean"]
 
 
 def test_agreement_confidence_ranks_the_errors():

@@ -25,7 +25,7 @@ from .star import non_star_share
 from .validate import check_points
 
 __all__ = ["CompletionResult", "complete_points", "NotStarShapedWarning", "confidence_of",
-           "agreement_confidence", "frame_angles"]
+           "agreement_confidence", "frame_angles", "missing_share"]
 
 #: Angular distance (radians) from the nearest observed direction at which the distance
 #: part of the confidence falls to 1/e.
@@ -128,6 +128,11 @@ def _second_opinion(model: RadialRegressor, sph, cfg: CompletionConfig) -> Radia
         return RadialRegressor(low).fit(sph.theta, sph.phi, sph.r)
     return RadialRegressor(cfg.replace(network="sh", layers=None)).fit(sph.theta, sph.phi,
                                                                         sph.r)
+
+
+def missing_share(det: Detection) -> float:
+    """Share of all directions (solid angle / 4 pi) that the detected regions cover."""
+    return float(sum(r.solid_angle for r in det.regions) / (4.0 * math.pi))
 
 
 def frame_angles(result: CompletionResult, points: np.ndarray):
@@ -235,6 +240,9 @@ def complete_points(points: Any, config: CompletionConfig | None = None,
         passes.append(ps)
         if rnd == cfg.recenter_rounds or not ps.new_q.shape[0]:
             break
+        if rnd == 0 and missing_share(ps.det) < cfg.recenter_min_missing / 100.0:
+            ps.report_extra["recenter_skipped"] = "missing share below recenter_min_missing"
+            break
         new_c = np.concatenate([q_f, ps.new_q]).mean(axis=0)
         moved = float(np.linalg.norm(new_c - c_q))
         ps.report_extra["centre_moved"] = moved * scale
@@ -282,6 +290,8 @@ def complete_points(points: Any, config: CompletionConfig | None = None,
         "centre": sph_centre.tolist(),
         "mean": centre.tolist(),
         "recenter_rounds_run": len(passes) - 1,
+        "missing_share": missing_share(passes[0].det),
+        "recenter_skipped": "recenter_skipped" in passes[0].report_extra,
         "centre_shifts": [p_.report_extra.get("centre_moved") for p_ in passes[:-1]],
         "scale": scale,
         "non_star_share": star,
