@@ -3,7 +3,8 @@
 50,000 points sampled from ../shared/data/scans/ycb_mustard_bottle.ply, a box-shaped part
 removed (box 0 of benchmarks/scans.py: 12 % of the surface), completed at default settings.
 Prints detection (share of the removed area found, share of the observed area flagged),
-accuracy and coverage relative to the bounding-box diagonal, and the bit-identity check.
+accuracy and coverage relative to the bounding-box diagonal, the bit-identity check, and
+how well the fitted model matches the observed points themselves (mean radial error).
 
     python benchmarks/bottle_completion.py [--box 0] [--epochs N] [--json out.json]
         [--set combine=best max_fit_points=2000]
@@ -16,8 +17,11 @@ import json
 import time
 
 
+import numpy as np
+
 import o3d_cpun
 from o3d_cpun.core.metrics import completion_metrics, detection_metrics
+from o3d_cpun.core.pipeline import frame_angles
 
 try:
     from benchmarks.scans import incomplete_scan
@@ -36,6 +40,12 @@ def run(box: int = 0, seed: int = 0, figure: str | None = None, **overrides) -> 
            **detection_metrics(res, obs, case["removed"]),
            **completion_metrics(res.completed_points, case["truth"], case["diag"]),
            "originals_bit_identical": res.points[:obs.shape[0]].tobytes() == obs.tobytes()}
+    if res.model is not None:
+        # how well the model fits the points it was given: mean |r_model - r| of the
+        # observed points, relative to the diagonal (the fit, not the completion)
+        s = frame_angles(res, obs)
+        err = np.abs(res.model.predict(s.theta, s.phi) - s.r) * res.report["scale"]
+        out["observed_radial_error_rel"] = float(err.mean() / case["diag"])
     if figure:
         o3d_cpun.save_preview(res, figure, title=f"bottle, box {box}: observed (blue), "
                               "completed (orange)", views=((15, -90), (15, 0)))
