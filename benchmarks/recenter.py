@@ -14,7 +14,7 @@ when the detected regions cover at least ``recenter_min_missing`` of the directi
 
 ``--shares`` prints, for these cases and every real-scan box of benchmarks/scans.py, the
 share of the directions (solid angle) that the first pass's detection marks missing, which
-is what ``recenter_min_missing`` compares with (pose and detection only, no fit).
+is what ``recenter_min_missing`` compares with (a one-epoch fit: detection only matters).
 """
 
 from __future__ import annotations
@@ -46,21 +46,12 @@ def azimuth_case(shape: str, seed: int):
 
 
 def missing_share_of(points: np.ndarray) -> float:
-    """The detected missing share of a completion's first pass (pose and detection only)."""
-    from o3d_cpun import CompletionConfig
-    from o3d_cpun.core.detect import detect_missing, make_grid
-    from o3d_cpun.core.pipeline import _auto_pose, missing_share
-    from o3d_cpun.core.spherical import to_spherical
-    cfg = CompletionConfig()
-    p = np.asarray(points, dtype=np.float64)
-    c = p.mean(0)
-    q = (p - c) / np.sqrt(np.mean(np.sum((p - c) ** 2, axis=1)))
-    rot = _auto_pose(q, cfg)[0] if cfg.pose == "auto" else np.eye(3)
-    sph = to_spherical(q @ rot.T, centre=np.zeros(3))
-    det = detect_missing(sph.theta, sph.phi, make_grid(len(sph), cfg.grid_theta,
-                                                       cfg.points_per_cell),
-                         cfg.density_threshold / 100.0, cfg.min_region_cells)
-    return missing_share(det)
+    """The detected missing share of a completion's first pass. Detection does not depend
+    on the fit, so a one-epoch fit without re-centring or the second-opinion confidence
+    reports the same share as a full completion, in a second or two."""
+    res = o3d_cpun.complete(points, epochs=1, restarts=1, recenter_rounds=0,
+                            confidence="extrapolation")
+    return res.report["missing_share"]
 
 
 def shares(seeds) -> None:

@@ -241,7 +241,7 @@ def complete_points(points: Any, config: CompletionConfig | None = None,
         if rnd == cfg.recenter_rounds or not ps.new_q.shape[0]:
             break
         if rnd == 0 and missing_share(ps.det) < cfg.recenter_min_missing / 100.0:
-            ps.report_extra["recenter_skipped"] = "missing share below recenter_min_missing"
+            ps.report_extra["recenter_skipped"] = True     # too little missing to pay
             break
         new_c = np.concatenate([q_f, ps.new_q]).mean(axis=0)
         moved = float(np.linalg.norm(new_c - c_q))
@@ -291,7 +291,7 @@ def complete_points(points: Any, config: CompletionConfig | None = None,
         "mean": centre.tolist(),
         "recenter_rounds_run": len(passes) - 1,
         "missing_share": missing_share(passes[0].det),
-        "recenter_skipped": "recenter_skipped" in passes[0].report_extra,
+        "recenter_skipped": passes[0].report_extra.get("recenter_skipped", False),
         "centre_shifts": [p_.report_extra.get("centre_moved") for p_ in passes[:-1]],
         "scale": scale,
         "non_star_share": star,

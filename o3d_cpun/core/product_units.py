@@ -114,7 +114,6 @@ def n_parameters(h1: int, h2: int, n_in: int = 2) -> int:
     return 2 * (h1 * n_in + h1 + h2 * h1 + h2 + 1)
 
 
-
 def _pair_columns(ar: torch.Tensor, ai: torch.Tensor,
                   dim: int) -> tuple[torch.Tensor, torch.Tensor]:
     """For a complex matrix ``a = ar + i ai``: the two real matrices ``[ar; -ai]`` and
