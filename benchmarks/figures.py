@@ -46,7 +46,8 @@ def main() -> None:
         for j, net in enumerate(NETWORKS):
             lr = 0.01 if net == "cpun" else NN_LR[shape]
             m = RadialRegressor(CompletionConfig(network=net, lr=lr, epochs=args.epochs,
-                                                 seed=args.seed, validation=args.validation))
+                                                 seed=args.seed, validation=args.validation,
+                                                 restart_frames="same"))   # as table1.py
             m.fit(train["theta"], train["phi"], train["r"])
             ax = axes[i, j]
             for idx, d, col, lab in ((it, train, "tab:blue", "interpolation"),

@@ -29,7 +29,9 @@ def extrapolation_mse(network: str, epochs: int, restarts: int, seed: int,
                       combine: str = "best") -> float:
     th, r, te, rt = power_law_case(a, p, n)
     m = RadialRegressor(network=network, epochs=epochs, restarts=restarts, seed=seed,
-                        precision="float64", combine=combine).fit(th, np.zeros_like(th), r)
+                        precision="float64", combine=combine,
+                        # a function of theta alone: every restart sees it in these axes
+                        restart_frames="same").fit(th, np.zeros_like(th), r)
     return float(np.mean((m.predict(te, np.zeros_like(te)) - rt) ** 2))
 
 

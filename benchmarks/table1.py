@@ -36,8 +36,10 @@ def run_one(shape: str, network: str, seed: int, split: str, epochs: int, engine
     train, extrap = split_case(shape, seed, split)
     lr = 0.01 if network == "cpun" else NN_LR[shape]
     extra = {"validation": validation} if validation else {}
+    # the protocol fixes the spherical coordinates (about the centroid, in the shape's
+    # axes): every restart sees them as they are (restart_frames="same")
     cfg = CompletionConfig(network=network, lr=lr, epochs=epochs, seed=seed, engine=engine,
-                           **extra)
+                           restart_frames="same", **extra)
     t = time.perf_counter()
     m = RadialRegressor(cfg).fit(train["theta"], train["phi"], train["r"])
     return {**losses(m, train, extrap), "seconds": time.perf_counter() - t}

@@ -70,6 +70,34 @@ def test_hand_derived_gradients_equal_autograd():
         assert torch.allclose(grads[k], q[k].grad, rtol=1e-10, atol=1e-14), k
 
 
+def test_inputs_per_restart_give_each_restart_its_own_forward_and_gradient():
+    """x of shape (R, N, n_in) (restart_frames="rotated"): restart k computes exactly what
+    it would with x[k] alone, and the hand-derived gradients still equal autograd."""
+    from o3d_cpun.core.baselines import forward as nn_forward
+    from o3d_cpun.core.baselines import init_params as nn_init
+    from o3d_cpun.core.train import network_loss
+    g = torch.Generator().manual_seed(5)
+    p = pu.init_params(g, 3, 2, 10, 120)
+    p["b1r"] = p["b1r"] - 0.8
+    x = torch.rand(3, 250, 2, generator=g, dtype=torch.float64)
+    y = torch.rand(250, generator=g, dtype=torch.float64)
+    o_r, o_i = pu.forward_pairs(p, x)
+    for k in range(3):
+        pk = {n: v[k:k + 1] for n, v in p.items()}
+        rk, ik = pu.forward_pairs(pk, x[k])
+        assert torch.allclose(o_r[k], rk[0], rtol=1e-12) and torch.allclose(o_i[k], ik[0],
+                                                                             rtol=1e-12)
+    q = {k: v.clone().requires_grad_(True) for k, v in p.items()}
+    network_loss("cpun", q, x, y).sum().backward()
+    loss, grads = pu.loss_and_grad_pairs(p, x, y)
+    assert torch.allclose(loss, network_loss("cpun", p, x, y), rtol=1e-13)
+    for k in p:
+        assert torch.allclose(grads[k], q[k].grad, rtol=1e-10, atol=1e-14), k
+    pn = nn_init(g, 3, 2, 10, 120)
+    out = nn_forward(pn, x)
+    assert torch.allclose(out[1], nn_forward({n: v[1:2] for n, v in pn.items()}, x[1])[0])
+
+
 def test_flat_adam_matches_torch_adam():
     from o3d_cpun.core.train import FlatAdam, linear_lr
     g = torch.Generator().manual_seed(3)

@@ -59,6 +59,28 @@ def test_fast_engine_matches_reference_engine_on_a_small_case():
     assert np.allclose(ref.predict(th, ph), fast.predict(th, ph), rtol=1e-6)
 
 
+def test_restart_frames_are_fixed_rotations_and_predictions_do_not_depend_on_the_chunk():
+    from o3d_cpun.core.regressor import frame_inputs, restart_frames, scale_inputs
+    f = restart_frames(5)
+    assert np.array_equal(f[0], np.eye(3)) and np.array_equal(restart_frames(3), f[:3])
+    assert np.allclose(f @ f.transpose(0, 2, 1), np.eye(3)) and np.allclose(np.linalg.det(f), 1)
+    th, ph, r = _data()
+    x = frame_inputs(th, ph, f)
+    assert x.shape == (5, 400, 2) and np.array_equal(x[0], scale_inputs(th, ph))
+    # frame k sees the direction turned by f[k]
+    from o3d_cpun.core.spherical import unit_directions
+    u = unit_directions(x[2, :, 0] * np.pi, x[2, :, 1] * np.pi)
+    assert np.allclose(u, unit_directions(th, ph) @ f[2].T)
+    m = RadialRegressor(epochs=30, restarts=3).fit(th, ph, r)
+    assert m.frames_.shape == (3, 3, 3)
+    assert RadialRegressor(epochs=30, restarts=3, restart_frames="same").fit(
+        th, ph, r).frames_ is None
+    whole = m.predict_restarts(th, ph)
+    chunked = RadialRegressor(m.config.replace(prediction_chunk=7))
+    chunked.__dict__.update({k: v for k, v in m.__dict__.items() if k != "config"})
+    assert np.allclose(chunked.predict_restarts(th, ph), whole, rtol=1e-6)
+
+
 def test_cpun_extrapolates_a_power_law_at_least_5_times_better_than_nn():
     """r = 0.5 theta^2.5 on theta in [0.4, 1.6], evaluated on [1.6, 2.4] (ref. [12]).
 

@@ -30,8 +30,10 @@ def init_params(generator: torch.Generator, restarts: int, n_in: int, h1: int, h
 
 
 def forward(p: dict[str, torch.Tensor], x: torch.Tensor) -> torch.Tensor:
-    """Output (R, N) for inputs ``x`` (N, n_in): Linear-ReLU-Linear-ReLU-Linear."""
-    h = torch.relu(torch.einsum("rhi,ni->rnh", p["W1"], x) + p["b1"][:, None, :])
+    """Output (R, N) for inputs ``x`` (N, n_in), or (R, N, n_in) with inputs per restart:
+    Linear-ReLU-Linear-ReLU-Linear."""
+    spec = "rhi,ni->rnh" if x.dim() == 2 else "rhi,rni->rnh"
+    h = torch.relu(torch.einsum(spec, p["W1"], x) + p["b1"][:, None, :])
     h = torch.relu(torch.bmm(h, p["W2"].transpose(1, 2)) + p["b2"][:, None, :])
     return torch.bmm(h, p["W3"][:, :, None]).squeeze(-1) + p["b3"][:, None]
 

@@ -59,10 +59,12 @@ def init_params(generator: torch.Generator, restarts: int, n_in: int, h1: int, h
 
 
 def forward_pairs(p: dict[str, torch.Tensor], x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Real and imaginary part of the output, each (R, N), for real inputs ``x`` (N, n_in)."""
+    """Real and imaginary part of the output, each (R, N), for real inputs ``x``: (N, n_in),
+    the same for every restart, or (R, N, n_in), one set per restart."""
     # layer 1: z = W1 x + b1 with real x
-    zr = torch.einsum("rhi,ni->rnh", p["W1r"], x) + p["b1r"][:, None, :]
-    zi = torch.einsum("rhi,ni->rnh", p["W1i"], x) + p["b1i"][:, None, :]
+    spec = "rhi,ni->rnh" if x.dim() == 2 else "rhi,rni->rnh"
+    zr = torch.einsum(spec, p["W1r"], x) + p["b1r"][:, None, :]
+    zi = torch.einsum(spec, p["W1i"], x) + p["b1i"][:, None, :]
     # principal log: log|z| + i arg z
     lr_ = 0.5 * torch.log(torch.clamp(zr * zr + zi * zi, min=LOG_EPS))
     li = torch.atan2(zi, zr)
@@ -140,12 +142,12 @@ def loss_and_grad_pairs(p: dict[str, torch.Tensor], x: torch.Tensor, y: torch.Te
     ``sin`` are the only element-wise passes at that size. This is the fast engine's inner
     loop.
     """
-    N = x.shape[0]
+    N = x.shape[-2]          # x: (N, n_in), or (R, N, n_in) with inputs per restart
     h1 = p["W2r"].shape[2]
     W2r, W2i = p["W2r"], p["W2i"]
     W3r, W3i = p["W3r"][:, :, None], p["W3i"][:, :, None]       # (R, h2, 1)
     # layer 1 for both parts in one product: [x, 1] @ [[W1r^T, W1i^T], [b1r, b1i]]
-    x1 = torch.cat([x, torch.ones_like(x[:, :1])], dim=1)      # (N, n_in + 1)
+    x1 = torch.cat([x, torch.ones_like(x[..., :1])], dim=-1)   # ([R,] N, n_in + 1)
     w1 = torch.cat([torch.cat([p["W1r"], p["b1r"][:, :, None]], dim=2),
                     torch.cat([p["W1i"], p["b1i"][:, :, None]], dim=2)], dim=1)
     z = torch.matmul(x1, w1.transpose(1, 2))                   # [zr, zi] (R, N, 2 h1)
@@ -199,7 +201,7 @@ def loss_and_grad_pairs(p: dict[str, torch.Tensor], x: torch.Tensor, y: torch.Te
     inv = 1.0 / m2
     g_z = torch.cat([(g_Lr * zr - g_Li * zi) * inv, (g_Lr * zi + g_Li * zr) * inv], dim=2)
     g_w1 = torch.matmul(g_z.transpose(1, 2), x1)               # (R, 2 h1, n_in + 1)
-    n_in = x.shape[1]
+    n_in = x.shape[-1]
     grads = {
         "W1r": g_w1[:, :h1, :n_in], "W1i": g_w1[:, h1:, :n_in],
         "b1r": g_w1[:, :h1, n_in], "b1i": g_w1[:, h1:, n_in], "W2r": g_W2r, "W2i": g_W2i,

@@ -15,7 +15,7 @@ from ..errors import (ConfigError, InputError, NotFittedError, TooFewPointsError
 from . import baselines, harmonics, product_units
 from .train import TrainResult, forward_r, train_fast, train_reference
 
-__all__ = ["RadialRegressor"]
+__all__ = ["RadialRegressor", "restart_frames", "frame_inputs"]
 
 #: Predictions are capped at this multiple of the largest radius seen in fitting. Product
 #: units far outside the data can overflow; a capped value is counted in
@@ -28,6 +28,40 @@ COMBINE_FACTOR = 10.0
 SH_FIT_POINTS = 20000
 #: Seed offset between divergence retries (a prime, so retries never reuse a seed).
 RETRY_SEED_STEP = 7919
+#: Seed of the fixed rotations of ``restart_frames="rotated"`` (a constant: the frames
+#: are part of the model's definition, the same for every cloud and every seed).
+FRAME_SEED = 20261213
+
+
+def restart_frames(restarts: int) -> np.ndarray:
+    """The rotations (R, 3, 3) of ``restart_frames="rotated"``: the identity for restart 0,
+    then fixed rotations drawn uniformly on SO(3) (QR of a Gaussian matrix, signs fixed)
+    with ``FRAME_SEED``; restart k's frame does not depend on how many restarts there are."""
+    rng = np.random.default_rng(FRAME_SEED)
+    out = [np.eye(3)]
+    for _ in range(restarts - 1):
+        q, r = np.linalg.qr(rng.normal(size=(3, 3)))
+        q = q * np.sign(np.diag(r))
+        out.append(q if np.linalg.det(q) > 0 else -q)
+    return np.stack(out)
+
+
+def frame_inputs(theta: np.ndarray, phi: np.ndarray, frames: np.ndarray | None) -> np.ndarray:
+    """Network inputs: (k, 2) as :func:`scale_inputs` without frames, else (R, k, 2), the
+    directions (theta, phi) seen in each frame ``frames[j]`` (rows: the frame's axes), the
+    first frame taken as the identity (its inputs are exactly :func:`scale_inputs`')."""
+    if frames is None:
+        return scale_inputs(theta, phi)
+    from .spherical import unit_directions
+    u = unit_directions(theta, phi)
+    out = np.empty((frames.shape[0], theta.shape[0], 2))
+    out[0] = scale_inputs(theta, phi)
+    for j in range(1, frames.shape[0]):
+        v = u @ frames[j].T
+        ph = np.arctan2(v[:, 1], v[:, 0])
+        ph = np.where(ph == -np.pi, np.pi, ph)
+        out[j] = scale_inputs(np.arccos(np.clip(v[:, 2], -1.0, 1.0)), ph)
+    return out
 
 
 def _check_angles(theta: Any, phi: Any, r: Any | None = None) -> tuple[np.ndarray, ...]:
@@ -125,6 +159,8 @@ class RadialRegressor:
     r_max_ : float, the largest fitted radius.
     n_fit_ : int, points used for fitting (after subsampling).
     train_mse_ : float, MSE of r on the fitting points, in the units of r.
+    frames_ : (R, 3, 3) float64 or None, the frame of each restart
+        (``restart_frames="rotated"``, see :func:`restart_frames`); None: one frame.
     sh_ : harmonics.SHFit (``network="sh"`` only): the chosen degree, its coefficients and
         the held-out MSE of every degree tried (also in ``val_curve_``, index = degree).
         With "sh" there are no epochs: ``epochs_run_`` is 0 and ``loss_curve_`` holds the
@@ -177,27 +213,30 @@ class RadialRegressor:
         self.r_scale_ = float(np.median(rr))
         self.r_max_ = float(r.max())
         self.n_fit_ = int(fit_idx.shape[0])
-        x = scale_inputs(th, ph)
+        R = 1 if cfg.engine == "reference" else cfg.restarts
+        self.frames_ = (restart_frames(R) if cfg.restart_frames == "rotated" and R > 1
+                        and not is_sh else None)
+        x = frame_inputs(th, ph, self.frames_)
         y = rr / self.r_scale_
 
         dtype = torch.float64 if (cfg.engine == "reference" or cfg.precision == "float64") \
             else torch.float32
-        val_mask = np.zeros(x.shape[0], dtype=bool)
+        val_mask = np.zeros(th.shape[0], dtype=bool)
         self.validation_kind_ = "none"
         if (cfg.engine == "fast" or is_sh) and cfg.validation_fraction > 0:
-            k = int(round(cfg.validation_fraction * x.shape[0]))
-            if k >= 1 and x.shape[0] - k >= 8:
+            k = int(round(cfg.validation_fraction * th.shape[0]))
+            if k >= 1 and th.shape[0] - k >= 8:
                 if self.validation_mode == "rim":
                     val_mask = rim_holdout(th, ph, cfg.validation_fraction)
                     self.validation_kind_ = "rim"
                 if not val_mask.any():
-                    val_mask[rng.choice(x.shape[0], size=k, replace=False)] = True
+                    val_mask[rng.choice(th.shape[0], size=k, replace=False)] = True
                     self.validation_kind_ = "random"
         if is_sh:
             return self._fit_sh(th, ph, rr, y, val_mask)
-        xt = torch.as_tensor(x[~val_mask], dtype=dtype)
+        xt = torch.as_tensor(np.compress(~val_mask, x, axis=-2), dtype=dtype)
         yt = torch.as_tensor(y[~val_mask], dtype=dtype)
-        xv = torch.as_tensor(x[val_mask], dtype=dtype)
+        xv = torch.as_tensor(np.compress(val_mask, x, axis=-2), dtype=dtype)
         yv = torch.as_tensor(y[val_mask], dtype=dtype)
 
         threads_before = torch.get_num_threads()
@@ -287,7 +326,8 @@ class RadialRegressor:
         out = np.empty((self.params_[next(iter(self.params_))].shape[0], theta.shape[0]))
         with torch.no_grad():
             for s in range(0, theta.shape[0], chunk):
-                x = scale_inputs(theta[s:s + chunk], phi[s:s + chunk])
+                x = frame_inputs(theta[s:s + chunk], phi[s:s + chunk],
+                                 getattr(self, "frames_", None))
                 xt = torch.as_tensor(x, dtype=self.dtype_)
                 out[:, s:s + chunk] = forward_r(self.config.network, self.params_, xt).double().numpy()
         with np.errstate(invalid="ignore", over="ignore"):

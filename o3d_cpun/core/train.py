@@ -143,7 +143,7 @@ def train_fast(network: str, params: dict[str, torch.Tensor], x: torch.Tensor, y
     opt = FlatAdam(params)
     leaves = [opt.views[k] for k in names]
     R = leaves[0].shape[0]
-    has_val = x_val is not None and x_val.shape[0] > 0
+    has_val = x_val is not None and x_val.shape[-2] > 0
     best = {k: v.detach().clone() for k, v in zip(names, leaves)}
     best_val = np.full(R, np.inf)
     last_improve = np.zeros(R, dtype=np.int64)
