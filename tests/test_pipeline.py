@@ -103,7 +103,8 @@ def test_recentring_moves_the_centre_toward_the_true_one():
     cfg = CompletionConfig(**{**FAST, "epochs": 60})
     plain = complete_points(half, cfg.replace(recenter_rounds=0))
     assert plain.report["recenter_rounds_run"] == 0
-    rec = complete_points(half, cfg.replace(recenter_rounds=2))
+    # the threshold on the missing share is the next test's; here re-centring must run
+    rec = complete_points(half, cfg.replace(recenter_rounds=2, recenter_min_missing=0.0))
     assert rec.report["recenter_rounds_run"] >= 1
     # the mean of a hemisphere sits at x ~ -0.45; the true centre is the origin
     assert abs(rec.report["centre"][0]) < abs(plain.report["centre"][0])

@@ -64,6 +64,21 @@ def test_pose_auto_fills_a_polar_hole_and_keeps_the_originals():
     assert np.isfinite(res.points).all() and res.n_completed > 0
 
 
+def test_pose_auto_completion_turns_with_the_cloud():
+    """A rotated copy gets the same canonical frame (the quick fill that the principal axes
+    include is fitted in the observed points' own principal frame), so the same completion,
+    turned: benchmarks/rotation.py measured the same accuracy for every rotation."""
+    p, _ = shapes.sample_shape("ellipsoid", 6000, 2)
+    obs = p[p[:, 0] < 0.35]
+    Q = _rotation(7)
+    cfg = CompletionConfig(**{**FAST, "epochs": 60})
+    a = complete_points(obs, cfg)
+    b = complete_points(obs @ Q.T, cfg)
+    np.testing.assert_allclose(b.rotation, a.rotation @ Q.T, atol=1e-9)
+    assert a.n_completed == b.n_completed > 0
+    np.testing.assert_allclose(b.completed_points, a.completed_points @ Q.T, atol=1e-3)
+
+
 def test_probes_find_what_one_look_misses_at_its_poles():
     calls = []
 

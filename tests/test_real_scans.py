@@ -1,8 +1,10 @@
 """The mustard bottle with a box removed (the completion issue's acceptance case).
 
 Skips without ../shared/data/scans. Detection and bit-identity are asserted at the issue's
-targets; the distance to the truth at a regression bound, because the issue's 1 % target
-is not met yet (measured 2.2-2.6 % of the diagonal; docs/BENCHMARKS.md says why).
+targets; accuracy and coverage at regression bounds a little looser than the issue's 1 %
+and 90 %: benchmarks/bottle_completion.py measures 0.995 % and 93.0 % at the default seed,
+a margin of 0.005 points that float32 training on another CPU could cross, and other seeds
+give 1.1-1.6 % (docs/BENCHMARKS.md).
 """
 
 import numpy as np
@@ -35,8 +37,7 @@ def test_bottle_originals_bit_identical_and_completion_near_the_truth(bottle):
     obs = case["observed"]
     assert res.points[:obs.shape[0]].tobytes() == obs.tobytes()
     m = completion_metrics(res.completed_points, case["truth"], case["diag"])
-    # the completion under-fills: 49 % of the true count with pose="auto", 70 % with
-    # "none", mostly because the fitted area is 59 % of the true one (benchmarks/fill.py)
-    assert res.n_completed > 0.4 * case["removed"].shape[0]
-    assert m["accuracy_rel"] < 0.05, m
+    # measured: 6,676 completed points for 7,059 sampled in the box (95 %)
+    assert res.n_completed > 0.8 * case["removed"].shape[0]
+    assert m["accuracy_rel"] < 0.0125 and m["coverage_2pct"] > 0.85, m
     assert np.isfinite(res.points).all()

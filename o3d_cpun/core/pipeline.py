@@ -154,8 +154,11 @@ def _auto_pose(q: np.ndarray, cfg: CompletionConfig) -> tuple[np.ndarray, dict]:
     # a quick spherical-harmonics fill, so the principal axes are those of the whole object
     quick = cfg.replace(network="sh", sh_max_degree=min(cfg.sh_max_degree, 8),
                         recenter_rounds=0)
-    fill = _one_pass(q, np.zeros(3), quick, None, check_star=False,
-                     with_confidence=False).new_q
+    # fitted in the observed points' own principal frame, so that the fill (and so the
+    # frame chosen) turns with the cloud: a rotated copy gets the same frame
+    axes0, _ = pose_mod.principal_frame(q)
+    fill = _one_pass(q @ axes0.T, np.zeros(3), quick, None, check_star=False,
+                     with_confidence=False).new_q @ axes0
     axes, variances = pose_mod.principal_frame(np.concatenate([q, fill]))
     qa = q @ axes.T
     grid = make_grid(qa.shape[0], cfg.grid_theta, cfg.points_per_cell)

@@ -7,8 +7,9 @@ frame before completing and turns the new points back afterwards:
 
 1. principal axes of the cloud, made robust to the missing part by computing them on the
    observed points plus a quick spherical-harmonics fill of the detected hole (the
-   pipeline does the fill); signs fixed by the third moment, so that a rotated copy of
-   the same cloud gets the same frame;
+   pipeline does the fill, in the observed points' own principal frame so that the fill
+   turns with the cloud); signs fixed by the third moment, so that a rotated copy of the
+   same cloud gets the same frame;
 2. the missing directions, detected three times with each principal axis on z in turn
    (each look trusted only away from its own poles, see :func:`probe_directions`);
 3. among the 24 axis-aligned orientations of that frame (signed permutations with
