@@ -24,13 +24,11 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from o3d_cpun import CompletionConfig, RadialRegressor
-from o3d_cpun.core.spherical import to_spherical
+from o3d_cpun.core.spherical import random_rotation, to_spherical
 
 try:
-    from benchmarks.rotation import random_rotation
     from benchmarks.scans import incomplete_scan
 except ImportError:  # run as a script from benchmarks/
-    from rotation import random_rotation
     from scans import incomplete_scan
 
 

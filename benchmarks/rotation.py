@@ -21,6 +21,7 @@ import numpy as np
 
 import o3d_cpun
 from o3d_cpun.core.metrics import completion_metrics, detection_metrics
+from o3d_cpun.core.spherical import random_rotation
 
 try:
     from benchmarks.scans import incomplete_scan
@@ -28,11 +29,6 @@ except ImportError:
     from scans import incomplete_scan
 
 
-def random_rotation(rng: np.random.Generator) -> np.ndarray:
-    """Uniform on SO(3): QR of a Gaussian matrix with the sign convention fixed."""
-    q, r = np.linalg.qr(rng.normal(size=(3, 3)))
-    q = q * np.sign(np.diag(r))
-    return q if np.linalg.det(q) > 0 else -q
 
 
 def run_one(case: dict, R: np.ndarray, pose: str, seed: int, **kw) -> dict:

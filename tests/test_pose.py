@@ -4,14 +4,13 @@ import pytest
 from o3d_cpun import CompletionConfig, complete_points
 from o3d_cpun.core import pose, shapes
 from o3d_cpun.core.metrics import detection_metrics
+from o3d_cpun.core.spherical import random_rotation
 
 from .conftest import FAST
 
 
 def _rotation(seed):
-    q, r = np.linalg.qr(np.random.default_rng(seed).normal(size=(3, 3)))
-    q = q * np.sign(np.diag(r))
-    return q if np.linalg.det(q) > 0 else -q
+    return random_rotation(np.random.default_rng(seed))
 
 
 def test_orientations_are_the_24_proper_signed_permutations():

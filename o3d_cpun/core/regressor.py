@@ -13,6 +13,7 @@ from ..config import CompletionConfig
 from ..errors import (ConfigError, InputError, NotFittedError, TooFewPointsError,
                       TrainingDivergedError)
 from . import baselines, harmonics, product_units
+from .spherical import random_rotation, unit_directions
 from .train import TrainResult, forward_r, train_fast, train_reference
 
 __all__ = ["RadialRegressor", "restart_frames", "frame_inputs"]
@@ -38,12 +39,7 @@ def restart_frames(restarts: int) -> np.ndarray:
     then fixed rotations drawn uniformly on SO(3) (QR of a Gaussian matrix, signs fixed)
     with ``FRAME_SEED``; restart k's frame does not depend on how many restarts there are."""
     rng = np.random.default_rng(FRAME_SEED)
-    out = [np.eye(3)]
-    for _ in range(restarts - 1):
-        q, r = np.linalg.qr(rng.normal(size=(3, 3)))
-        q = q * np.sign(np.diag(r))
-        out.append(q if np.linalg.det(q) > 0 else -q)
-    return np.stack(out)
+    return np.stack([np.eye(3)] + [random_rotation(rng) for _ in range(restarts - 1)])
 
 
 def frame_inputs(theta: np.ndarray, phi: np.ndarray, frames: np.ndarray | None) -> np.ndarray:
@@ -52,7 +48,6 @@ def frame_inputs(theta: np.ndarray, phi: np.ndarray, frames: np.ndarray | None) 
     first frame taken as the identity (its inputs are exactly :func:`scale_inputs`')."""
     if frames is None:
         return scale_inputs(theta, phi)
-    from .spherical import unit_directions
     u = unit_directions(theta, phi)
     out = np.empty((frames.shape[0], theta.shape[0], 2))
     out[0] = scale_inputs(theta, phi)

@@ -6,7 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["SphericalSamples", "to_spherical", "from_spherical", "unit_directions"]
+__all__ = ["SphericalSamples", "to_spherical", "from_spherical", "unit_directions",
+           "random_rotation"]
 
 
 @dataclass(frozen=True)
@@ -83,3 +84,11 @@ def from_spherical(theta: np.ndarray, phi: np.ndarray, r: np.ndarray,
     if centre is not None:
         out = out + np.asarray(centre, dtype=np.float64).reshape(3)
     return out
+
+
+def random_rotation(rng: np.random.Generator) -> np.ndarray:
+    """A rotation (3, 3) drawn uniformly on SO(3): QR of a Gaussian matrix with the signs
+    fixed so the distribution is uniform, negated if it is a reflection."""
+    q, r = np.linalg.qr(rng.normal(size=(3, 3)))
+    q = q * np.sign(np.diag(r))
+    return q if np.linalg.det(q) > 0 else -q
