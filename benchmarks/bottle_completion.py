@@ -8,6 +8,7 @@ how well the fitted model matches the observed points themselves (mean radial er
 
     python benchmarks/bottle_completion.py [--box 0] [--epochs N] [--json out.json]
         [--set combine=best max_fit_points=2000]
+        [--seeds 5]     # completion seeds 0..4 on the same cloud: the seed-to-seed spread
 """
 
 from __future__ import annotations
@@ -29,11 +30,15 @@ except ImportError:  # run as a script from benchmarks/
     from scans import incomplete_scan
 
 
-def run(box: int = 0, seed: int = 0, figure: str | None = None, **overrides) -> dict:
+def run(box: int = 0, seed: int = 0, figure: str | None = None,
+        completion_seed: int | None = None, **overrides) -> dict:
+    """``seed`` samples the cloud and, unless ``completion_seed`` is given, seeds the
+    completion too."""
     case = incomplete_scan("bottle", box=box, seed=seed)
     obs = case["observed"]
     t = time.perf_counter()
-    res = o3d_cpun.complete(obs, seed=seed, **overrides)
+    res = o3d_cpun.complete(obs, seed=seed if completion_seed is None else completion_seed,
+                            **overrides)
     secs = time.perf_counter() - t
     out = {"removed_fraction": case["fraction"], "seconds": secs,
            "points_added": res.n_completed, "regions": len(res.missing_regions),
@@ -52,6 +57,29 @@ def run(box: int = 0, seed: int = 0, figure: str | None = None, **overrides) -> 
     return out
 
 
+def seeds(args, kw: dict) -> None:
+    rows = []
+    for cs in range(args.seeds):
+        rows.append(run(args.box, args.seed, None, completion_seed=cs, **kw))
+        r = rows[-1]
+        print(f"completion seed {cs}: accuracy {100 * r['accuracy_rel']:.2f} %, coverage "
+              f"{100 * r['coverage_2pct']:.1f} %, found {100 * r['found']:.1f} %, "
+              f"{r['seconds']:.1f} s", flush=True)
+    acc = np.array([100 * r["accuracy_rel"] for r in rows])
+    cov = np.array([100 * r["coverage_2pct"] for r in rows])
+    secs = np.array([r["seconds"] for r in rows])
+    met = sum(r["accuracy_rel"] <= 0.01 and r["coverage_2pct"] >= 0.9 for r in rows)
+    summary = {"accuracy_mean": float(acc.mean()), "accuracy_std": float(acc.std()),
+               "coverage_mean": float(cov.mean()), "seconds_mean": float(secs.mean()),
+               "met": int(met), "settings": {k: str(v) for k, v in kw.items()}}
+    print(f"over {len(rows)} seeds: accuracy {acc.mean():.2f} +- {acc.std():.2f} %, coverage "
+          f"{cov.mean():.1f} %, {secs.mean():.1f} s; accuracy and coverage targets met on "
+          f"{met} of {len(rows)}")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"runs": rows, "summary": summary}, f, indent=1)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--box", type=int, default=0)
@@ -62,11 +90,17 @@ def main() -> None:
     ap.add_argument("--json", default=None)
     ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
                     help="other CompletionConfig fields, e.g. combine=best max_fit_points=2000")
+    ap.add_argument("--seeds", type=int, default=0,
+                    help="complete the same cloud (sampled with --seed) with completion seeds "
+                         "0..N-1 and summarise the spread")
     args = ap.parse_args()
     kw = {k: v for k, v in (("epochs", args.epochs), ("network", args.network)) if v}
     for item in args.set:
         k, v = item.split("=", 1)
         kw[k] = int(v) if v.lstrip("-").isdigit() else v
+    if args.seeds:
+        seeds(args, kw)
+        return
     out = run(args.box, args.seed, args.figure, **kw)
     print(json.dumps(out, indent=1))
     ok = (out["found"] >= 0.9 and out["false_flag"] < 0.05 and out["accuracy_rel"] <= 0.01

@@ -5,7 +5,13 @@ Cases: the bottle with the boxes of benchmarks/scans.py (skipped without ../shar
 generated shapes with a cap removed. Target of the confidence issue: rho <= -0.5.
 
     python benchmarks/confidence.py [--cases bottle:0 cone ellipsoid] [--epochs N]
-        [--modes agreement extrapolation] [--json out/confidence.json]
+        [--modes agreement extrapolation] [--seeds 0 1] [--figure out/confidence.png]
+        [--json out/confidence.json]
+
+Per case, mode and completion seed: rho within the case; per mode and seed also the rho of
+all cases' points pooled (does a confidence mean the same in every cloud?). ``--figure``
+draws, for the first seed and mode, each case's error and confidence over the (theta, phi)
+of the completion's frame.
 """
 
 from __future__ import annotations
@@ -19,6 +25,7 @@ from scipy.stats import spearmanr
 
 import o3d_cpun
 from o3d_cpun.core import shapes
+from o3d_cpun.core.pipeline import frame_angles
 
 try:
     from benchmarks.scans import incomplete_scan
@@ -37,7 +44,9 @@ def generated_case(name: str, seed: int = 0):
     return {"observed": pts[~cut], "truth": dense[keep]}
 
 
-def measure(case: dict, **overrides) -> dict:
+def measure(case: dict, arrays: dict | None = None, **overrides) -> dict:
+    """Complete ``case`` and score its confidence; with ``arrays`` (a dict), also store the
+    per-point error, confidence and angles there (for pooling and the figure)."""
     res = o3d_cpun.complete(case["observed"], **overrides)
     new = res.completed_points
     if new.shape[0] < 3:
@@ -47,6 +56,10 @@ def measure(case: dict, **overrides) -> dict:
     rho = spearmanr(conf, err).statistic
     obs = case["observed"]
     diag = float(np.linalg.norm(obs.max(0) - obs.min(0)))
+    if arrays is not None:
+        s_new, s_obs = frame_angles(res, new), frame_angles(res, obs)
+        arrays.update(err_rel=err / diag, confidence=conf, theta=s_new.theta, phi=s_new.phi,
+                      obs_theta=s_obs.theta, obs_phi=s_obs.phi)
     upper = conf >= np.median(conf)
     return {"points": int(new.shape[0]), "spearman": float(rho),
             "mean_error": float(err.mean()), "mean_confidence": float(conf.mean()),
@@ -57,17 +70,62 @@ def measure(case: dict, **overrides) -> dict:
             "seconds_confidence": float(res.report["seconds"].get("confidence", 0.0))}
 
 
+def pooled_spearman(per_case: list[dict]) -> float | None:
+    """rho of every case's completed points together, each case weighted equally (a
+    seeded subsample of the same size from each)."""
+    per_case = [a for a in per_case if a]
+    if not per_case:
+        return None
+    n = min(a["err_rel"].shape[0] for a in per_case)
+    rng = np.random.default_rng(0)
+    idx = [rng.choice(a["err_rel"].shape[0], size=n, replace=False) for a in per_case]
+    conf = np.concatenate([a["confidence"][i] for a, i in zip(per_case, idx)])
+    err = np.concatenate([a["err_rel"][i] for a, i in zip(per_case, idx)])
+    return float(spearmanr(conf, err).statistic)
+
+
+def figure(arrays: dict[str, dict], path: str) -> None:
+    """Error and confidence of the completed points over (phi, theta), one row per case."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cases = [c for c, a in arrays.items() if a]
+    fig, axes = plt.subplots(len(cases), 2, figsize=(11, 3.2 * len(cases)), squeeze=False)
+    for row, c in zip(axes, cases):
+        a = arrays[c]
+        step = max(1, a["obs_theta"].shape[0] // 4000)
+        for ax, v, label, cmap in ((row[0], 100 * a["err_rel"], "error [% diag]", "magma"),
+                                   (row[1], a["confidence"], "confidence", "viridis")):
+            ax.scatter(a["obs_phi"][::step], a["obs_theta"][::step], s=0.5, c="0.8")
+            vmax = np.quantile(v, 0.98) if label.startswith("error") else 1.0
+            sc = ax.scatter(a["phi"], a["theta"], s=2, c=v, cmap=cmap, vmin=0, vmax=vmax)
+            fig.colorbar(sc, ax=ax)
+            ax.set_xlim(-np.pi, np.pi)
+            ax.set_ylim(np.pi, 0)
+            ax.set_title(f"{c}: {label}")
+            ax.set_xlabel("phi")
+            ax.set_ylabel("theta")
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", nargs="+", default=["bottle:0", "bottle:1", "bottle:2",
                                                     "cone", "ellipsoid", "cylinder"])
     ap.add_argument("--modes", nargs="+", default=["agreement", "extrapolation"],
                     choices=["agreement", "extrapolation"], help="CompletionConfig.confidence")
+    ap.add_argument("--seeds", nargs="+", type=int, default=[0],
+                    help="completion seeds (the clouds stay the same)")
     ap.add_argument("--epochs", type=int, default=None)
+    ap.add_argument("--figure", default=None, help="PNG of error and confidence maps")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     kw = {"epochs": args.epochs} if args.epochs else {}
-    out: dict = {}
+    out: dict = {"cases": {}, "pooled": {}}
+    arrays: dict = {}
     for c in args.cases:
         if c.startswith("bottle"):
             try:
@@ -78,19 +136,38 @@ def main() -> None:
         else:
             case = generated_case(c)
         for mode in args.modes:
-            out.setdefault(c, {})[mode] = m = measure(case, confidence=mode, **kw)
-            print(c, mode, json.dumps(m), flush=True)
-    print("\n| case | confidence | points | Spearman rho | mean confidence | share within 1 % "
-          "| mean error, upper / lower half of confidence [% diag] |\n"
-          "| --- | --- | --- | --- | --- | --- | --- |")
-    for c, modes in out.items():
-        for mode, m in modes.items():
-            if m.get("spearman") is None:
-                continue
-            print(f"| {c} | {mode} | {m['points']} | {m['spearman']:+.2f} | "
-                  f"{m['mean_confidence']:.2f} | {m['share_within_1pct']:.2f} | "
-                  f"{100 * m['error_upper_half_rel']:.2f} / "
-                  f"{100 * m['error_lower_half_rel']:.2f} |")
+            for seed in args.seeds:
+                a = arrays.setdefault((mode, seed), {}).setdefault(c, {})
+                m = measure(case, arrays=a, confidence=mode, seed=seed, **kw)
+                out["cases"].setdefault(c, {}).setdefault(mode, {})[str(seed)] = m
+                print(c, mode, seed, json.dumps(m), flush=True)
+    print("\n| case | confidence | seed | points | Spearman rho | mean confidence | share within "
+          "1 % | mean error, upper / lower half of confidence [% diag] |\n"
+          "| --- | --- | --- | --- | --- | --- | --- | --- |")
+    for c, modes in out["cases"].items():
+        for mode, seeds in modes.items():
+            for seed, m in seeds.items():
+                if m.get("spearman") is None:
+                    continue
+                print(f"| {c} | {mode} | {seed} | {m['points']} | {m['spearman']:+.2f} | "
+                      f"{m['mean_confidence']:.2f} | {m['share_within_1pct']:.2f} | "
+                      f"{100 * m['error_upper_half_rel']:.2f} / "
+                      f"{100 * m['error_lower_half_rel']:.2f} |")
+    print("\n| confidence | seed | cases with rho <= -0.5 | mean rho | pooled rho |\n"
+          "| --- | --- | --- | --- | --- |")
+    for (mode, seed), per_case in arrays.items():
+        rhos = [out["cases"][c][mode][str(seed)]["spearman"] for c in per_case]
+        rhos = [r for r in rhos if r is not None]
+        pooled = pooled_spearman(list(per_case.values()))
+        out["pooled"].setdefault(mode, {})[str(seed)] = {
+            "met": int(sum(r <= -0.5 for r in rhos)), "cases": len(rhos),
+            "mean_rho": float(np.mean(rhos)) if rhos else None, "pooled_rho": pooled}
+        if rhos:
+            print(f"| {mode} | {seed} | {sum(r <= -0.5 for r in rhos)} of {len(rhos)} | "
+                  f"{np.mean(rhos):+.2f} | {pooled:+.2f} |")
+    if args.figure:
+        figure(arrays[(args.modes[0], args.seeds[0])], args.figure)
+        print(f"figure: {args.figure}")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(out, f, indent=1)

@@ -151,3 +151,26 @@ def test_agreement_confidence_formula():
     c = agreement_confidence(r, np.array([1.0, 1.0 + CONF_AGREE, 2.0, 1.0]),
                              np.array([0.0, 0.0, 0.0, np.inf]))
     np.testing.assert_allclose(c, [1.0, np.exp(-1.0), 1.0, 0.0])
+    # the local fit residual adds to the disagreement, in the same units as r
+    c = agreement_confidence(r, r, np.zeros(4), np.array([0.0, CONF_AGREE, CONF_AGREE, 0.0]))
+    np.testing.assert_allclose(c, [1.0, np.exp(-1.0), np.exp(-0.5), 1.0])
+
+
+def test_local_residual_is_the_fit_error_of_the_nearest_observed_directions():
+    from o3d_cpun.core.pipeline import local_residual
+    from o3d_cpun.core.spherical import to_spherical
+
+    d = np.random.default_rng(0).normal(size=(4000, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    bump = d[:, 2] > 0.9                       # a cap the model gets wrong by 0.5
+    sph = to_spherical(d * np.where(bump, 1.5, 1.0)[:, None], centre=np.zeros(3))
+
+    class Unit:                                # predicts the unit sphere everywhere
+        def predict(self, theta, phi):
+            return np.ones_like(theta)
+
+    theta = np.array([0.0, np.pi / 2, np.pi])  # the cap's pole, the equator, the other pole
+    phi = np.zeros(3)
+    res = local_residual(Unit(), sph, theta, phi, k=10)
+    np.testing.assert_allclose(res, [0.5, 0.0, 0.0], atol=1e-12)
+    assert local_residual(Unit(), sph, theta[:0], phi[:0]).shape == (0,)

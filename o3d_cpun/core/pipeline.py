@@ -25,7 +25,7 @@ from .star import non_star_share
 from .validate import check_points
 
 __all__ = ["CompletionResult", "complete_points", "NotStarShapedWarning", "confidence_of",
-           "agreement_confidence", "frame_angles", "missing_share"]
+           "agreement_confidence", "local_residual", "frame_angles", "missing_share"]
 
 #: Angular distance (radians) from the nearest observed direction at which the distance
 #: part of the confidence falls to 1/e.
@@ -36,6 +36,9 @@ POSE_MAX_POINTS = 100_000
 CONF_SPREAD = 0.03
 #: Relative disagreement |r - r_second| / r at which the agreement confidence is 1/e.
 CONF_AGREE = 0.05
+#: Observed neighbours whose fit residual enters the agreement confidence
+#: (:func:`local_residual`).
+CONF_NEIGHBOURS = 20
 
 
 class NotStarShapedWarning(UserWarning):
@@ -106,18 +109,42 @@ def confidence_of(nearest_angle: np.ndarray, spread: np.ndarray, r: np.ndarray) 
     return np.clip(np.nan_to_num(c, nan=0.0, posinf=0.0, neginf=0.0), 0.0, 1.0)
 
 
-def agreement_confidence(r: np.ndarray, r_second: np.ndarray, spread: np.ndarray) -> np.ndarray:
-    """``confidence="agreement"`` (the default): ``exp(-|r - r_second| / r / CONF_AGREE)``.
+def agreement_confidence(r: np.ndarray, r_second: np.ndarray, spread: np.ndarray,
+                         local_residual: np.ndarray | None = None) -> np.ndarray:
+    """``confidence="agreement"`` (the default):
+    ``exp(-(|r - r_second| + local_residual) / r / CONF_AGREE)``.
 
     ``r_second`` is a second, independent model's radius in the same directions (a
     spherical-harmonics fit for the networks; for ``network="sh"`` the harmonics two
     degrees lower): where two model families agree the completion is better determined
-    than where they part. A capped prediction (spread inf) gets 0.
+    than where they part. ``local_residual`` (optional, same units as ``r``) is how badly
+    the model fits the observed points next to each completed direction (see
+    :func:`local_residual`): a surface extrapolated from where it does not even fit the
+    data is less trustworthy. A capped prediction (spread inf) gets 0.
     """
     with np.errstate(invalid="ignore", divide="ignore"):
-        rel = np.abs(r - r_second) / np.maximum(r, 1e-300)
+        dev = np.abs(r - r_second)
+        if local_residual is not None:
+            dev = dev + local_residual
+        rel = dev / np.maximum(r, 1e-300)
     c = np.where(np.isfinite(spread) & (r > 0), np.exp(-rel / CONF_AGREE), 0.0)
     return np.clip(np.nan_to_num(c, nan=0.0, posinf=0.0, neginf=0.0), 0.0, 1.0)
+
+
+def local_residual(model: RadialRegressor, sph, theta: np.ndarray, phi: np.ndarray,
+                   k: int = CONF_NEIGHBOURS) -> np.ndarray:
+    """Mean ``|r_model - r|`` of the ``k`` observed points whose directions are nearest to
+    each of the directions ``(theta, phi)``, (m,) in the units of ``sph.r``: the model's
+    fit error where the completion of each direction starts from."""
+    from scipy.spatial import cKDTree
+    if theta.shape[0] == 0 or len(sph) == 0:
+        return np.zeros(theta.shape[0])
+    resid = np.abs(model.predict(sph.theta, sph.phi) - sph.r)
+    k = min(k, len(sph))
+    _, j = cKDTree(unit_directions(sph.theta, sph.phi)).query(
+        unit_directions(theta, phi), k=k)
+    j = j.reshape(theta.shape[0], k)
+    return resid[j].mean(axis=1)
 
 
 def _second_opinion(model: RadialRegressor, sph, cfg: CompletionConfig) -> RadialRegressor:
@@ -417,8 +444,9 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
             elif cfg.confidence == "agreement":
                 t2 = time.perf_counter()
                 second = _second_opinion(model, sph, cfg)
-                conf_new = agreement_confidence(r_new, second.predict(gen.theta, gen.phi),
-                                                spread)
+                conf_new = agreement_confidence(
+                    r_new, second.predict(gen.theta, gen.phi), spread,
+                    local_residual(model, sph, gen.theta, gen.phi))
                 seconds["confidence"] = time.perf_counter() - t2
             else:
                 conf_new = confidence_of(gen.nearest_observed, spread, r_new)
