@@ -128,11 +128,18 @@ class CompletionConfig:
         "another fit", lo=0.0, hi=100.0, kind="percent")
 
     confidence: str = _f("agreement", "confidence of completed points: 'agreement' with an "
-                         "independent spherical-harmonics fit (measured best) or "
+                         "independent spherical-harmonics fit, less the fit error on the "
+                         "nearest observed points (measured best) or "
                          "'extrapolation' (angle from the nearest observed direction and the "
                          "spread of restarts)", choices=("agreement", "extrapolation"))
 
     # --- generation ---
+    rim_correction: float = _f(25.0, "continue the model's misfit at the rim into each hole: "
+                               "a completed point's radius moves by the signed fit residual "
+                               "of the 20 observed points nearest its direction, fading with "
+                               "the angle from them over this many degrees (0 = off: the "
+                               "network's prediction alone, the paper's; "
+                               "benchmarks/rim_correction.py)", lo=0.0, hi=180.0)
     density_scale: float = _f(1.0, "completed points per unit area, relative to the observed "
                               "surface density", lo=0.0, hi=100.0, lo_open=True)
     max_new_points: int = _f(2_000_000, "upper bound on the number of completed points",

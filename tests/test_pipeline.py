@@ -174,3 +174,53 @@ def test_local_residual_is_the_fit_error_of_the_nearest_observed_directions():
     res = local_residual(Unit(), sph, theta, phi, k=10)
     np.testing.assert_allclose(res, [0.5, 0.0, 0.0], atol=1e-12)
     assert local_residual(Unit(), sph, theta[:0], phi[:0]).shape == (0,)
+
+
+def test_rim_correction_formula():
+    from o3d_cpun.core.pipeline import rim_correction
+    resid = np.array([[0.1, 0.3], [0.2, 0.2], [-0.4, 0.0]])
+    angle = np.array([[0.1, 0.3], [0.0, 0.5], [0.2, 0.2]])
+    c = rim_correction(resid, angle, decay=0.5)
+    w = 1 / np.array([0.1, 0.3])
+    np.testing.assert_allclose(c[0], (0.1 * w[0] + 0.3 * w[1]) / w.sum() * np.exp(-0.2))
+    np.testing.assert_allclose(c[1], 0.2, rtol=1e-6)    # on the rim: the residual itself
+    np.testing.assert_allclose(c[2], -0.2 * np.exp(-0.4))
+    assert rim_correction(np.zeros((4, 0)), np.zeros((4, 0)), 0.5).shape == (4,)
+
+
+def test_rim_correction_closes_the_step_at_the_rim_and_keeps_the_rest():
+    """A short fit misses the observed surface; the correction makes the completed surface
+    meet it at the rim. Originals, pose and the completed directions stay the same."""
+    from scipy.spatial import cKDTree
+
+    p, _ = shapes.sample_shape("cuboid", 8000, 0)
+    cut = shapes.cut_cap(p, [0.7, -0.5, 0.5], np.radians(35))
+    obs = p[~cut]
+    cfg = CompletionConfig(**{**FAST, "epochs": 40})
+    off = complete_points(obs, cfg.replace(rim_correction=0.0))
+    on = complete_points(obs, cfg.replace(rim_correction=25.0))
+    np.testing.assert_array_equal(on.points[:obs.shape[0]], obs)
+    np.testing.assert_array_equal(on.rotation, off.rotation)
+    assert on.n_completed == off.n_completed > 50
+    assert np.isfinite(on.points).all()
+    rep = on.report["fit"]["rim_correction"]
+    assert rep["mean_abs"] > 0 and "rim_correction" not in off.report["fit"]
+
+    def unit(x, res):
+        d = x - res.report["centre"]
+        return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+    def gap(res):
+        # the tenth of the completed points whose directions are nearest to observed ones
+        # (the same directions with and without), and their distance to the observed points
+        new = res.completed_points
+        ang = cKDTree(unit(obs, res)).query(unit(new, res))[0]
+        near = np.argsort(ang)[: new.shape[0] // 10]
+        return cKDTree(obs).query(new[near])[0].mean()
+
+    assert gap(on) < 0.8 * gap(off)
+    # the directions are the same, only the radii moved
+    u_off = off.completed_points - off.report["centre"]
+    u_on = on.completed_points - on.report["centre"]
+    cos = np.sum(u_off * u_on, 1) / np.linalg.norm(u_off, axis=1) / np.linalg.norm(u_on, axis=1)
+    np.testing.assert_allclose(cos, 1.0, atol=1e-9)

@@ -25,7 +25,8 @@ from .star import non_star_share
 from .validate import check_points
 
 __all__ = ["CompletionResult", "complete_points", "NotStarShapedWarning", "confidence_of",
-           "agreement_confidence", "local_residual", "frame_angles", "missing_share"]
+           "agreement_confidence", "local_residual", "rim_neighbours", "rim_correction",
+           "frame_angles", "missing_share"]
 
 #: Angular distance (radians) from the nearest observed direction at which the distance
 #: part of the confidence falls to 1/e.
@@ -131,20 +132,45 @@ def agreement_confidence(r: np.ndarray, r_second: np.ndarray, spread: np.ndarray
     return np.clip(np.nan_to_num(c, nan=0.0, posinf=0.0, neginf=0.0), 0.0, 1.0)
 
 
+def rim_neighbours(model: RadialRegressor, sph, theta: np.ndarray, phi: np.ndarray,
+                   k: int = CONF_NEIGHBOURS) -> tuple[np.ndarray, np.ndarray]:
+    """The ``k`` observed points whose directions are nearest to each direction
+    ``(theta, phi)``: their signed fit residuals ``r - r_model`` (m, k), in the units of
+    ``sph.r``, and their angles from the direction (m, k) in radians, nearest first."""
+    from scipy.spatial import cKDTree
+    m = theta.shape[0]
+    if m == 0 or len(sph) == 0:
+        return np.zeros((m, 0)), np.zeros((m, 0))
+    resid = sph.r - model.predict(sph.theta, sph.phi)
+    k = min(k, len(sph))
+    chord, j = cKDTree(unit_directions(sph.theta, sph.phi)).query(
+        unit_directions(theta, phi), k=k)
+    chord, j = chord.reshape(m, k), j.reshape(m, k)
+    return resid[j], 2.0 * np.arcsin(np.clip(chord / 2.0, 0.0, 1.0))
+
+
 def local_residual(model: RadialRegressor, sph, theta: np.ndarray, phi: np.ndarray,
                    k: int = CONF_NEIGHBOURS) -> np.ndarray:
     """Mean ``|r_model - r|`` of the ``k`` observed points whose directions are nearest to
     each of the directions ``(theta, phi)``, (m,) in the units of ``sph.r``: the model's
     fit error where the completion of each direction starts from."""
-    from scipy.spatial import cKDTree
-    if theta.shape[0] == 0 or len(sph) == 0:
-        return np.zeros(theta.shape[0])
-    resid = np.abs(model.predict(sph.theta, sph.phi) - sph.r)
-    k = min(k, len(sph))
-    _, j = cKDTree(unit_directions(sph.theta, sph.phi)).query(
-        unit_directions(theta, phi), k=k)
-    j = j.reshape(theta.shape[0], k)
-    return resid[j].mean(axis=1)
+    resid, _ = rim_neighbours(model, sph, theta, phi, k)
+    return np.abs(resid).mean(axis=1) if resid.shape[1] else np.zeros(theta.shape[0])
+
+
+def rim_correction(resid: np.ndarray, angle: np.ndarray, decay: float) -> np.ndarray:
+    """``rim_correction``: the radial correction (m,) of completed directions from their
+    nearest observed points' signed residuals and angles (:func:`rim_neighbours`).
+
+    The inverse-angle weighted mean of the residuals, faded by ``exp(-angle_nearest /
+    decay)`` (radians): next to the rim the completed surface meets the observed one
+    where the model misfits it, deep in a hole the model's own prediction takes over.
+    """
+    if resid.shape[1] == 0:
+        return np.zeros(resid.shape[0])
+    w = 1.0 / np.maximum(angle, 1e-9)
+    corr = (resid * w).sum(axis=1) / w.sum(axis=1)
+    return corr * np.exp(-angle[:, 0] / decay)
 
 
 def _second_opinion(model: RadialRegressor, sph, cfg: CompletionConfig) -> RadialRegressor:
@@ -179,8 +205,9 @@ def _auto_pose(q: np.ndarray, cfg: CompletionConfig) -> tuple[np.ndarray, dict]:
         rng = np.random.default_rng(cfg.seed)
         q = q[np.sort(rng.choice(q.shape[0], POSE_MAX_POINTS, replace=False))]
     # a quick spherical-harmonics fill, so the principal axes are those of the whole object
+    # (the rim correction is left out: the pose must not depend on post-processing)
     quick = cfg.replace(network="sh", sh_max_degree=min(cfg.sh_max_degree, 8),
-                        recenter_rounds=0)
+                        recenter_rounds=0, rim_correction=0.0)
     # fitted in the observed points' own principal frame, so that the fill (and so the
     # frame chosen) turns with the cloud: a rotated copy gets the same frame
     axes0, _ = pose_mod.principal_frame(q)
@@ -434,22 +461,37 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
         gen = generate_directions(model.predict, det, sph.theta, sph.phi, rng,
                                   density_scale=cfg.density_scale, max_points=cfg.max_new_points)
         capped = 0
+        rim_report: dict[str, Any] | None = None
         if gen.theta.size:
             r_new, spread = model.predict_with_spread(gen.theta, gen.phi)
             capped = model.n_capped_
             _, _, new_n = surface_frame(model.predict, gen.theta, gen.phi)
+            agreement = with_confidence and cfg.confidence == "agreement"
+            nb_resid = nb_angle = None
+            if cfg.rim_correction > 0 or agreement:
+                nb_resid, nb_angle = rim_neighbours(model, sph, gen.theta, gen.phi)
+            r_fit = r_new
+            if cfg.rim_correction > 0:
+                corr = rim_correction(nb_resid, nb_angle, math.radians(cfg.rim_correction))
+                # bounded so that a wild residual cannot fold the surface through the centre
+                r_new = np.maximum(r_fit + corr, 0.5 * r_fit)
+                rim_report = {"mean_abs": float(np.mean(np.abs(r_new - r_fit))
+                                                / max(model.r_scale_, 1e-300)),
+                              "max_abs": float(np.max(np.abs(r_new - r_fit))
+                                               / max(model.r_scale_, 1e-300)),
+                              "units": "relative to the median observed radius"}
             new_q = c_q + unit_directions(gen.theta, gen.phi) * r_new[:, None]
             if not with_confidence:
                 conf_new = np.zeros(r_new.shape[0])
-            elif cfg.confidence == "agreement":
+            elif agreement:
                 t2 = time.perf_counter()
                 second = _second_opinion(model, sph, cfg)
                 conf_new = agreement_confidence(
-                    r_new, second.predict(gen.theta, gen.phi), spread,
-                    local_residual(model, sph, gen.theta, gen.phi))
+                    r_fit, second.predict(gen.theta, gen.phi), spread,
+                    np.abs(nb_resid).mean(axis=1) if nb_resid.shape[1] else None)
                 seconds["confidence"] = time.perf_counter() - t2
             else:
-                conf_new = confidence_of(gen.nearest_observed, spread, r_new)
+                conf_new = confidence_of(gen.nearest_observed, spread, r_fit)
         seconds["generate"] = time.perf_counter() - t - seconds.get("confidence", 0.0)
         fit_report = {
             "network": cfg.network, "engine": cfg.engine, "layers": list(cfg.hidden_layers),
@@ -468,5 +510,7 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
             fit_report["sh_degree"] = model.sh_.degree
         if selection is not None:
             fit_report["selection"] = selection
+        if rim_report is not None:
+            fit_report["rim_correction"] = rim_report
     return _Pass(sph=sph, det=det, star=star, model=model, gen=gen, new_q=new_q, new_n=new_n,
                  conf_new=conf_new, fit_report=fit_report, seconds=seconds)
