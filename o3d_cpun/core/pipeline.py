@@ -473,8 +473,10 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
             r_fit = r_new
             if cfg.rim_correction > 0:
                 corr = rim_correction(nb_resid, nb_angle, math.radians(cfg.rim_correction))
-                # bounded so that a wild residual cannot fold the surface through the centre
-                r_new = np.maximum(r_fit + corr, 0.5 * r_fit)
+                # bounded so that a wild residual cannot fold the surface through the centre;
+                # capped predictions (spread inf, confidence 0) stay at their cap
+                r_new = np.where(np.isfinite(spread), np.maximum(r_fit + corr, 0.5 * r_fit),
+                                 r_fit)
                 rim_report = {"mean_abs": float(np.mean(np.abs(r_new - r_fit))
                                                 / max(model.r_scale_, 1e-300)),
                               "max_abs": float(np.max(np.abs(r_new - r_fit))
