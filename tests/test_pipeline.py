@@ -86,6 +86,29 @@ def test_same_seed_same_completion():
     assert a.points.tobytes() == b.points.tobytes()
 
 
+def test_same_seed_same_completion_in_another_process():
+    """Two fresh interpreters give byte-identical points and confidences (nothing depends
+    on process state such as torch's first-use caches or hash seeds)."""
+    import os
+    import subprocess
+    import sys
+
+    from .conftest import ROOT
+    code = (
+        "import hashlib, numpy as np\n"
+        "from o3d_cpun import CompletionConfig, complete_points\n"
+        "from o3d_cpun.core import shapes\n"
+        "p, _ = shapes.sphere(3000, seed=9)\n"
+        "obs = p[~shapes.cut_cap(p, [1, 0, 0], np.radians(30))]\n"
+        f"res = complete_points(obs, CompletionConfig(**{dict(FAST, epochs=40)!r}))\n"
+        "print(hashlib.sha256(res.points.tobytes() + res.confidence.tobytes()).hexdigest())\n")
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONHASHSEED": "random"}
+    outs = [subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                           text=True, timeout=300, check=True).stdout.split()[-1]
+            for _ in range(2)]
+    assert len(outs[0]) == 64 and outs[0] == outs[1]
+
+
 def test_report_is_json_serialisable_and_names_the_stages(sphere_result):
     import json
     res, _, _ = sphere_result
