@@ -29,8 +29,6 @@ except ImportError:
     from scans import incomplete_scan
 
 
-
-
 def run_one(case: dict, R: np.ndarray, pose: str, seed: int, **kw) -> dict:
     obs, truth = case["observed"] @ R.T, case["truth"] @ R.T
     t = time.perf_counter()

@@ -2,9 +2,10 @@
 
 Skips without ../shared/data/scans. Detection and bit-identity are asserted at the issue's
 targets; accuracy and coverage at regression bounds a little looser than the issue's 1 %
-and 90 %: benchmarks/bottle_completion.py measures 0.995 % and 93.0 % at the default seed,
-a margin of 0.005 points that float32 training on another CPU could cross, and other seeds
-give 1.1-1.6 % (docs/BENCHMARKS.md).
+and 90 %: benchmarks/bottle_completion.py measures 0.99 % and 89.0 % at the default seed
+(with rim_correction=25; 0.95 % and 94.3 % without), close enough to the targets that
+float32 training on another CPU could cross them, and seeds 0-4 give 0.95-1.39 %
+(docs/BENCHMARKS.md).
 """
 
 import numpy as np
@@ -37,7 +38,7 @@ def test_bottle_originals_bit_identical_and_completion_near_the_truth(bottle):
     obs = case["observed"]
     assert res.points[:obs.shape[0]].tobytes() == obs.tobytes()
     m = completion_metrics(res.completed_points, case["truth"], case["diag"])
-    # measured: 6,676 completed points for 7,059 sampled in the box (95 %)
+    # measured: 6,114 completed points for 7,059 sampled in the box (87 %)
     assert res.n_completed > 0.8 * case["removed"].shape[0]
     assert m["accuracy_rel"] < 0.0125 and m["coverage_2pct"] > 0.85, m
     assert np.isfinite(res.points).all()

@@ -150,11 +150,14 @@ def rim_neighbours(model: RadialRegressor, sph, theta: np.ndarray, phi: np.ndarr
 
 
 def local_residual(model: RadialRegressor, sph, theta: np.ndarray, phi: np.ndarray,
-                   k: int = CONF_NEIGHBOURS) -> np.ndarray:
+                   k: int = CONF_NEIGHBOURS,
+                   neighbours: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """Mean ``|r_model - r|`` of the ``k`` observed points whose directions are nearest to
     each of the directions ``(theta, phi)``, (m,) in the units of ``sph.r``: the model's
-    fit error where the completion of each direction starts from."""
-    resid, _ = rim_neighbours(model, sph, theta, phi, k)
+    fit error where the completion of each direction starts from. ``neighbours``: the
+    output of :func:`rim_neighbours` for these directions, when already computed."""
+    resid, _ = neighbours if neighbours is not None else rim_neighbours(model, sph, theta,
+                                                                        phi, k)
     return np.abs(resid).mean(axis=1) if resid.shape[1] else np.zeros(theta.shape[0])
 
 
@@ -490,7 +493,8 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
                 second = _second_opinion(model, sph, cfg)
                 conf_new = agreement_confidence(
                     r_fit, second.predict(gen.theta, gen.phi), spread,
-                    np.abs(nb_resid).mean(axis=1) if nb_resid.shape[1] else None)
+                    local_residual(model, sph, gen.theta, gen.phi,
+                                   neighbours=(nb_resid, nb_angle)))
                 seconds["confidence"] = time.perf_counter() - t2
             else:
                 conf_new = confidence_of(gen.nearest_observed, spread, r_fit)
