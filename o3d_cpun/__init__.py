@@ -5,7 +5,6 @@
 >>> o3d_cpun.write_completed("out.ply", result)
 """
 
-from . import _determinism  # noqa: F401  (first: it must run before torch loads)
 from .config import CompletionConfig
 from .core.pipeline import CompletionResult, NotStarShapedWarning, complete_points
 from .core.regressor import RadialRegressor

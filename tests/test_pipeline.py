@@ -109,28 +109,6 @@ def test_same_seed_same_completion_in_another_process():
     assert len(outs[0]) == 64 and outs[0] == outs[1]
 
 
-def test_import_turns_dynamic_threading_off_unless_the_caller_chose():
-    """MKL and OpenMP with dynamic threading change a fit's sums when the machine is busy
-    (o3d_cpun/_determinism.py); importing o3d_cpun first turns it off, a caller's setting
-    stays."""
-    import os
-    import subprocess
-    import sys
-
-    from .conftest import ROOT
-    code = ("import os, o3d_cpun, torch\n"
-            "print(os.environ['MKL_DYNAMIC'], os.environ['OMP_DYNAMIC'])\n")
-    env = {k: v for k, v in os.environ.items() if k not in ("MKL_DYNAMIC", "OMP_DYNAMIC")}
-    env["PYTHONPATH"] = str(ROOT)
-
-    def run(e):
-        return subprocess.run([sys.executable, "-c", code], env=e, capture_output=True,
-                              text=True, timeout=120, check=True).stdout.split()
-
-    assert run(env) == ["FALSE", "FALSE"]
-    assert run({**env, "MKL_DYNAMIC": "TRUE"}) == ["TRUE", "FALSE"]
-
-
 def test_report_is_json_serialisable_and_names_the_stages(sphere_result):
     import json
     res, _, _ = sphere_result
