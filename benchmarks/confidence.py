@@ -1,11 +1,14 @@
 """Does the confidence mean something? Spearman correlation between the confidence of the
 completed points and their true error (distance to the removed ground-truth surface).
 
-Cases: the bottle with the boxes of benchmarks/scans.py (skipped without ../shared) and
-generated shapes with a cap removed. Target of the confidence issue: rho <= -0.5.
+Cases: ``bottle:K`` / ``bunny:K``, a real scan with box K of benchmarks/scans.py removed
+(skipped without ../shared), and generated shapes (cone, cylinder, ellipsoid, cuboid, sphere)
+with a cap removed. The default six are the cases the confidence was developed on;
+``--cases bottle:3 bunny:0 bunny:1 cuboid`` are held out from that. Target of the confidence
+issue: rho <= -0.5.
 
-    python benchmarks/confidence.py [--cases bottle:0 cone ellipsoid] [--epochs N]
-        [--modes agreement extrapolation] [--seeds 0 1] [--figure out/confidence.png]
+    python benchmarks/confidence.py [--cases bottle:0 bunny:1 cone ellipsoid] [--epochs N]
+        [--modes estimate agreement extrapolation] [--seeds 0 1] [--figure out/confidence.png]
         [--json out/confidence.json]
 
 Per case, mode and completion seed: rho within the case; per mode and seed also the rho of
@@ -115,8 +118,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", nargs="+", default=["bottle:0", "bottle:1", "bottle:2",
                                                     "cone", "ellipsoid", "cylinder"])
-    ap.add_argument("--modes", nargs="+", default=["agreement", "extrapolation"],
-                    choices=["agreement", "extrapolation"], help="CompletionConfig.confidence")
+    ap.add_argument("--modes", nargs="+", default=["estimate", "agreement", "extrapolation"],
+                    choices=["estimate", "agreement", "extrapolation"],
+                    help="CompletionConfig.confidence")
     ap.add_argument("--seeds", nargs="+", type=int, default=[0],
                     help="completion seeds (the clouds stay the same)")
     ap.add_argument("--epochs", type=int, default=None)
@@ -127,9 +131,9 @@ def main() -> None:
     out: dict = {"cases": {}, "pooled": {}}
     arrays: dict = {}
     for c in args.cases:
-        if c.startswith("bottle"):
+        if ":" in c:
             try:
-                case = incomplete_scan("bottle", box=int(c.split(":")[1]))
+                case = incomplete_scan(c.split(":")[0], box=int(c.split(":")[1]))
             except FileNotFoundError as e:
                 print(f"{c}: skipped ({e})")
                 continue

@@ -127,11 +127,15 @@ class CompletionConfig:
         "directions (solid angle): a small hole barely pulls the mean, and each round is "
         "another fit", lo=0.0, hi=100.0, kind="percent")
 
-    confidence: str = _f("agreement", "confidence of completed points: 'agreement' with an "
-                         "independent spherical-harmonics fit, less the fit error on the "
-                         "nearest observed points (measured best) or "
-                         "'extrapolation' (angle from the nearest observed direction and the "
-                         "spread of restarts)", choices=("agreement", "extrapolation"))
+    confidence: str = _f("estimate", "confidence of completed points: 'estimate' (an "
+                         "estimated error: disagreement with an independent "
+                         "spherical-harmonics fit, plus the spread of the restarts, plus half "
+                         "the arc from the nearest observed direction; 1/e at 5 % of the "
+                         "bounding-box diagonal; measured best), 'agreement' (the harmonics "
+                         "disagreement and the fit error on the nearest observed points, "
+                         "relative to r) or 'extrapolation' (angle from the nearest observed "
+                         "direction and the relative spread of restarts)",
+                         choices=("estimate", "agreement", "extrapolation"))
 
     # --- generation ---
     rim_correction: float = _f(25.0, "continue the model's misfit at the rim into each hole: "

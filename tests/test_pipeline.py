@@ -150,7 +150,7 @@ def test_recentring_runs_only_when_enough_is_missing():
     assert above.report["centre"] == above.report["mean"]
 
 
-def test_agreement_confidence_ranks_the_errors():
+def test_confidence_ranks_the_errors():
     from scipy.spatial import cKDTree
     from scipy.stats import spearmanr
 
@@ -161,11 +161,31 @@ def test_agreement_confidence_ranks_the_errors():
     err = cKDTree(p[cut]).query(res.completed_points)[0]
     conf = res.confidence[res.completed_mask]
     assert spearmanr(conf, err).statistic < -0.3
-    # the older measure is still there and still bounded
-    old = complete_points(p[~cut], CompletionConfig(**FAST, confidence="extrapolation"))
-    c = old.confidence[old.completed_mask]
-    assert np.all((c >= 0) & (c <= 1)) and old.report["seconds"]["confidence"] == 0
-    np.testing.assert_array_equal(old.points, res.points)   # the same completion
+    # the other measures are still there, bounded, and leave the completion alone
+    for mode in ("agreement", "extrapolation"):
+        other = complete_points(p[~cut], CompletionConfig(**FAST, confidence=mode))
+        c = other.confidence[other.completed_mask]
+        assert np.all((c >= 0) & (c <= 1)) and not np.array_equal(c, conf)
+        assert (other.report["seconds"]["confidence"] > 0) == (mode == "agreement")
+        np.testing.assert_array_equal(other.points, res.points)   # the same completion
+
+
+def test_estimate_confidence_formula():
+    from o3d_cpun.core.pipeline import (CONF_ERROR, CONF_SLOPE, error_estimate,
+                                        estimate_confidence)
+    r = np.array([1.0, 1.0, 2.0, 1.0, 1.0])
+    e = error_estimate(r, np.array([1.0, 1.1, 2.0, 1.0, 1.0]),
+                       np.array([0.0, 0.0, 0.05, 0.0, np.inf]),
+                       np.array([0.0, 0.0, 0.0, 0.2, 0.0]))
+    # each term is a length: the disagreement, the spread, and the arc r * angle
+    np.testing.assert_allclose(e[:4], [0.0, 0.1, 0.05, CONF_SLOPE * 0.2])
+    assert np.isinf(e[4])
+    c = estimate_confidence(e, diagonal=2.0)
+    np.testing.assert_allclose(c[:4], np.exp(-e[:4] / (CONF_ERROR * 2.0)))
+    assert c[0] == 1.0 and c[4] == 0.0
+    # the scale is the cloud's: the same errors on a cloud twice as large weigh half
+    np.testing.assert_allclose(estimate_confidence(e[:4], 4.0) ** 2, c[:4])
+    assert np.all(estimate_confidence(np.array([np.nan, -np.inf]), 1.0) <= 1.0)
 
 
 def test_agreement_confidence_formula():

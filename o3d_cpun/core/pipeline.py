@@ -25,7 +25,8 @@ from .star import non_star_share
 from .validate import check_points
 
 __all__ = ["CompletionResult", "complete_points", "NotStarShapedWarning", "confidence_of",
-           "agreement_confidence", "local_residual", "rim_neighbours", "rim_correction",
+           "agreement_confidence", "estimate_confidence", "error_estimate", "local_residual",
+           "rim_neighbours", "rim_correction",
            "frame_angles", "missing_share"]
 
 #: Angular distance (radians) from the nearest observed direction at which the distance
@@ -40,6 +41,12 @@ CONF_AGREE = 0.05
 #: Observed neighbours whose fit residual enters the agreement confidence
 #: (:func:`local_residual`).
 CONF_NEIGHBOURS = 20
+#: ``confidence="estimate"``: growth of the estimated error with the arc from the nearest
+#: observed direction (error per unit of ``r * angle``).
+CONF_SLOPE = 0.5
+#: ``confidence="estimate"``: estimated error, as a fraction of the observed cloud's
+#: bounding-box diagonal, at which the confidence is 1/e.
+CONF_ERROR = 0.05
 
 
 class NotStarShapedWarning(UserWarning):
@@ -57,7 +64,8 @@ class CompletionResult:
         then the m completed points, in the dtype of the input.
     completed_mask : (n + m,) bool, True for the completed points.
     confidence : (n + m,) float64 in [0, 1]; 1 for observed points (see
-        :func:`agreement_confidence` and :func:`confidence_of`).
+        :func:`estimate_confidence`, :func:`agreement_confidence` and
+        :func:`confidence_of`).
     normals : (n + m, 3) float64 or None; the input's normals then the fitted surface's.
     source_index : (n,) int64, the input row of each original point (differs from
         ``arange`` only when invalid points were dropped).
@@ -112,7 +120,7 @@ def confidence_of(nearest_angle: np.ndarray, spread: np.ndarray, r: np.ndarray) 
 
 def agreement_confidence(r: np.ndarray, r_second: np.ndarray, spread: np.ndarray,
                          local_residual: np.ndarray | None = None) -> np.ndarray:
-    """``confidence="agreement"`` (the default):
+    """``confidence="agreement"``:
     ``exp(-(|r - r_second| + local_residual) / r / CONF_AGREE)``.
 
     ``r_second`` is a second, independent model's radius in the same directions (a
@@ -129,6 +137,32 @@ def agreement_confidence(r: np.ndarray, r_second: np.ndarray, spread: np.ndarray
             dev = dev + local_residual
         rel = dev / np.maximum(r, 1e-300)
     c = np.where(np.isfinite(spread) & (r > 0), np.exp(-rel / CONF_AGREE), 0.0)
+    return np.clip(np.nan_to_num(c, nan=0.0, posinf=0.0, neginf=0.0), 0.0, 1.0)
+
+
+def error_estimate(r: np.ndarray, r_second: np.ndarray, spread: np.ndarray,
+                   nearest_angle: np.ndarray) -> np.ndarray:
+    """``confidence="estimate"``: an estimate (m,) of each completed point's distance from
+    the true surface, in the units of ``r``:
+    ``|r - r_second| + spread + CONF_SLOPE * r * nearest_angle``.
+
+    Three symptoms of an undetermined surface, each a length: where a second, independent
+    model (:func:`_second_opinion`) parts from the fit; where the restarts (each in its own
+    frame) disagree; and how far along the surface the point lies from the nearest observed
+    direction (the arc ``r * angle``; an extrapolation drifts further the further it goes).
+    ``CONF_SLOPE`` is a fixed prior, not fitted per cloud. Non-finite where a prediction was
+    capped (spread inf).
+    """
+    return np.abs(r - r_second) + spread + CONF_SLOPE * np.abs(r) * nearest_angle
+
+
+def estimate_confidence(error: np.ndarray, diagonal: float) -> np.ndarray:
+    """``confidence="estimate"`` (the default): ``exp(-error / (CONF_ERROR * diagonal))``
+    with ``error`` from :func:`error_estimate` and ``diagonal`` the observed cloud's
+    bounding-box diagonal in the same units: 1/e at an estimated error of 5 % of the
+    diagonal. A non-finite estimate (a capped prediction) gets 0."""
+    with np.errstate(invalid="ignore", over="ignore"):
+        c = np.exp(-error / max(CONF_ERROR * float(diagonal), 1e-300))
     return np.clip(np.nan_to_num(c, nan=0.0, posinf=0.0, neginf=0.0), 0.0, 1.0)
 
 
@@ -469,9 +503,9 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
             r_new, spread = model.predict_with_spread(gen.theta, gen.phi)
             capped = model.n_capped_
             _, _, new_n = surface_frame(model.predict, gen.theta, gen.phi)
-            agreement = with_confidence and cfg.confidence == "agreement"
+            second_model = with_confidence and cfg.confidence in ("agreement", "estimate")
             nb_resid = nb_angle = None
-            if cfg.rim_correction > 0 or agreement:
+            if cfg.rim_correction > 0 or second_model:
                 nb_resid, nb_angle = rim_neighbours(model, sph, gen.theta, gen.phi)
             r_fit = r_new
             if cfg.rim_correction > 0:
@@ -488,13 +522,18 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
             new_q = c_q + unit_directions(gen.theta, gen.phi) * r_new[:, None]
             if not with_confidence:
                 conf_new = np.zeros(r_new.shape[0])
-            elif agreement:
+            elif second_model:
                 t2 = time.perf_counter()
-                second = _second_opinion(model, sph, cfg)
-                conf_new = agreement_confidence(
-                    r_fit, second.predict(gen.theta, gen.phi), spread,
-                    local_residual(model, sph, gen.theta, gen.phi,
-                                   neighbours=(nb_resid, nb_angle)))
+                r_second = _second_opinion(model, sph, cfg).predict(gen.theta, gen.phi)
+                if cfg.confidence == "estimate":
+                    diagonal = float(np.linalg.norm(q.max(axis=0) - q.min(axis=0)))
+                    conf_new = estimate_confidence(
+                        error_estimate(r_fit, r_second, spread, nb_angle[:, 0]), diagonal)
+                else:
+                    conf_new = agreement_confidence(
+                        r_fit, r_second, spread,
+                        local_residual(model, sph, gen.theta, gen.phi,
+                                       neighbours=(nb_resid, nb_angle)))
                 seconds["confidence"] = time.perf_counter() - t2
             else:
                 conf_new = confidence_of(gen.nearest_observed, spread, r_fit)
