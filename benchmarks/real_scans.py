@@ -52,9 +52,10 @@ try:
 except ImportError:  # run as a script from benchmarks/
     from scans import BOXES, SCANS, FILES, incomplete_scan, load_mesh
 
-RADIAL = ("cpun", "nn-l", "sh", "auto")
+RADIAL = ("cpun", "nn", "nn-l", "sh", "auto")
 PEERS = ("o3d-poisson-8", "o3d-poisson-9", "o3d-poisson-9-untrimmed", "meshlab-poisson")
-METHODS = RADIAL + PEERS
+#: Run by default (NN, the paper's same-size ReLU network, on request: ``--methods nn``).
+METHODS = ("cpun", "nn-l", "sh", "auto") + PEERS
 TRIM_QUANTILE = 0.01
 
 
@@ -128,13 +129,15 @@ def run_case(name: str, box: int, methods, seed: int = 0, **overrides) -> dict:
             if method == "auto":
                 sel = res.report["fit"].get("selection", {})
                 extra["choice"], extra["scores"] = sel.get("choice"), sel.get("scores")
-        else:
+        elif method in PEERS:
             if method.startswith("o3d-poisson"):
                 mv, mt = open3d_poisson(obs, int(method.split("-")[2]),
                                         trim=not method.endswith("untrimmed"))
             else:
                 mv, mt = meshlab_poisson(obs)
             pred = surface_in_box(mv, mt, case["box"], density, seed + 2)
+        else:
+            raise ValueError(f"unknown method {method!r}; known: {RADIAL + PEERS}")
         secs = time.perf_counter() - t0
         m = completion_metrics(pred, truth, diag, tau=0.01)
         out["methods"][method] = {"seconds": secs, **m, **extra}
@@ -189,7 +192,8 @@ def main() -> int:
     ap.add_argument("--objects", nargs="+", default=list(FILES), choices=list(FILES))
     ap.add_argument("--boxes", nargs="+", type=int, default=None,
                     help="box indices (default: all of benchmarks/scans.py)")
-    ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
+    ap.add_argument("--methods", nargs="+", default=list(METHODS),
+                    choices=list(RADIAL + PEERS))
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--epochs", type=int, default=None)
     ap.add_argument("--json", default=None)

@@ -17,11 +17,11 @@ import platform
 import numpy as np
 
 try:
-    from benchmarks.real_scans import run_case
+    from benchmarks.real_scans import RADIAL, run_case
     from benchmarks.recipe import parse
     from benchmarks.scans import BOXES
 except ImportError:  # run as a script from benchmarks/
-    from real_scans import run_case
+    from real_scans import RADIAL, run_case
     from recipe import parse
     from scans import BOXES
 
@@ -32,7 +32,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--variants", nargs="+", default=[""],
                     help='space-separated field=value overrides per variant; "" = defaults')
-    ap.add_argument("--network", default="cpun")
+    ap.add_argument("--network", default="cpun", choices=list(RADIAL))
     ap.add_argument("--objects", nargs="+", default=list(BOXES), choices=list(BOXES))
     ap.add_argument("--boxes", nargs="+", type=int, default=None,
                     help="box indices (default: every box of each object)")
