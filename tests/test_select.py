@@ -4,7 +4,7 @@ import pytest
 from o3d_cpun import CompletionConfig, RadialRegressor, complete_points
 from o3d_cpun.core import shapes
 from o3d_cpun.core.detect import detect_missing, make_grid
-from o3d_cpun.core.select import CANDIDATES, pseudo_hole
+from o3d_cpun.core.select import CANDIDATES, hidden_prediction, pseudo_hole
 from o3d_cpun.core.spherical import to_spherical
 from o3d_cpun.errors import ConfigError
 
@@ -27,6 +27,33 @@ def test_pseudo_hole_is_a_shifted_copy_on_observed_surface():
     assert 0.5 * frac < hidden.mean() < 1.5 * frac
     i, j = det.grid.cell_of(s.theta[hidden], s.phi[hidden])
     assert not det.missing[i, j].any()
+
+
+def test_candidates_are_scored_on_the_rim_corrected_prediction():
+    """The pseudo-hole scores what the completion would produce: the model's radius moved
+    by the rim correction from the points that stay visible, strongest next to them."""
+    class Flat:                                       # fits r = 1 where the truth is 1.1
+        def predict(self, theta, phi):
+            return np.ones(np.shape(theta))
+
+    obs, _ = _capped_sphere()
+    s = to_spherical(obs)
+    det = detect_missing(s.theta, s.phi, make_grid(len(s)), 0.35, 2)
+    hidden, _ = pseudo_hole(det, s.theta, s.phi)
+    r = np.full(len(s), 1.1)
+    off = hidden_prediction(Flat(), s.theta, s.phi, r, hidden, 0.0)
+    np.testing.assert_array_equal(off, 1.0)
+    on = hidden_prediction(Flat(), s.theta, s.phi, r, hidden, 25.0)
+    assert np.all((on > 1.0) & (on <= 1.1 + 1e-12))
+    assert np.mean((on - 1.1) ** 2) < np.mean((off - 1.1) ** 2)
+    # nearer the visible points, the closer to their radius
+    from scipy.spatial import cKDTree
+
+    from o3d_cpun.core.spherical import unit_directions
+    u = unit_directions(s.theta, s.phi)
+    d = cKDTree(u[~hidden]).query(u[hidden])[0]
+    near, far = d < np.quantile(d, 0.25), d > np.quantile(d, 0.75)
+    assert on[near].mean() > on[far].mean()
 
 
 def test_pseudo_hole_falls_back_to_the_rim_for_a_band_all_around():

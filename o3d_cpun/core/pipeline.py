@@ -19,6 +19,7 @@ from . import pose as pose_mod
 from .detect import Detection, detect_missing, make_grid
 from .generate import generate_directions, surface_frame
 from .regressor import RadialRegressor
+from .rim import NEIGHBOURS, corrected_radius, rim_correction, rim_neighbours
 from .select import select_network
 from .spherical import to_spherical, unit_directions
 from .star import non_star_share
@@ -39,8 +40,8 @@ CONF_SPREAD = 0.03
 #: Relative disagreement |r - r_second| / r at which the agreement confidence is 1/e.
 CONF_AGREE = 0.05
 #: Observed neighbours whose fit residual enters the agreement confidence
-#: (:func:`local_residual`).
-CONF_NEIGHBOURS = 20
+#: (:func:`local_residual`); the same as the rim correction's.
+CONF_NEIGHBOURS = NEIGHBOURS
 #: ``confidence="estimate"``: growth of the estimated error with the arc from the nearest
 #: observed direction (error per unit of ``r * angle``).
 CONF_SLOPE = 0.5
@@ -166,23 +167,6 @@ def estimate_confidence(error: np.ndarray, diagonal: float) -> np.ndarray:
     return np.clip(np.nan_to_num(c, nan=0.0, posinf=0.0, neginf=0.0), 0.0, 1.0)
 
 
-def rim_neighbours(model: RadialRegressor, sph, theta: np.ndarray, phi: np.ndarray,
-                   k: int = CONF_NEIGHBOURS) -> tuple[np.ndarray, np.ndarray]:
-    """The ``k`` observed points whose directions are nearest to each direction
-    ``(theta, phi)``: their signed fit residuals ``r - r_model`` (m, k), in the units of
-    ``sph.r``, and their angles from the direction (m, k) in radians, nearest first."""
-    from scipy.spatial import cKDTree
-    m = theta.shape[0]
-    if m == 0 or len(sph) == 0:
-        return np.zeros((m, 0)), np.zeros((m, 0))
-    resid = sph.r - model.predict(sph.theta, sph.phi)
-    k = min(k, len(sph))
-    chord, j = cKDTree(unit_directions(sph.theta, sph.phi)).query(
-        unit_directions(theta, phi), k=k)
-    chord, j = chord.reshape(m, k), j.reshape(m, k)
-    return resid[j], 2.0 * np.arcsin(np.clip(chord / 2.0, 0.0, 1.0))
-
-
 def local_residual(model: RadialRegressor, sph, theta: np.ndarray, phi: np.ndarray,
                    k: int = CONF_NEIGHBOURS,
                    neighbours: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
@@ -193,21 +177,6 @@ def local_residual(model: RadialRegressor, sph, theta: np.ndarray, phi: np.ndarr
     resid, _ = neighbours if neighbours is not None else rim_neighbours(model, sph, theta,
                                                                         phi, k)
     return np.abs(resid).mean(axis=1) if resid.shape[1] else np.zeros(theta.shape[0])
-
-
-def rim_correction(resid: np.ndarray, angle: np.ndarray, decay: float) -> np.ndarray:
-    """``rim_correction``: the radial correction (m,) of completed directions from their
-    nearest observed points' signed residuals and angles (:func:`rim_neighbours`).
-
-    The inverse-angle weighted mean of the residuals, faded by ``exp(-angle_nearest /
-    decay)`` (radians): next to the rim the completed surface meets the observed one
-    where the model misfits it, deep in a hole the model's own prediction takes over.
-    """
-    if resid.shape[1] == 0:
-        return np.zeros(resid.shape[0])
-    w = 1.0 / np.maximum(angle, 1e-9)
-    corr = (resid * w).sum(axis=1) / w.sum(axis=1)
-    return corr * np.exp(-angle[:, 0] / decay)
 
 
 def _second_opinion(model: RadialRegressor, sph, cfg: CompletionConfig) -> RadialRegressor:
@@ -510,10 +479,8 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
             r_fit = r_new
             if cfg.rim_correction > 0:
                 corr = rim_correction(nb_resid, nb_angle, math.radians(cfg.rim_correction))
-                # bounded so that a wild residual cannot fold the surface through the centre;
                 # capped predictions (spread inf, confidence 0) stay at their cap
-                r_new = np.where(np.isfinite(spread), np.maximum(r_fit + corr, 0.5 * r_fit),
-                                 r_fit)
+                r_new = np.where(np.isfinite(spread), corrected_radius(r_fit, corr), r_fit)
                 rim_report = {"mean_abs": float(np.mean(np.abs(r_new - r_fit))
                                                 / max(model.r_scale_, 1e-300)),
                               "max_abs": float(np.max(np.abs(r_new - r_fit))

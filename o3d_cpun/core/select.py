@@ -4,9 +4,11 @@ Which model completes best depends on the object. The choice is made on the obse
 points alone: a pseudo-hole the shape of each detected region is moved onto observed
 surface beside it (shifted in phi by the region's width, to the side where it covers
 the fewest missing cells), its points are hidden, every candidate is fitted on the rest,
-and the one with the lowest MSE of r on the hidden points wins. It is then refitted on
-every observed point. Where no shifted copy lands on observed surface (a polar cap or a
-band all around), the hidden points are the band of observed cells nearest the hole.
+and the one with the lowest MSE of r on the hidden points wins (each candidate's
+prediction there carried through the same rim correction as the completion, from the
+observed points that stay visible). It is then refitted on every observed point. Where
+no shifted copy lands on observed surface (a polar cap or a band all around), the hidden
+points are the band of observed cells nearest the hole.
 """
 
 from __future__ import annotations
@@ -20,8 +22,10 @@ import numpy as np
 from ..config import CompletionConfig
 from .detect import Detection
 from .regressor import RadialRegressor
+from .rim import corrected_radius, rim_correction, rim_neighbours
+from .spherical import SphericalSamples
 
-__all__ = ["CANDIDATES", "pseudo_hole", "select_network"]
+__all__ = ["CANDIDATES", "pseudo_hole", "hidden_prediction", "select_network"]
 
 #: The models ``network="auto"`` chooses among (the CPUN is itself a median ensemble of
 #: its restarts).
@@ -82,6 +86,22 @@ def pseudo_hole(det: Detection, theta: np.ndarray, phi: np.ndarray,
     return _rim_band(det, i, j, max(fraction, MIN_HIDDEN)), "rim"
 
 
+def hidden_prediction(model: RadialRegressor, theta: np.ndarray, phi: np.ndarray,
+                      r: np.ndarray, hidden: np.ndarray, rim_decay: float) -> np.ndarray:
+    """What a completion with ``model`` would put at the hidden directions: the model's
+    radius, moved by the rim correction (``rim_decay`` in degrees, 0 = off) computed from
+    the visible points only, as :func:`o3d_cpun.core.pipeline.complete_points` does for a
+    real hole."""
+    pred = model.predict(theta[hidden], phi[hidden])
+    if rim_decay <= 0:
+        return pred
+    seen = ~hidden
+    visible = SphericalSamples(theta[seen], phi[seen], r[seen], np.flatnonzero(seen),
+                               np.zeros(0, dtype=np.int64), np.zeros(3))
+    resid, angle = rim_neighbours(model, visible, theta[hidden], phi[hidden])
+    return corrected_radius(pred, rim_correction(resid, angle, math.radians(rim_decay)))
+
+
 def select_network(theta: np.ndarray, phi: np.ndarray, r: np.ndarray, det: Detection,
                    cfg: CompletionConfig,
                    progress: Callable[[int, int, float], None] | None = None
@@ -89,7 +109,8 @@ def select_network(theta: np.ndarray, phi: np.ndarray, r: np.ndarray, det: Detec
     """Fit every candidate without the pseudo-hole, refit the best on all points.
 
     Returns the fitted model and a report: ``scores`` (MSE of r on the hidden points per
-    candidate, None where it failed), ``choice``, ``hidden_points``, ``pseudo_hole``
+    candidate, after the rim correction of :func:`hidden_prediction`; None where it
+    failed), ``choice``, ``hidden_points``, ``pseudo_hole``
     ("shifted" or "rim"), ``seconds`` per candidate and ``errors`` (why a candidate
     failed). With no usable pseudo-hole, the CPUN is fitted and ``scores`` is empty.
     """
@@ -103,7 +124,8 @@ def select_network(theta: np.ndarray, phi: np.ndarray, r: np.ndarray, det: Detec
             try:
                 m = RadialRegressor(cfg.replace(network=name, layers=None)).fit(
                     theta[~hidden], phi[~hidden], r[~hidden])
-                err = float(np.mean((m.predict(theta[hidden], phi[hidden]) - r[hidden]) ** 2))
+                pred = hidden_prediction(m, theta, phi, r, hidden, cfg.rim_correction)
+                err = float(np.mean((pred - r[hidden]) ** 2))
                 scores[name] = err if math.isfinite(err) else None
             except Exception as exc:  # a candidate that cannot fit is not chosen
                 scores[name] = None
@@ -114,4 +136,5 @@ def select_network(theta: np.ndarray, phi: np.ndarray, r: np.ndarray, det: Detec
     model = RadialRegressor(cfg.replace(network=choice, layers=None)).fit(
         theta, phi, r, progress=progress)
     return model, {"choice": choice, "scores": scores, "hidden_points": int(hidden.sum()),
-                   "pseudo_hole": how, "seconds": secs, "errors": errors}
+                   "pseudo_hole": how, "rim_correction": cfg.rim_correction,
+                   "seconds": secs, "errors": errors}

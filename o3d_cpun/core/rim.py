@@ -1,0 +1,58 @@
+"""The rim of a hole: the observed points next to each completed direction.
+
+A completion starts where the observed surface stops. :func:`rim_neighbours` finds, for
+each completed direction, the observed points whose directions are nearest and how badly
+the model fits them; :func:`rim_correction` carries that misfit into the hole
+(``CompletionConfig.rim_correction``). Used by the pipeline and by ``network="auto"``,
+which scores its candidates on what the completion will produce.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .regressor import RadialRegressor
+from .spherical import unit_directions
+
+__all__ = ["rim_neighbours", "rim_correction", "corrected_radius", "NEIGHBOURS"]
+
+#: Observed neighbours of each completed direction (the rim correction and the confidence).
+NEIGHBOURS = 20
+
+
+def rim_neighbours(model: RadialRegressor, sph, theta: np.ndarray, phi: np.ndarray,
+                   k: int = NEIGHBOURS) -> tuple[np.ndarray, np.ndarray]:
+    """The ``k`` observed points whose directions are nearest to each direction
+    ``(theta, phi)``: their signed fit residuals ``r - r_model`` (m, k), in the units of
+    ``sph.r``, and their angles from the direction (m, k) in radians, nearest first."""
+    from scipy.spatial import cKDTree
+    m = theta.shape[0]
+    if m == 0 or len(sph) == 0:
+        return np.zeros((m, 0)), np.zeros((m, 0))
+    resid = sph.r - model.predict(sph.theta, sph.phi)
+    k = min(k, len(sph))
+    chord, j = cKDTree(unit_directions(sph.theta, sph.phi)).query(
+        unit_directions(theta, phi), k=k)
+    chord, j = chord.reshape(m, k), j.reshape(m, k)
+    return resid[j], 2.0 * np.arcsin(np.clip(chord / 2.0, 0.0, 1.0))
+
+
+def rim_correction(resid: np.ndarray, angle: np.ndarray, decay: float) -> np.ndarray:
+    """``rim_correction``: the radial correction (m,) of completed directions from their
+    nearest observed points' signed residuals and angles (:func:`rim_neighbours`).
+
+    The inverse-angle weighted mean of the residuals, faded by ``exp(-angle_nearest /
+    decay)`` (radians): next to the rim the completed surface meets the observed one
+    where the model misfits it, deep in a hole the model's own prediction takes over.
+    """
+    if resid.shape[1] == 0:
+        return np.zeros(resid.shape[0])
+    w = 1.0 / np.maximum(angle, 1e-9)
+    corr = (resid * w).sum(axis=1) / w.sum(axis=1)
+    return corr * np.exp(-angle[:, 0] / decay)
+
+
+def corrected_radius(r_model: np.ndarray, correction: np.ndarray) -> np.ndarray:
+    """The completed radius: the model's plus the rim correction, bounded below by half the
+    model's so that a wild residual cannot fold the surface through the centre."""
+    return np.maximum(r_model + correction, 0.5 * r_model)
