@@ -161,6 +161,12 @@ def test_confidence_ranks_the_errors():
     err = cKDTree(p[cut]).query(res.completed_points)[0]
     conf = res.confidence[res.completed_mask]
     assert spearmanr(conf, err).statistic < -0.3
+    # the report sums the estimate up, relative to the diagonal; it inverts the confidence
+    est = res.report["fit"]["error_estimate"]
+    from o3d_cpun.core.pipeline import CONF_ERROR
+    np.testing.assert_allclose(est["median"], np.median(-np.log(conf)) * CONF_ERROR,
+                               rtol=1e-5)
+    assert 0 < est["median"] <= est["p90"]
     # the other measures are still there, bounded, and leave the completion alone
     for mode in ("agreement", "extrapolation"):
         other = complete_points(p[~cut], CompletionConfig(**FAST, confidence=mode))

@@ -468,6 +468,7 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
                                   density_scale=cfg.density_scale, max_points=cfg.max_new_points)
         capped = 0
         rim_report: dict[str, Any] | None = None
+        estimate_report: dict[str, Any] | None = None
         if gen.theta.size:
             r_new, spread = model.predict_with_spread(gen.theta, gen.phi)
             capped = model.n_capped_
@@ -494,8 +495,16 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
                 r_second = _second_opinion(model, sph, cfg).predict(gen.theta, gen.phi)
                 if cfg.confidence == "estimate":
                     diagonal = float(np.linalg.norm(q.max(axis=0) - q.min(axis=0)))
-                    conf_new = estimate_confidence(
-                        error_estimate(r_fit, r_second, spread, nb_angle[:, 0]), diagonal)
+                    err = error_estimate(r_fit, r_second, spread, nb_angle[:, 0])
+                    conf_new = estimate_confidence(err, diagonal)
+                    fin = err[np.isfinite(err)] / max(diagonal, 1e-300)
+                    # 6 digits: the harmonics' least squares runs on BLAS threads, so the
+                    # last bits can differ between a local and a cluster run
+                    estimate_report = {
+                        "median": float(f"{np.median(fin):.6g}") if fin.size else None,
+                        "p90": float(f"{np.quantile(fin, 0.9):.6g}") if fin.size else None,
+                        "units": "estimated error of the completed points (prior, not "
+                                 "calibrated), relative to the bounding-box diagonal"}
                 else:
                     conf_new = agreement_confidence(
                         r_fit, r_second, spread,
@@ -524,5 +533,7 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
             fit_report["selection"] = selection
         if rim_report is not None:
             fit_report["rim_correction"] = rim_report
+        if estimate_report is not None:
+            fit_report["error_estimate"] = estimate_report
     return _Pass(sph=sph, det=det, star=star, model=model, gen=gen, new_q=new_q, new_n=new_n,
                  conf_new=conf_new, fit_report=fit_report, seconds=seconds)
