@@ -12,7 +12,8 @@ issue: rho <= -0.5.
         [--json out/confidence.json]
 
 Per case, mode and completion seed: rho within the case; per mode and seed also the rho of
-all cases' points pooled (does a confidence mean the same in every cloud?). ``--figure``
+all cases' points pooled (does a confidence mean the same in every cloud?), and per mode
+the rho between each run's mean confidence and its mean error (does it rank clouds?). ``--figure``
 draws, for the first seed and mode, each case's error and confidence over the (theta, phi)
 of the completion's frame.
 """
@@ -65,7 +66,8 @@ def measure(case: dict, arrays: dict | None = None, **overrides) -> dict:
                       obs_theta=s_obs.theta, obs_phi=s_obs.phi)
     upper = conf >= np.median(conf)
     return {"points": int(new.shape[0]), "spearman": float(rho),
-            "mean_error": float(err.mean()), "mean_confidence": float(conf.mean()),
+            "mean_error": float(err.mean()), "mean_error_rel": float(err.mean() / diag),
+            "mean_confidence": float(conf.mean()),
             # calibration: what share of the points is in fact within 1 % of the diagonal
             "share_within_1pct": float(np.mean(err < 0.01 * diag)),
             "error_upper_half_rel": float(err[upper].mean() / diag),
@@ -169,6 +171,14 @@ def main() -> None:
         if rhos:
             print(f"| {mode} | {seed} | {sum(r <= -0.5 for r in rhos)} of {len(rhos)} | "
                   f"{np.mean(rhos):+.2f} | {pooled:+.2f} |")
+    # across clouds: does a cloud's mean confidence tell how wrong its completion is?
+    for mode in args.modes:
+        runs = [(m["mean_confidence"], m["mean_error_rel"]) for c in out["cases"].values()
+                for m in c.get(mode, {}).values() if m.get("spearman") is not None]
+        if len(runs) >= 3:
+            rho = float(spearmanr(*zip(*runs)).statistic)
+            out["pooled"].setdefault(mode, {})["across_clouds_rho"] = rho
+            print(f"{mode}: rho(mean confidence, mean error) over {len(runs)} runs = {rho:+.2f}")
     if args.figure:
         figure(arrays[(args.modes[0], args.seeds[0])], args.figure)
         print(f"figure: {args.figure}")
