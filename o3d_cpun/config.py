@@ -131,9 +131,9 @@ class CompletionConfig:
                          "estimated error: disagreement with an independent "
                          "spherical-harmonics fit, plus the spread of the restarts, plus half "
                          "the arc from the nearest observed direction; 1/e at 5 % of the "
-                         "bounding-box diagonal; measured best), 'agreement' (the harmonics "
-                         "disagreement and the fit error on the nearest observed points, "
-                         "relative to r) or 'extrapolation' (angle from the nearest observed "
+                         "bounding-box diagonal; docs/BENCHMARKS.md, Confidence), "
+                         "'agreement' (the harmonics disagreement and the fit error on the "
+                         "nearest observed points, relative to r) or 'extrapolation' (angle from the nearest observed "
                          "direction and the relative spread of restarts)",
                          choices=("estimate", "agreement", "extrapolation"))
 
