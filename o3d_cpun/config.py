@@ -133,8 +133,9 @@ class CompletionConfig:
                          "the arc from the nearest observed direction; 1/e at 5 % of the "
                          "bounding-box diagonal; docs/BENCHMARKS.md, Confidence), "
                          "'agreement' (the harmonics disagreement and the fit error on the "
-                         "nearest observed points, relative to r) or 'extrapolation' (angle from the nearest observed "
-                         "direction and the relative spread of restarts)",
+                         "nearest observed points, relative to r) or 'extrapolation' (angle "
+                         "from the nearest observed direction and the relative spread of "
+                         "restarts)",
                          choices=("estimate", "agreement", "extrapolation"))
 
     # --- generation ---
