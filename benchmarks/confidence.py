@@ -177,7 +177,7 @@ def main() -> None:
                 for m in c.get(mode, {}).values() if m.get("spearman") is not None]
         if len(runs) >= 3:
             rho = float(spearmanr(*zip(*runs)).statistic)
-            out["pooled"].setdefault(mode, {})["across_clouds_rho"] = rho
+            out.setdefault("across_clouds", {})[mode] = {"runs": len(runs), "rho": rho}
             print(f"{mode}: rho(mean confidence, mean error) over {len(runs)} runs = {rho:+.2f}")
     if args.figure:
         figure(arrays[(args.modes[0], args.seeds[0])], args.figure)

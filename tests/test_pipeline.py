@@ -191,7 +191,8 @@ def test_estimate_confidence_formula():
     assert c[0] == 1.0 and c[4] == 0.0
     # the scale is the cloud's: the same errors on a cloud twice as large weigh half
     np.testing.assert_allclose(estimate_confidence(e[:4], 4.0) ** 2, c[:4])
-    assert np.all(estimate_confidence(np.array([np.nan, -np.inf]), 1.0) <= 1.0)
+    np.testing.assert_array_equal(estimate_confidence(np.array([np.nan, np.inf]), 1.0),
+                                  [0.0, 0.0])
 
 
 def test_agreement_confidence_formula():

@@ -36,6 +36,11 @@ def test_candidates_are_scored_on_the_rim_corrected_prediction():
         def predict(self, theta, phi):
             return np.ones(np.shape(theta))
 
+        def predict_with_spread(self, theta, phi):
+            spread = np.zeros(np.shape(theta))
+            spread[:3] = np.inf                       # three capped predictions
+            return self.predict(theta, phi), spread
+
     obs, _ = _capped_sphere()
     s = to_spherical(obs)
     det = detect_missing(s.theta, s.phi, make_grid(len(s)), 0.35, 2)
@@ -44,6 +49,8 @@ def test_candidates_are_scored_on_the_rim_corrected_prediction():
     off = hidden_prediction(Flat(), s.theta, s.phi, r, hidden, 0.0)
     np.testing.assert_array_equal(off, 1.0)
     on = hidden_prediction(Flat(), s.theta, s.phi, r, hidden, 25.0)
+    np.testing.assert_array_equal(on[:3], 1.0)       # a capped prediction keeps its cap
+    on = on[3:]
     assert np.all((on > 1.0) & (on <= 1.1 + 1e-12))
     assert np.mean((on - 1.1) ** 2) < np.mean((off - 1.1) ** 2)
     # nearer the visible points, the closer to their radius
@@ -51,7 +58,7 @@ def test_candidates_are_scored_on_the_rim_corrected_prediction():
 
     from o3d_cpun.core.spherical import unit_directions
     u = unit_directions(s.theta, s.phi)
-    d = cKDTree(u[~hidden]).query(u[hidden])[0]
+    d = cKDTree(u[~hidden]).query(u[hidden])[0][3:]
     near, far = d < np.quantile(d, 0.25), d > np.quantile(d, 0.75)
     assert on[near].mean() > on[far].mean()
 

@@ -475,7 +475,7 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
             _, _, new_n = surface_frame(model.predict, gen.theta, gen.phi)
             second_model = with_confidence and cfg.confidence in ("agreement", "estimate")
             nb_resid = nb_angle = None
-            if cfg.rim_correction > 0 or second_model:
+            if cfg.rim_correction > 0 or (with_confidence and cfg.confidence == "agreement"):
                 nb_resid, nb_angle = rim_neighbours(model, sph, gen.theta, gen.phi)
             r_fit = r_new
             if cfg.rim_correction > 0:
@@ -494,8 +494,10 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
                 t2 = time.perf_counter()
                 r_second = _second_opinion(model, sph, cfg).predict(gen.theta, gen.phi)
                 if cfg.confidence == "estimate":
+                    # the working frame's box: the principal axes with pose="auto" (the same
+                    # for a rotated copy), the input's axes with pose="none"
                     diagonal = float(np.linalg.norm(q.max(axis=0) - q.min(axis=0)))
-                    err = error_estimate(r_fit, r_second, spread, nb_angle[:, 0])
+                    err = error_estimate(r_fit, r_second, spread, gen.nearest_observed)
                     conf_new = estimate_confidence(err, diagonal)
                     fin = err[np.isfinite(err)] / max(diagonal, 1e-300)
                     # 6 digits: the harmonics' least squares runs on BLAS threads, so the

@@ -90,16 +90,17 @@ def hidden_prediction(model: RadialRegressor, theta: np.ndarray, phi: np.ndarray
                       r: np.ndarray, hidden: np.ndarray, rim_decay: float) -> np.ndarray:
     """What a completion with ``model`` would put at the hidden directions: the model's
     radius, moved by the rim correction (``rim_decay`` in degrees, 0 = off) computed from
-    the visible points only, as :func:`o3d_cpun.core.pipeline.complete_points` does for a
-    real hole."""
-    pred = model.predict(theta[hidden], phi[hidden])
+    the visible points only, capped predictions left at their cap, as
+    :func:`o3d_cpun.core.pipeline.complete_points` does for a real hole."""
+    pred, spread = model.predict_with_spread(theta[hidden], phi[hidden])
     if rim_decay <= 0:
         return pred
     seen = ~hidden
     visible = SphericalSamples(theta[seen], phi[seen], r[seen], np.flatnonzero(seen),
                                np.zeros(0, dtype=np.int64), np.zeros(3))
     resid, angle = rim_neighbours(model, visible, theta[hidden], phi[hidden])
-    return corrected_radius(pred, rim_correction(resid, angle, math.radians(rim_decay)))
+    corr = rim_correction(resid, angle, math.radians(rim_decay))
+    return np.where(np.isfinite(spread), corrected_radius(pred, corr), pred)
 
 
 def select_network(theta: np.ndarray, phi: np.ndarray, r: np.ndarray, det: Detection,
@@ -110,9 +111,10 @@ def select_network(theta: np.ndarray, phi: np.ndarray, r: np.ndarray, det: Detec
 
     Returns the fitted model and a report: ``scores`` (MSE of r on the hidden points per
     candidate, after the rim correction of :func:`hidden_prediction`; None where it
-    failed), ``choice``, ``hidden_points``, ``pseudo_hole``
-    ("shifted" or "rim"), ``seconds`` per candidate and ``errors`` (why a candidate
-    failed). With no usable pseudo-hole, the CPUN is fitted and ``scores`` is empty.
+    failed), ``choice``, ``hidden_points``, ``pseudo_hole`` ("shifted" or "rim"),
+    ``rim_correction`` (the decay the scores used), ``seconds`` per candidate and
+    ``errors`` (why a candidate failed). With no usable pseudo-hole, the CPUN is fitted
+    and ``scores`` is empty.
     """
     hidden, how = pseudo_hole(det, theta, phi, cfg.validation_fraction or 0.1)
     scores: dict[str, float | None] = {}
