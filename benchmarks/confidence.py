@@ -4,8 +4,9 @@ completed points and their true error (distance to the removed ground-truth surf
 Cases: ``bottle:K`` / ``bunny:K``, a real scan with box K of benchmarks/scans.py removed
 (skipped without ../shared), and generated shapes (cone, cylinder, ellipsoid, cuboid, sphere)
 with a cap removed. The default six are the cases the confidence was developed on;
-``--cases bottle:3 bunny:0 bunny:1 cuboid`` are held out from that. Target of the confidence
-issue: rho <= -0.5.
+``--cases bottle:3 bunny:0 bunny:1 cuboid`` were held out from that; ``bottle:h0`` /
+``bunny:h1`` ... use the boxes of ``scans.HELD_OUT_BOXES``, which nothing was tuned on.
+Target of the confidence issue: rho <= -0.5.
 
     python benchmarks/confidence.py [--cases bottle:0 bunny:1 cone ellipsoid] [--epochs N]
         [--modes estimate agreement extrapolation] [--seeds 0 1] [--figure out/confidence.png]
@@ -135,7 +136,8 @@ def main() -> None:
     for c in args.cases:
         if ":" in c:
             try:
-                case = incomplete_scan(c.split(":")[0], box=int(c.split(":")[1]))
+                name, box = c.split(":")
+                case = incomplete_scan(name, box=int(box) if box.isdigit() else box)
             except FileNotFoundError as e:
                 print(f"{c}: skipped ({e})")
                 continue

@@ -19,6 +19,12 @@ BOXES = {
     "bunny": [((0.64, 0.0, 0.3), (1.0, 1.0, 1.0)), ((0.0, 0.0, 0.75), (0.5, 1.0, 1.0)),
               ((0.3, 0.7, 0.0), (0.8, 1.0, 0.6))],
 }
+#: Boxes no method was tuned on, for held-out checks (``box="h0"``, ``"h1"``, ...; first
+#: used by benchmarks/confidence.py on 2026-12-14). Not part of the real-scan table.
+HELD_OUT_BOXES = {
+    "bottle": [((0.0, 0.0, 0.1), (0.45, 1.0, 0.4)), ((0.3, 0.0, 0.5), (0.7, 0.4, 0.8))],
+    "bunny": [((0.0, 0.0, 0.0), (0.4, 1.0, 0.35)), ((0.4, 0.0, 0.5), (0.9, 0.35, 0.9))],
+}
 
 
 def load_mesh(name: str):
@@ -31,15 +37,19 @@ def load_mesh(name: str):
     return np.asarray(m.vertices), np.asarray(m.triangles)
 
 
-def incomplete_scan(name: str, box: int = 0, n: int = 50000, seed: int = 0,
+def incomplete_scan(name: str, box: int | str = 0, n: int = 50000, seed: int = 0,
                     n_truth: int = 200000):
-    """Sample ``n`` points, remove box ``box``; returns a dict with ``observed``,
+    """Sample ``n`` points, remove box ``box`` (an index into :data:`BOXES`, or ``"hK"``
+    for :data:`HELD_OUT_BOXES`); returns a dict with ``observed``,
     ``removed`` (the sampled points in the box), ``truth`` (a dense sample of the removed
     surface), ``diag`` (bounding-box diagonal), ``fraction`` (removed share of the area)."""
     v, t = load_mesh(name)
     pts = shapes.sample_mesh(v, t, n, seed)
     lo, hi = pts.min(0), pts.max(0)
-    blo, bhi = BOXES[name][box]
+    if isinstance(box, str) and box.startswith("h"):
+        blo, bhi = HELD_OUT_BOXES[name][int(box[1:])]
+    else:
+        blo, bhi = BOXES[name][int(box)]
     b0, b1 = lo + np.array(blo) * (hi - lo), lo + np.array(bhi) * (hi - lo)
     cut = shapes.cut_box(pts, b0, b1)
     dense = shapes.sample_mesh(v, t, n_truth, seed + 1)

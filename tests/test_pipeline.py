@@ -186,6 +186,12 @@ def test_estimate_confidence_formula():
     # each term is a length: the disagreement, the spread, and the arc r * angle
     np.testing.assert_allclose(e[:4], [0.0, 0.1, 0.05, CONF_SLOPE * 0.2])
     assert np.isinf(e[4])
+    # the local fit residual adds, in the same units
+    e2 = error_estimate(r, np.array([1.0, 1.1, 2.0, 1.0, 1.0]),
+                        np.array([0.0, 0.0, 0.05, 0.0, np.inf]),
+                        np.array([0.0, 0.0, 0.0, 0.2, 0.0]),
+                        np.array([0.03, 0.0, 0.0, 0.01, 0.0]))
+    np.testing.assert_allclose(e2[:4] - e[:4], [0.03, 0.0, 0.0, 0.01])
     c = estimate_confidence(e, diagonal=2.0)
     np.testing.assert_allclose(c[:4], np.exp(-e[:4] / (CONF_ERROR * 2.0)))
     assert c[0] == 1.0 and c[4] == 0.0

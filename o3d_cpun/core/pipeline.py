@@ -142,19 +142,23 @@ def agreement_confidence(r: np.ndarray, r_second: np.ndarray, spread: np.ndarray
 
 
 def error_estimate(r: np.ndarray, r_second: np.ndarray, spread: np.ndarray,
-                   nearest_angle: np.ndarray) -> np.ndarray:
+                   nearest_angle: np.ndarray,
+                   local_residual: np.ndarray | None = None) -> np.ndarray:
     """``confidence="estimate"``: an estimate (m,) of each completed point's distance from
     the true surface, in the units of ``r``:
-    ``|r - r_second| + spread + CONF_SLOPE * r * nearest_angle``.
+    ``|r - r_second| + spread + local_residual + CONF_SLOPE * r * nearest_angle``.
 
-    Three symptoms of an undetermined surface, each a length: where a second, independent
+    Four symptoms of an undetermined surface, each a length: where a second, independent
     model (:func:`_second_opinion`) parts from the fit; where the restarts (each in its own
-    frame) disagree; and how far along the surface the point lies from the nearest observed
-    direction (the arc ``r * angle``; an extrapolation drifts further the further it goes).
-    ``CONF_SLOPE`` is a fixed prior, not fitted per cloud. Non-finite where a prediction was
-    capped (spread inf).
+    frame) disagree; how badly the model fits the observed points next to the direction
+    (:func:`local_residual`: large where a direction sees two surfaces); and how far along
+    the surface the point lies from the nearest observed direction (the arc
+    ``r * angle``; an extrapolation drifts further the further it goes). ``CONF_SLOPE`` is
+    a fixed prior, not fitted per cloud. Non-finite where a prediction was capped (spread
+    inf).
     """
-    return np.abs(r - r_second) + spread + CONF_SLOPE * np.abs(r) * nearest_angle
+    e = np.abs(r - r_second) + spread + CONF_SLOPE * np.abs(r) * nearest_angle
+    return e if local_residual is None else e + local_residual
 
 
 def estimate_confidence(error: np.ndarray, diagonal: float) -> np.ndarray:
@@ -475,7 +479,7 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
             _, _, new_n = surface_frame(model.predict, gen.theta, gen.phi)
             second_model = with_confidence and cfg.confidence in ("agreement", "estimate")
             nb_resid = nb_angle = None
-            if cfg.rim_correction > 0 or (with_confidence and cfg.confidence == "agreement"):
+            if cfg.rim_correction > 0 or second_model:
                 nb_resid, nb_angle = rim_neighbours(model, sph, gen.theta, gen.phi)
             r_fit = r_new
             if cfg.rim_correction > 0:
@@ -497,7 +501,9 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
                     # the working frame's box: the principal axes with pose="auto" (the same
                     # for a rotated copy), the input's axes with pose="none"
                     diagonal = float(np.linalg.norm(q.max(axis=0) - q.min(axis=0)))
-                    err = error_estimate(r_fit, r_second, spread, gen.nearest_observed)
+                    err = error_estimate(r_fit, r_second, spread, gen.nearest_observed,
+                                         local_residual(model, sph, gen.theta, gen.phi,
+                                                        neighbours=(nb_resid, nb_angle)))
                     conf_new = estimate_confidence(err, diagonal)
                     fin = err[np.isfinite(err)] / max(diagonal, 1e-300)
                     # 6 digits: the harmonics' least squares runs on BLAS threads, so the
