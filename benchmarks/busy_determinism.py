@@ -9,7 +9,8 @@ and whether the points are byte-identical to the reference.
     python benchmarks/busy_determinism.py [--case bottle:0 | --case ellipsoid] [--busy 2]
         [--repeats 1] [--json out/busy.json]
 
-``bottle:K`` needs ../shared (benchmarks/scans.py); a generated shape does not.
+``--case`` as in benchmarks/confidence.py: ``bottle:K`` needs ../shared, a generated
+shape does not.
 """
 
 from __future__ import annotations
@@ -26,17 +27,10 @@ ROOT = Path(__file__).resolve().parents[1]
 
 CHILD = """
 import hashlib, sys
-import numpy as np
 import o3d_cpun
 sys.path.insert(0, {bench!r})
-case = {case!r}
-if ":" in case:
-    from scans import incomplete_scan
-    obs = incomplete_scan(case.split(":")[0], box=int(case.split(":")[1]))["observed"]
-else:
-    from confidence import generated_case
-    obs = generated_case(case)["observed"]
-res = o3d_cpun.complete(obs)
+from confidence import load_case
+res = o3d_cpun.complete(load_case({case!r})["observed"])
 print(res.n_completed, hashlib.sha256(res.points.tobytes()).hexdigest())
 """
 

@@ -49,6 +49,15 @@ def generated_case(name: str, seed: int = 0):
     return {"observed": pts[~cut], "truth": dense[keep]}
 
 
+def load_case(spec: str) -> dict:
+    """``"bottle:0"``, ``"bunny:h1"`` (a real scan with a box removed, benchmarks/scans.py;
+    FileNotFoundError without ../shared) or a generated shape's name (:func:`generated_case`)."""
+    if ":" not in spec:
+        return generated_case(spec)
+    name, box = spec.split(":")
+    return incomplete_scan(name, box=int(box) if box.isdigit() else box)
+
+
 def measure(case: dict, arrays: dict | None = None, **overrides) -> dict:
     """Complete ``case`` and score its confidence; with ``arrays`` (a dict), also store the
     per-point error, confidence and angles there (for pooling and the figure)."""
@@ -134,15 +143,11 @@ def main() -> None:
     out: dict = {"cases": {}, "pooled": {}}
     arrays: dict = {}
     for c in args.cases:
-        if ":" in c:
-            try:
-                name, box = c.split(":")
-                case = incomplete_scan(name, box=int(box) if box.isdigit() else box)
-            except FileNotFoundError as e:
-                print(f"{c}: skipped ({e})")
-                continue
-        else:
-            case = generated_case(c)
+        try:
+            case = load_case(c)
+        except FileNotFoundError as e:
+            print(f"{c}: skipped ({e})")
+            continue
         for mode in args.modes:
             for seed in args.seeds:
                 a = arrays.setdefault((mode, seed), {}).setdefault(c, {})

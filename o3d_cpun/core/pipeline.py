@@ -484,8 +484,7 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
             r_fit = r_new
             if cfg.rim_correction > 0:
                 corr = rim_correction(nb_resid, nb_angle, math.radians(cfg.rim_correction))
-                # capped predictions (spread inf, confidence 0) stay at their cap
-                r_new = np.where(np.isfinite(spread), corrected_radius(r_fit, corr), r_fit)
+                r_new = corrected_radius(r_fit, corr, spread)
                 rim_report = {"mean_abs": float(np.mean(np.abs(r_new - r_fit))
                                                 / max(model.r_scale_, 1e-300)),
                               "max_abs": float(np.max(np.abs(r_new - r_fit))
@@ -497,13 +496,14 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
             elif second_model:
                 t2 = time.perf_counter()
                 r_second = _second_opinion(model, sph, cfg).predict(gen.theta, gen.phi)
+                e_local = local_residual(model, sph, gen.theta, gen.phi,
+                                         neighbours=(nb_resid, nb_angle))
                 if cfg.confidence == "estimate":
                     # the working frame's box: the principal axes with pose="auto" (the same
                     # for a rotated copy), the input's axes with pose="none"
                     diagonal = float(np.linalg.norm(q.max(axis=0) - q.min(axis=0)))
                     err = error_estimate(r_fit, r_second, spread, gen.nearest_observed,
-                                         local_residual(model, sph, gen.theta, gen.phi,
-                                                        neighbours=(nb_resid, nb_angle)))
+                                         e_local)
                     conf_new = estimate_confidence(err, diagonal)
                     fin = err[np.isfinite(err)] / max(diagonal, 1e-300)
                     # 6 digits: the harmonics' least squares runs on BLAS threads, so the
@@ -514,10 +514,7 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
                         "units": "estimated error of the completed points (prior, not "
                                  "calibrated), relative to the bounding-box diagonal"}
                 else:
-                    conf_new = agreement_confidence(
-                        r_fit, r_second, spread,
-                        local_residual(model, sph, gen.theta, gen.phi,
-                                       neighbours=(nb_resid, nb_angle)))
+                    conf_new = agreement_confidence(r_fit, r_second, spread, e_local)
                 seconds["confidence"] = time.perf_counter() - t2
             else:
                 conf_new = confidence_of(gen.nearest_observed, spread, r_fit)

@@ -52,7 +52,11 @@ def rim_correction(resid: np.ndarray, angle: np.ndarray, decay: float) -> np.nda
     return corr * np.exp(-angle[:, 0] / decay)
 
 
-def corrected_radius(r_model: np.ndarray, correction: np.ndarray) -> np.ndarray:
+def corrected_radius(r_model: np.ndarray, correction: np.ndarray,
+                     spread: np.ndarray) -> np.ndarray:
     """The completed radius: the model's plus the rim correction, bounded below by half the
-    model's so that a wild residual cannot fold the surface through the centre."""
-    return np.maximum(r_model + correction, 0.5 * r_model)
+    model's so that a wild residual cannot fold the surface through the centre; a capped
+    prediction (``spread`` inf, see ``RadialRegressor.predict_with_spread``) keeps its
+    cap."""
+    return np.where(np.isfinite(spread), np.maximum(r_model + correction, 0.5 * r_model),
+                    r_model)

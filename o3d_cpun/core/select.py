@@ -100,7 +100,7 @@ def hidden_prediction(model: RadialRegressor, theta: np.ndarray, phi: np.ndarray
                                np.zeros(0, dtype=np.int64), np.zeros(3))
     resid, angle = rim_neighbours(model, visible, theta[hidden], phi[hidden])
     corr = rim_correction(resid, angle, math.radians(rim_decay))
-    return np.where(np.isfinite(spread), corrected_radius(pred, corr), pred)
+    return corrected_radius(pred, corr, spread)
 
 
 def select_network(theta: np.ndarray, phi: np.ndarray, r: np.ndarray, det: Detection,
