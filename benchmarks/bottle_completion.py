@@ -25,8 +25,10 @@ from o3d_cpun.core.metrics import completion_metrics, detection_metrics
 from o3d_cpun.core.pipeline import frame_angles
 
 try:
+    from benchmarks.protocol import parse_set
     from benchmarks.scans import incomplete_scan
 except ImportError:  # run as a script from benchmarks/
+    from protocol import parse_set
     from scans import incomplete_scan
 
 
@@ -95,9 +97,7 @@ def main() -> None:
                          "0..N-1 and summarise the spread")
     args = ap.parse_args()
     kw = {k: v for k, v in (("epochs", args.epochs), ("network", args.network)) if v}
-    for item in args.set:
-        k, v = item.split("=", 1)
-        kw[k] = int(v) if v.lstrip("-").isdigit() else v
+    kw.update(parse_set(args.set))
     if args.seeds:
         seeds(args, kw)
         return

@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from o3d_cpun.config import config_fields
 from o3d_cpun.core import shapes
+from o3d_cpun.errors import ConfigError
 from o3d_cpun.core.spherical import to_spherical
 
 #: Training-and-interpolation share per shape (paper section 2.2).
@@ -39,3 +41,24 @@ def losses(model, train: dict, extrap: dict) -> dict:
     ee = (model.predict(extrap["theta"], extrap["phi"]) - extrap["r"]) ** 2
     return {"interp": float(ei.mean()), "extrap": float(ee.mean()),
             "total": float(np.concatenate([ei, ee]).mean())}
+
+
+def parse_set(items: list[str]) -> dict:
+    """``--set FIELD=VALUE ...`` as CompletionConfig overrides: a value is a number where the
+    field's default is one (``input_scale=3.14159``), else the string."""
+    numeric = {f.name for f in config_fields()
+               if isinstance(f.default, (int, float)) and not isinstance(f.default, bool)
+               or (f.default is None and "float" in str(f.type))}
+    out = {}
+    for item in items:
+        if "=" not in item:
+            raise ConfigError(f"--set wants FIELD=VALUE, got {item!r}")
+        k, v = item.split("=", 1)
+        if k in numeric:
+            try:
+                out[k] = int(v)
+            except ValueError:
+                out[k] = float(v)
+        else:
+            out[k] = v
+    return out

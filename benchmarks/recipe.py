@@ -17,23 +17,14 @@ import numpy as np
 from o3d_cpun import CompletionConfig, RadialRegressor
 
 try:
-    from benchmarks.protocol import losses, split_case
+    from benchmarks.protocol import losses, parse_set, split_case
 except ImportError:
-    from protocol import losses, split_case
+    from protocol import losses, parse_set, split_case
 
 
 def parse(variant: str) -> dict:
-    out = {}
-    for item in variant.split():
-        k, v = item.split("=", 1)
-        try:
-            out[k] = int(v)
-        except ValueError:
-            try:
-                out[k] = float(v)
-            except ValueError:
-                out[k] = v
-    return out
+    """A variant's "field=value field=value" as CompletionConfig overrides."""
+    return parse_set(variant.split())
 
 
 def main() -> None:

@@ -9,6 +9,7 @@ and writes JSON {"results": {shape: {network: {"interp", "extrap", "total", "sec
 
     python benchmarks/table1.py                        # 4 shapes x 3 networks x 5 runs
     python benchmarks/table1.py --shapes cone --runs 2 --epochs 500 --split polar
+    python benchmarks/table1.py --set input_scale=3.14159   # inputs in radians
 """
 
 from __future__ import annotations
@@ -24,18 +25,19 @@ import torch
 from o3d_cpun import CompletionConfig, RadialRegressor
 
 try:
-    from benchmarks.protocol import NN_LR, PAPER, losses, split_case
+    from benchmarks.protocol import NN_LR, PAPER, losses, parse_set, split_case
 except ImportError:
-    from protocol import NN_LR, PAPER, losses, split_case
+    from protocol import NN_LR, PAPER, losses, parse_set, split_case
 
 NETWORKS = ("cpun", "nn", "nn-l")
 
 
 def run_one(shape: str, network: str, seed: int, split: str, epochs: int, engine: str,
-            validation: str | None = None) -> dict:
+            validation: str | None = None, overrides: dict | None = None) -> dict:
     train, extrap = split_case(shape, seed, split)
     lr = 0.01 if network == "cpun" else NN_LR[shape]
     extra = {"validation": validation} if validation else {}
+    extra.update(overrides or {})
     # the protocol fixes the spherical coordinates (about the centroid, in the shape's
     # axes): every restart sees them as they are (restart_frames="same")
     cfg = CompletionConfig(network=network, lr=lr, epochs=epochs, seed=seed, engine=engine,
@@ -56,15 +58,23 @@ def main() -> None:
     ap.add_argument("--validation", choices=("auto", "rim", "random"), default=None,
                     help="fast engine's hold-out (default: the library's, 'auto'); the "
                     "docs' Table 1 was measured with 'rim'")
+    ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
+                    help="other CompletionConfig fields for every network, e.g. "
+                    "input_scale=3.14159 (the protocol's fields, lr included, stay fixed)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
+    overrides = parse_set(args.set)
+    fixed = sorted(set(overrides) & {"network", "lr", "epochs", "seed", "engine",
+                                     "restart_frames", "validation"})
+    if fixed:
+        ap.error(f"--set may not change the protocol's {fixed}")
     results: dict = {}
     for shape in args.shapes:
         for net in args.networks:
             runs = []
             for seed in range(args.runs):
                 runs.append(run_one(shape, net, seed, args.split, args.epochs, args.engine,
-                                    args.validation))
+                                    args.validation, overrides))
                 r = runs[-1]
                 print(f"{shape:9s} {net:5s} seed {seed}: interp {1e4 * r['interp']:9.3f}  "
                       f"extrap {1e4 * r['extrap']:9.3f}  total {1e4 * r['total']:9.3f} [1e-4]"
@@ -77,6 +87,7 @@ def main() -> None:
             results.setdefault(shape, {})[net] = agg
     meta = {"split": args.split, "epochs": args.epochs, "runs": args.runs,
             "engine": args.engine, "validation": args.validation or "auto (library default)",
+            "overrides": overrides,
             "torch_threads": torch.get_num_threads(),
             "machine": f"{platform.machine()} {platform.processor()}".strip()}
     print(f"\n{args.split} split, {args.runs} run(s), {args.epochs} epochs, engine "

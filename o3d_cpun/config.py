@@ -73,6 +73,11 @@ class CompletionConfig:
     combine: str = _f("median", "how restarts predict: 'median' of those whose held-out loss is "
                       "within 10x the best (robust to one that extrapolates wildly) or 'best'",
                       choices=("median", "best"))
+    input_scale: float = _f(1.0, "the networks see theta / pi and phi / pi times this (pi: "
+                            "radians, which fits the observed points closer; measured, it "
+                            "extrapolates better on Table 1's ellipsoid and cuboid, worse on "
+                            "its cone and cylinder and on the real scans: docs/BENCHMARKS.md)",
+                            lo=0.0, hi=100.0, lo_open=True)
     max_fit_points: int = _f(1200, "the fast engine fits on at most this many observed points "
                              "(a random subsample)", lo=16, hi=100_000_000)
     validation_fraction: float = _f(0.1, "share of the fitting points held out for early "

@@ -81,6 +81,34 @@ def test_restart_frames_are_fixed_rotations_and_predictions_do_not_depend_on_the
     assert np.allclose(chunked.predict_restarts(th, ph), whole, rtol=1e-6)
 
 
+def test_input_scale_multiplies_the_network_inputs_at_fit_and_predict():
+    from o3d_cpun.core.regressor import frame_inputs, restart_frames, scale_inputs
+    from o3d_cpun.core.train import forward_r
+    import torch
+    th, ph, r = _data()
+    assert np.allclose(scale_inputs(th, ph, np.pi), np.stack([th, ph], axis=1))
+    f = restart_frames(3)
+    assert np.allclose(frame_inputs(th, ph, f, 2.0), 2.0 * frame_inputs(th, ph, f))
+    m = RadialRegressor(epochs=30, restarts=3, input_scale=np.pi, precision="float64").fit(
+        th, ph, r)
+    assert m.input_scale_ == pytest.approx(np.pi)
+    x = torch.as_tensor(frame_inputs(th, ph, m.frames_, np.pi))
+    by_hand = forward_r("cpun", m.params_, x).numpy() * m.r_scale_
+    assert np.allclose(m.predict_restarts(th, ph), by_hand)
+    plain = RadialRegressor(epochs=30, restarts=3, precision="float64").fit(th, ph, r)
+    assert not np.allclose(plain.predict(th, ph), m.predict(th, ph))
+    with pytest.raises(ConfigError, match="input_scale"):
+        CompletionConfig(input_scale=0.0)
+
+
+def test_benchmark_set_overrides_take_the_field_types():
+    from benchmarks.protocol import parse_set
+    assert parse_set(["input_scale=3.14159", "restarts=8", "combine=best", "lr=0.1"]) == {
+        "input_scale": 3.14159, "restarts": 8, "combine": "best", "lr": 0.1}
+    with pytest.raises(ConfigError, match="FIELD=VALUE"):
+        parse_set(["restarts"])
+
+
 def test_cpun_extrapolates_a_power_law_at_least_5_times_better_than_nn():
     """r = 0.5 theta^2.5 on theta in [0.4, 1.6], evaluated on [1.6, 2.4] (ref. [12]).
 

@@ -42,20 +42,21 @@ def restart_frames(restarts: int) -> np.ndarray:
     return np.stack([np.eye(3)] + [random_rotation(rng) for _ in range(restarts - 1)])
 
 
-def frame_inputs(theta: np.ndarray, phi: np.ndarray, frames: np.ndarray | None) -> np.ndarray:
+def frame_inputs(theta: np.ndarray, phi: np.ndarray, frames: np.ndarray | None,
+                 scale: float = 1.0) -> np.ndarray:
     """Network inputs: (k, 2) as :func:`scale_inputs` without frames, else (R, k, 2), the
     directions (theta, phi) seen in each frame ``frames[j]`` (rows: the frame's axes), the
     first frame taken as the identity (its inputs are exactly :func:`scale_inputs`')."""
     if frames is None:
-        return scale_inputs(theta, phi)
+        return scale_inputs(theta, phi, scale)
     u = unit_directions(theta, phi)
     out = np.empty((frames.shape[0], theta.shape[0], 2))
-    out[0] = scale_inputs(theta, phi)
+    out[0] = scale_inputs(theta, phi, scale)
     for j in range(1, frames.shape[0]):
         v = u @ frames[j].T
         ph = np.arctan2(v[:, 1], v[:, 0])
         ph = np.where(ph == -np.pi, np.pi, ph)
-        out[j] = scale_inputs(np.arccos(np.clip(v[:, 2], -1.0, 1.0)), ph)
+        out[j] = scale_inputs(np.arccos(np.clip(v[:, 2], -1.0, 1.0)), ph, scale)
     return out
 
 
@@ -78,13 +79,16 @@ def _check_angles(theta: Any, phi: Any, r: Any | None = None) -> tuple[np.ndarra
     return out
 
 
-def scale_inputs(theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
-    """Network inputs (k, 2): theta / pi in [0, 1] and phi / pi in (-1, 1].
+def scale_inputs(theta: np.ndarray, phi: np.ndarray, scale: float = 1.0) -> np.ndarray:
+    """Network inputs (k, 2): theta / pi in [0, 1] and phi / pi in (-1, 1], times ``scale``
+    (``config.input_scale``; pi gives radians).
 
     (Shifting phi to (0, 1] to keep first-layer units off the logarithm's branch cut was
     tried and measured no better on the power-law and sphere cases.)
     """
-    return np.stack([theta / math.pi, phi / math.pi], axis=1)
+    if scale == 1.0:
+        return np.stack([theta / math.pi, phi / math.pi], axis=1)
+    return np.stack([theta * (scale / math.pi), phi * (scale / math.pi)], axis=1)
 
 
 def rim_holdout(theta: np.ndarray, phi: np.ndarray, fraction: float) -> np.ndarray:
@@ -155,6 +159,7 @@ class RadialRegressor:
     n_fit_ : int, points used for fitting (after subsampling).
     train_mse_ : float, MSE of r on the fitting points, in the units of r.
     frames_ : (R, 3, 3) float64 or None, the frame of each restart
+    input_scale_ : float, ``config.input_scale`` at fitting
         (``restart_frames="rotated"``, see :func:`restart_frames`); None: one frame.
     sh_ : harmonics.SHFit (``network="sh"`` only): the chosen degree, its coefficients and
         the held-out MSE of every degree tried (also in ``val_curve_``, index = degree).
@@ -211,7 +216,8 @@ class RadialRegressor:
         R = 1 if cfg.engine == "reference" else cfg.restarts
         self.frames_ = (restart_frames(R) if cfg.restart_frames == "rotated" and R > 1
                         and not is_sh else None)
-        x = frame_inputs(th, ph, self.frames_)
+        self.input_scale_ = float(cfg.input_scale)
+        x = frame_inputs(th, ph, self.frames_, self.input_scale_)
         y = rr / self.r_scale_
 
         dtype = torch.float64 if (cfg.engine == "reference" or cfg.precision == "float64") \
@@ -322,7 +328,8 @@ class RadialRegressor:
         with torch.no_grad():
             for s in range(0, theta.shape[0], chunk):
                 x = frame_inputs(theta[s:s + chunk], phi[s:s + chunk],
-                                 getattr(self, "frames_", None))
+                                 getattr(self, "frames_", None),
+                                 getattr(self, "input_scale_", 1.0))
                 xt = torch.as_tensor(x, dtype=self.dtype_)
                 out[:, s:s + chunk] = forward_r(self.config.network, self.params_, xt).double().numpy()
         with np.errstate(invalid="ignore", over="ignore"):
