@@ -29,6 +29,7 @@ from scipy.spatial import cKDTree
 from scipy.stats import spearmanr
 
 import o3d_cpun
+from o3d_cpun.config import config_fields
 from o3d_cpun.core import shapes
 from o3d_cpun.core.pipeline import frame_angles
 
@@ -130,8 +131,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", nargs="+", default=["bottle:0", "bottle:1", "bottle:2",
                                                     "cone", "ellipsoid", "cylinder"])
-    ap.add_argument("--modes", nargs="+", default=["estimate", "agreement", "extrapolation"],
-                    choices=["estimate", "agreement", "extrapolation"],
+    modes = next(f for f in config_fields() if f.name == "confidence").metadata["choices"]
+    ap.add_argument("--modes", nargs="+", default=list(modes), choices=list(modes),
                     help="CompletionConfig.confidence")
     ap.add_argument("--seeds", nargs="+", type=int, default=[0],
                     help="completion seeds (the clouds stay the same)")

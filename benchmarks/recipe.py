@@ -1,6 +1,7 @@
 """Training-recipe variants of the CPUN on the Table-1 protocol (issue 6: find what makes
 the CPUN extrapolate well). Each variant is a set of CompletionConfig overrides; the fit
-and the losses are those of benchmarks/table1.py (azimuth split unless --split polar).
+and the losses are those of benchmarks/table1.py (its ``run_one``: the paper's lr, one
+frame for every restart; azimuth split unless --split polar).
 
     python benchmarks/recipe.py --shapes cylinder ellipsoid --seeds 0 1 \\
         --variants "" "lr=0.003" "lr=0.03" "validation=random" [--json out/recipe.json]
@@ -10,16 +11,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 
 import numpy as np
 
-from o3d_cpun import CompletionConfig, RadialRegressor
-
 try:
-    from benchmarks.protocol import losses, parse_set, split_case
+    from benchmarks.protocol import parse_set
+    from benchmarks.table1 import run_one
 except ImportError:
-    from protocol import losses, parse_set, split_case
+    from protocol import parse_set
+    from table1 import run_one
 
 
 def parse(variant: str) -> dict:
@@ -34,24 +34,23 @@ def main() -> None:
     ap.add_argument("--split", choices=("azimuth", "polar"), default="azimuth")
     ap.add_argument("--variants", nargs="+", default=[""],
                     help='space-separated field=value overrides per variant; "" = defaults')
+    ap.add_argument("--epochs", type=int, default=2500)
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     out: dict = {}
-    print("| shape | variant | interp [1e-4] | extrap [1e-4] | seconds |\n"
-          "| --- | --- | --- | --- | --- |")
+    print("| shape | variant | interp [1e-4] | extrap [1e-4] | extrap median | seconds |\n"
+          "| --- | --- | --- | --- | --- | --- |")
     for shape in args.shapes:
-        cases = {s: split_case(shape, s, args.split) for s in args.seeds}
         for variant in args.variants:
-            rows = []
-            for seed, (train, extrap) in cases.items():
-                cfg = CompletionConfig(seed=seed, **parse(variant))
-                t = time.perf_counter()
-                m = RadialRegressor(cfg).fit(train["theta"], train["phi"], train["r"])
-                rows.append({"seconds": time.perf_counter() - t, **losses(m, train, extrap)})
+            rows = [run_one(shape, "cpun", seed, args.split, args.epochs, "fast",
+                            overrides=parse(variant)) for seed in args.seeds]
             mean = {k: float(np.mean([r[k] for r in rows])) for k in rows[0]}
-            out.setdefault(shape, {})[variant or "defaults"] = {"mean": mean, "runs": rows}
+            med = float(np.median([r["extrap"] for r in rows]))
+            out.setdefault(shape, {})[variant or "defaults"] = {"mean": mean, "extrap_median": med,
+                                                                "runs": rows}
             print(f"| {shape} | {variant or 'defaults'} | {1e4 * mean['interp']:.3f} | "
-                  f"{1e4 * mean['extrap']:.3f} | {mean['seconds']:.1f} |", flush=True)
+                  f"{1e4 * mean['extrap']:.3f} | {1e4 * med:.3f} | {mean['seconds']:.1f} |",
+                  flush=True)
     if args.json:
         with open(args.json, "w") as f:
             json.dump(out, f, indent=1)

@@ -34,14 +34,16 @@ NETWORKS = ("cpun", "nn", "nn-l")
 
 def run_one(shape: str, network: str, seed: int, split: str, epochs: int, engine: str,
             validation: str | None = None, overrides: dict | None = None) -> dict:
+    """One fit of the protocol; ``overrides`` replace any CompletionConfig field (recipe.py
+    varies the learning rate too; this script's --set refuses the protocol's fields)."""
     train, extrap = split_case(shape, seed, split)
     lr = 0.01 if network == "cpun" else NN_LR[shape]
     extra = {"validation": validation} if validation else {}
     extra.update(overrides or {})
     # the protocol fixes the spherical coordinates (about the centroid, in the shape's
     # axes): every restart sees them as they are (restart_frames="same")
-    cfg = CompletionConfig(network=network, lr=lr, epochs=epochs, seed=seed, engine=engine,
-                           restart_frames="same", **extra)
+    cfg = CompletionConfig(**{"network": network, "lr": lr, "epochs": epochs, "seed": seed,
+                              "engine": engine, "restart_frames": "same", **extra})
     t = time.perf_counter()
     m = RadialRegressor(cfg).fit(train["theta"], train["phi"], train["r"])
     return {**losses(m, train, extrap), "seconds": time.perf_counter() - t}

@@ -59,6 +59,24 @@ def test_fast_engine_matches_reference_engine_on_a_small_case():
     assert np.allclose(ref.predict(th, ph), fast.predict(th, ph), rtol=1e-6)
 
 
+def test_exponent_l1_is_the_same_objective_in_both_engines_and_shrinks_the_exponents():
+    import torch
+    from o3d_cpun.core.train import exponent_penalty
+    W2 = torch.complex(torch.tensor([[[1.0, -2.0]]]), torch.tensor([[[0.5, 0.0]]]))
+    assert exponent_penalty(W2).tolist() == [3.5]
+    th, ph, r = _data(200)
+    common = dict(epochs=40, seed=3, restarts=1, exponent_l1=1e-3)
+    ref = RadialRegressor(engine="reference", **common).fit(th, ph, r)
+    fast = RadialRegressor(engine="fast", precision="float64", validation_fraction=0.0,
+                           **common).fit(th, ph, r)
+    assert ref.loss_curve_[-1] == pytest.approx(fast.loss_curve_[-1], rel=1e-6)
+    assert np.allclose(ref.predict(th, ph), fast.predict(th, ph), rtol=1e-6)
+    plain = RadialRegressor(engine="fast", precision="float64", validation_fraction=0.0,
+                            **{**common, "exponent_l1": 0.0}).fit(th, ph, r)
+    size = lambda m: float(m.params_["W2r"].abs().sum() + m.params_["W2i"].abs().sum())  # noqa: E731
+    assert size(fast) < 0.9 * size(plain)
+
+
 def test_restart_frames_are_fixed_rotations_and_predictions_do_not_depend_on_the_chunk():
     from o3d_cpun.core.regressor import frame_inputs, restart_frames, scale_inputs
     f = restart_frames(5)
@@ -188,3 +206,16 @@ def test_auto_validation_is_random_for_networks_and_rim_for_harmonics():
     assert rim.validation_kind_ == "rim"
     # the hold-out decides what the restarts are ranked on: different held-out sets here
     assert not np.array_equal(cpun.predict(th, ph), rim.predict(th, ph))
+
+
+def test_table1_fits_take_overrides_and_its_command_line_refuses_protocol_fields(monkeypatch):
+    import sys
+    from benchmarks import table1
+    out = table1.run_one("cone", "cpun", 0, "azimuth", 20, "fast",
+                         overrides={"input_scale": np.pi, "exponent_l1": 3e-4, "restarts": 2,
+                                    "lr": 0.005})
+    assert all(np.isfinite(out[k]) and out[k] > 0 for k in ("interp", "extrap", "total"))
+    monkeypatch.setattr(sys, "argv", ["table1.py", "--set", "lr=0.1"])
+    with pytest.raises(SystemExit) as e:
+        table1.main()
+    assert e.value.code == 2

@@ -294,13 +294,14 @@ class RadialRegressor:
             if cfg.engine == "reference":
                 res = train_reference(cfg.network, params, xt, yt, epochs=cfg.epochs, lr0=lr,
                                       lr_final_fraction=cfg.lr_final_fraction,
-                                      progress=progress)
+                                      progress=progress, exponent_l1=cfg.exponent_l1)
             else:
                 res = train_fast(cfg.network, params, xt, yt, xv, yv, epochs=cfg.epochs,
                                  lr0=lr, lr_final_fraction=cfg.lr_final_fraction,
                                  patience=cfg.patience, progress=progress,
                                  checkpoint=cfg.checkpoint,
-                                 checkpoint_after=cfg.checkpoint_after / 100.0)
+                                 checkpoint_after=cfg.checkpoint_after / 100.0,
+                                 exponent_l1=cfg.exponent_l1)
             if np.isfinite(res.best_val).any():
                 return res, attempt
             lr *= 0.5

@@ -25,7 +25,7 @@ import torch
 from . import baselines, product_units
 
 __all__ = ["FlatAdam", "TrainResult", "linear_lr", "train_fast", "train_reference", "forward_r",
-           "network_loss"]
+           "network_loss", "exponent_penalty"]
 
 
 @dataclass
@@ -131,12 +131,14 @@ def train_fast(network: str, params: dict[str, torch.Tensor], x: torch.Tensor, y
                x_val: torch.Tensor | None, y_val: torch.Tensor | None, *, epochs: int,
                lr0: float, lr_final_fraction: float, patience: int,
                eval_every: int = 10, progress=None, checkpoint: str = "best",
-               checkpoint_after: float = 0.0) -> TrainResult:
+               checkpoint_after: float = 0.0, exponent_l1: float = 0.0) -> TrainResult:
     """Batched Adam over restarts on real tensors.
 
     ``checkpoint="best"`` keeps each restart's weights at its best held-out loss (and stops
     when no restart improved for ``patience`` epochs); ``"last"`` trains every epoch and
     keeps the final weights, the held-out loss at the end ranking the restarts.
+    ``exponent_l1`` (CPUN only) adds ``exponent_l1 * sum(|Re W2| + |Im W2|)`` to the
+    objective (:func:`exponent_penalty`); the recorded losses exclude it.
     """
     t0 = time.perf_counter()
     names = list(params)
@@ -158,6 +160,9 @@ def train_fast(network: str, params: dict[str, torch.Tensor], x: torch.Tensor, y
             # pass is three matrix products
             with torch.no_grad():
                 loss_r, grads = product_units.loss_and_grad_pairs(opt.views, x, y)
+                if exponent_l1:
+                    grads["W2r"] = grads["W2r"] + exponent_l1 * torch.sign(opt.views["W2r"])
+                    grads["W2i"] = grads["W2i"] + exponent_l1 * torch.sign(opt.views["W2i"])
         else:
             p = {k: t.detach().requires_grad_(True) for k, t in opt.views.items()}
             loss_r = network_loss(network, p, x, y)
@@ -215,10 +220,18 @@ def train_fast(network: str, params: dict[str, torch.Tensor], x: torch.Tensor, y
                        diverged=diverged, seconds=time.perf_counter() - t0, epochs_run=n)
 
 
+def exponent_penalty(W2: torch.Tensor) -> torch.Tensor:
+    """Per restart (R,): ``sum(|Re W2| + |Im W2|)`` over the product units' exponents, the
+    L1 norm that ``config.exponent_l1`` weighs: it pulls exponents to exactly zero, so each
+    product unit keeps few factors (the paper's "sparse superpositions of power laws")."""
+    return W2.real.abs().sum(dim=(1, 2)) + W2.imag.abs().sum(dim=(1, 2))
+
+
 def train_reference(network: str, params: dict[str, torch.Tensor], x: torch.Tensor,
                     y: torch.Tensor, *, epochs: int, lr0: float, lr_final_fraction: float,
-                    progress=None) -> TrainResult:
-    """The straightforward implementation: full batch, every epoch, complex tensors for the CPUN."""
+                    progress=None, exponent_l1: float = 0.0) -> TrainResult:
+    """The straightforward implementation: full batch, every epoch, complex tensors for the
+    CPUN; ``exponent_l1`` as in :func:`train_fast` (the recorded losses exclude it)."""
     t0 = time.perf_counter()
     x = x.to(torch.float64)
     y = y.to(torch.float64)
@@ -237,9 +250,12 @@ def train_reference(network: str, params: dict[str, torch.Tensor], x: torch.Tens
         if network == "cpun":
             out = product_units.forward_complex(leaves, x)
             loss_r = ((y - out) * (y - out).conj()).real.mean(dim=-1)   # eq. 6
+            objective = loss_r + exponent_l1 * exponent_penalty(leaves["W2"]) \
+                if exponent_l1 else loss_r
         else:
             loss_r = baselines.mse(y, baselines.forward(leaves, x))     # eq. 7
-        loss_r.sum().backward()
+            objective = loss_r
+        objective.sum().backward()
         opt.step()
         sched.step()
         curve[epoch] = loss_r.detach().numpy()
