@@ -4,6 +4,7 @@ line in black. Protocol as benchmarks/table1.py (one seed).
 
     python benchmarks/figures.py [--seed 0] [--split azimuth] [--out docs/fig4_azimuth.png]
         [--validation rim]     # docs/fig4_azimuth.png was drawn with the rim hold-out
+        [--cpun-set input_scale=3.14159 exponent_l1=0.0003]   # the CPUN's recipe only
 """
 
 from __future__ import annotations
@@ -17,9 +18,9 @@ from o3d_cpun.atomic import atomic_path
 from o3d_cpun.optional import require
 
 try:
-    from benchmarks.protocol import NN_LR, PAPER, split_case
+    from benchmarks.protocol import NN_LR, PAPER, parse_set, split_case
 except ImportError:
-    from protocol import NN_LR, PAPER, split_case
+    from protocol import NN_LR, PAPER, parse_set, split_case
 
 NETWORKS = ("cpun", "nn", "nn-l")
 
@@ -32,7 +33,11 @@ def main() -> None:
     ap.add_argument("--out", default="docs/fig4_azimuth.png")
     ap.add_argument("--validation", choices=("auto", "rim", "random"), default="auto",
                     help="the fast engine's hold-out (the library's default: 'auto')")
+    ap.add_argument("--cpun-set", nargs="*", default=[], metavar="FIELD=VALUE",
+                    help="CompletionConfig overrides for the CPUN only (the ReLU networks "
+                    "stay as the paper trains them)")
     args = ap.parse_args()
+    cpun_overrides = parse_set(args.cpun_set)
     mpl = require("matplotlib", "viz", "matplotlib")
     mpl.use("Agg")
     plt = require("matplotlib.pyplot", "viz", "matplotlib")
@@ -47,7 +52,8 @@ def main() -> None:
             lr = 0.01 if net == "cpun" else NN_LR[shape]
             m = RadialRegressor(CompletionConfig(network=net, lr=lr, epochs=args.epochs,
                                                  seed=args.seed, validation=args.validation,
-                                                 restart_frames="same"))   # as table1.py
+                                                 restart_frames="same",   # as table1.py
+                                                 **(cpun_overrides if net == "cpun" else {})))
             m.fit(train["theta"], train["phi"], train["r"])
             ax = axes[i, j]
             for idx, d, col, lab in ((it, train, "tab:blue", "interpolation"),
@@ -59,7 +65,8 @@ def main() -> None:
             ax.plot([lo, hi], [lo, hi], "k-", lw=1)
             ax.set_xlim(lo, hi)
             ax.set_ylim(lo - 0.2 * (hi - lo), hi + 0.2 * (hi - lo))
-            ax.set_title(f"{shape}, {net.upper()}", fontsize=9)
+            tag = " (" + " ".join(args.cpun_set) + ")" if net == "cpun" and args.cpun_set else ""
+            ax.set_title(f"{shape}, {net.upper()}{tag}", fontsize=8 if tag else 9)
             if i == len(shapes) - 1:
                 ax.set_xlabel("ground-truth r")
             if j == 0:

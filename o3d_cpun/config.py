@@ -73,7 +73,7 @@ class CompletionConfig:
     combine: str = _f("median", "how restarts predict: 'median' of those whose held-out loss is "
                       "within 10x the best (robust to one that extrapolates wildly) or 'best'",
                       choices=("median", "best"))
-    input_scale: float = _f(1.0, "the networks see theta / pi and phi / pi times this (pi: "
+    input_scale: float = _f(1.0, "cpun, nn, nn-l see theta / pi and phi / pi times this (pi: "
                             "radians, which fits the observed points closer; measured, it "
                             "extrapolates better on Table 1's ellipsoid and cuboid, worse on "
                             "its cone and cylinder and on the real scans: docs/BENCHMARKS.md)",
