@@ -7,8 +7,8 @@ import numpy as np
 
 from o3d_cpun.config import config_fields
 from o3d_cpun.core import shapes
-from o3d_cpun.errors import ConfigError
 from o3d_cpun.core.spherical import to_spherical
+from o3d_cpun.errors import ConfigError
 
 #: Training-and-interpolation share per shape (paper section 2.2).
 TRAIN_FRACTION = {"cone": 0.45, "cylinder": 0.45, "ellipsoid": 0.70, "cuboid": 0.95}

@@ -159,8 +159,8 @@ class RadialRegressor:
     n_fit_ : int, points used for fitting (after subsampling).
     train_mse_ : float, MSE of r on the fitting points, in the units of r.
     frames_ : (R, 3, 3) float64 or None, the frame of each restart
-    input_scale_ : float, ``config.input_scale`` at fitting
         (``restart_frames="rotated"``, see :func:`restart_frames`); None: one frame.
+    input_scale_ : float, ``config.input_scale`` at fitting (the factor on the inputs).
     sh_ : harmonics.SHFit (``network="sh"`` only): the chosen degree, its coefficients and
         the held-out MSE of every degree tried (also in ``val_curve_``, index = degree).
         With "sh" there are no epochs: ``epochs_run_`` is 0 and ``loss_curve_`` holds the
