@@ -50,10 +50,10 @@ def main() -> None:
         ie = rng.choice(extrap["r"].shape[0], 100, replace=False)
         for j, net in enumerate(NETWORKS):
             lr = 0.01 if net == "cpun" else NN_LR[shape]
-            m = RadialRegressor(CompletionConfig(network=net, lr=lr, epochs=args.epochs,
-                                                 seed=args.seed, validation=args.validation,
-                                                 restart_frames="same",   # as table1.py
-                                                 **(cpun_overrides if net == "cpun" else {})))
+            base = {"network": net, "lr": lr, "epochs": args.epochs, "seed": args.seed,
+                    "validation": args.validation, "restart_frames": "same"}  # as table1.py
+            m = RadialRegressor(CompletionConfig(
+                **{**base, **(cpun_overrides if net == "cpun" else {})}))
             m.fit(train["theta"], train["phi"], train["r"])
             ax = axes[i, j]
             for idx, d, col, lab in ((it, train, "tab:blue", "interpolation"),

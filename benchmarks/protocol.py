@@ -45,7 +45,8 @@ def losses(model, train: dict, extrap: dict) -> dict:
 
 def parse_set(items: list[str]) -> dict:
     """``--set FIELD=VALUE ...`` as CompletionConfig overrides: a value is a number where the
-    field's default is one (``input_scale=3.14159``), else the string."""
+    field's default is one (``input_scale=3.14159``), else the string (so on/off and tuple
+    fields cannot be set this way; the command line's own flags can)."""
     numeric = {f.name for f in config_fields()
                if isinstance(f.default, (int, float)) and not isinstance(f.default, bool)
                or (f.default is None and "float" in str(f.type))}
@@ -58,7 +59,10 @@ def parse_set(items: list[str]) -> dict:
             try:
                 out[k] = int(v)
             except ValueError:
-                out[k] = float(v)
+                try:
+                    out[k] = float(v)
+                except ValueError:
+                    raise ConfigError(f"--set {k} wants a number, got {v!r}") from None
         else:
             out[k] = v
     return out

@@ -37,6 +37,8 @@ def main() -> None:
     ap.add_argument("--epochs", type=int, default=2500)
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
+    if any("network" in parse(v) for v in args.variants):
+        ap.error("variants are CPUN recipes: 'network' cannot be set (use table1.py)")
     out: dict = {}
     print("| shape | variant | interp [1e-4] | extrap [1e-4] | extrap median | seconds |\n"
           "| --- | --- | --- | --- | --- | --- |")

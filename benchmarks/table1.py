@@ -62,7 +62,8 @@ def main() -> None:
                     "docs' Table 1 was measured with 'rim'")
     ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
                     help="other CompletionConfig fields for every network, e.g. "
-                    "input_scale=3.14159 (the protocol's fields, lr included, stay fixed)")
+                    "input_scale=3.14159 (the protocol's fields, lr included, stay fixed; "
+                    "exponent_l1 acts on the CPUN only)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     overrides = parse_set(args.set)

@@ -107,12 +107,19 @@ def test_input_scale_multiplies_the_network_inputs_at_fit_and_predict():
     assert np.allclose(scale_inputs(th, ph, np.pi), np.stack([th, ph], axis=1))
     f = restart_frames(3)
     assert np.allclose(frame_inputs(th, ph, f, 2.0), 2.0 * frame_inputs(th, ph, f))
-    m = RadialRegressor(epochs=30, restarts=3, input_scale=np.pi, precision="float64").fit(
-        th, ph, r)
+    m = RadialRegressor(epochs=30, restarts=3, input_scale=np.pi, precision="float64",
+                        validation_fraction=0.0).fit(th, ph, r)
     assert m.input_scale_ == pytest.approx(np.pi)
     x = torch.as_tensor(frame_inputs(th, ph, m.frames_, np.pi))
     by_hand = forward_r("cpun", m.params_, x).numpy() * m.r_scale_
     assert np.allclose(m.predict_restarts(th, ph), by_hand)
+    # the fit trained on the scaled inputs: its recorded loss (all points, no hold-out) is
+    # the loss of its weights on them, not on the unscaled ones
+    from o3d_cpun.core.train import network_loss
+    y = torch.as_tensor(r / m.r_scale_)
+    on = lambda xx: network_loss("cpun", m.params_, torch.as_tensor(xx), y).numpy()  # noqa: E731
+    assert np.allclose(m.restart_scores_, on(frame_inputs(th, ph, m.frames_, np.pi)))
+    assert not np.allclose(m.restart_scores_, on(frame_inputs(th, ph, m.frames_)))
     plain = RadialRegressor(epochs=30, restarts=3, precision="float64").fit(th, ph, r)
     assert not np.allclose(plain.predict(th, ph), m.predict(th, ph))
     with pytest.raises(ConfigError, match="input_scale"):
@@ -211,10 +218,21 @@ def test_auto_validation_is_random_for_networks_and_rim_for_harmonics():
 def test_table1_fits_take_overrides_and_its_command_line_refuses_protocol_fields(monkeypatch):
     import sys
     from benchmarks import table1
+    seen = []
+
+    class Recording(table1.RadialRegressor):
+        def __init__(self, cfg):
+            seen.append(cfg)
+            super().__init__(cfg)
+
+    monkeypatch.setattr(table1, "RadialRegressor", Recording)
     out = table1.run_one("cone", "cpun", 0, "azimuth", 20, "fast",
                          overrides={"input_scale": np.pi, "exponent_l1": 3e-4, "restarts": 2,
                                     "lr": 0.005})
     assert all(np.isfinite(out[k]) and out[k] > 0 for k in ("interp", "extrap", "total"))
+    cfg = seen[0]
+    assert (cfg.input_scale, cfg.exponent_l1, cfg.restarts, cfg.lr) == (np.pi, 3e-4, 2, 0.005)
+    assert cfg.restart_frames == "same" and cfg.epochs == 20
     monkeypatch.setattr(sys, "argv", ["table1.py", "--set", "lr=0.1"])
     with pytest.raises(SystemExit) as e:
         table1.main()
