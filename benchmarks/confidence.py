@@ -56,7 +56,7 @@ def load_case(spec: str) -> dict:
     if ":" not in spec:
         return generated_case(spec)
     name, box = spec.split(":")
-    return incomplete_scan(name, box=int(box) if box.isdigit() else box)
+    return incomplete_scan(name, box=box)       # "0" or "h0": scans.incomplete_scan reads both
 
 
 def measure(case: dict, arrays: dict | None = None, **overrides) -> dict:

@@ -37,15 +37,16 @@ def main() -> None:
     ap.add_argument("--epochs", type=int, default=2500)
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
-    if any("network" in parse(v) for v in args.variants):
+    variants = {v: parse(v) for v in args.variants}
+    if any("network" in o for o in variants.values()):
         ap.error("variants are CPUN recipes: 'network' cannot be set (use table1.py)")
     out: dict = {}
     print("| shape | variant | interp [1e-4] | extrap [1e-4] | extrap median | seconds |\n"
           "| --- | --- | --- | --- | --- | --- |")
     for shape in args.shapes:
-        for variant in args.variants:
+        for variant, overrides in variants.items():
             rows = [run_one(shape, "cpun", seed, args.split, args.epochs, "fast",
-                            overrides=parse(variant)) for seed in args.seeds]
+                            overrides=overrides) for seed in args.seeds]
             mean = {k: float(np.mean([r[k] for r in rows])) for k in rows[0]}
             med = float(np.median([r["extrap"] for r in rows]))
             out.setdefault(shape, {})[variant or "defaults"] = {"mean": mean, "extrap_median": med,

@@ -183,6 +183,18 @@ def local_residual(model: RadialRegressor, sph, theta: np.ndarray, phi: np.ndarr
     return np.abs(resid).mean(axis=1) if resid.shape[1] else np.zeros(theta.shape[0])
 
 
+def _estimate_summary(error: np.ndarray, diagonal: float) -> dict[str, Any]:
+    """``report["fit"]["error_estimate"]``: median and 90th percentile of the finite
+    :func:`error_estimate` values relative to ``diagonal`` (None without any), to 6
+    significant digits: the harmonics' least squares runs on BLAS threads, so the last
+    bits can differ between a local and a cluster run."""
+    fin = error[np.isfinite(error)] / max(diagonal, 1e-300)
+    return {"median": float(f"{np.median(fin):.6g}") if fin.size else None,
+            "p90": float(f"{np.quantile(fin, 0.9):.6g}") if fin.size else None,
+            "units": "estimated error of the completed points (prior, not calibrated), "
+                     "relative to the bounding-box diagonal"}
+
+
 def _second_opinion(model: RadialRegressor, sph, cfg: CompletionConfig) -> RadialRegressor:
     """The independent model :func:`agreement_confidence` compares with."""
     if model.config.network == "sh":
@@ -505,14 +517,7 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
                     err = error_estimate(r_fit, r_second, spread, gen.nearest_observed,
                                          e_local)
                     conf_new = estimate_confidence(err, diagonal)
-                    fin = err[np.isfinite(err)] / max(diagonal, 1e-300)
-                    # 6 digits: the harmonics' least squares runs on BLAS threads, so the
-                    # last bits can differ between a local and a cluster run
-                    estimate_report = {
-                        "median": float(f"{np.median(fin):.6g}") if fin.size else None,
-                        "p90": float(f"{np.quantile(fin, 0.9):.6g}") if fin.size else None,
-                        "units": "estimated error of the completed points (prior, not "
-                                 "calibrated), relative to the bounding-box diagonal"}
+                    estimate_report = _estimate_summary(err, diagonal)
                 else:
                     conf_new = agreement_confidence(r_fit, r_second, spread, e_local)
                 seconds["confidence"] = time.perf_counter() - t2
