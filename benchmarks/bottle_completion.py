@@ -53,10 +53,27 @@ def run(box: int = 0, seed: int = 0, figure: str | None = None,
         s = frame_angles(res, obs)
         err = np.abs(res.model.predict(s.theta, s.phi) - s.r) * res.report["scale"]
         out["observed_radial_error_rel"] = float(err.mean() / case["diag"])
+        out["hole_radial_error"] = hole_radial_error(res, case["truth"], case["diag"])
     if figure:
         o3d_cpun.save_preview(res, figure, title=f"bottle, box {box}: observed (blue), "
                               "completed (orange)", views=((15, -90), (15, 0)))
     return out
+
+
+def hole_radial_error(res, truth: np.ndarray, diag: float) -> dict:
+    """The raw model (before the rim correction) on the removed truth's directions: signed
+    median and mean absolute radial error, relative to ``diag``, for each restart and for
+    the combined prediction; shows whether the restarts agree about the hole."""
+    s = frame_angles(res, truth)
+    scale = res.report["scale"]
+
+    def stats(r_pred: np.ndarray) -> dict:
+        e = (r_pred - s.r) * scale / diag
+        return {"signed_median_rel": float(np.median(e)),
+                "mean_abs_rel": float(np.abs(e).mean())}
+
+    return {"combined": stats(res.model.predict(s.theta, s.phi)),
+            "restarts": [stats(r) for r in res.model.predict_restarts(s.theta, s.phi)]}
 
 
 def seeds(args, kw: dict) -> None:
@@ -67,6 +84,13 @@ def seeds(args, kw: dict) -> None:
         print(f"completion seed {cs}: accuracy {100 * r['accuracy_rel']:.2f} %, coverage "
               f"{100 * r['coverage_2pct']:.1f} %, found {100 * r['found']:.1f} %, "
               f"{r['seconds']:.1f} s", flush=True)
+        if "hole_radial_error" in r:
+            h = r["hole_radial_error"]
+            per = ", ".join(f"{100 * x['signed_median_rel']:+.2f}/{100 * x['mean_abs_rel']:.2f}"
+                            for x in h["restarts"])
+            print(f"  raw model in the hole, signed median/mean abs [% diag]: restarts {per}; "
+                  f"combined {100 * h['combined']['signed_median_rel']:+.2f}/"
+                  f"{100 * h['combined']['mean_abs_rel']:.2f}", flush=True)
     acc = np.array([100 * r["accuracy_rel"] for r in rows])
     cov = np.array([100 * r["coverage_2pct"] for r in rows])
     secs = np.array([r["seconds"] for r in rows])
