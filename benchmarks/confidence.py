@@ -12,9 +12,12 @@ Target of the confidence issue: rho <= -0.5.
         [--modes estimate agreement extrapolation] [--seeds 0 1] [--figure out/confidence.png]
         [--json out/confidence.json]
 
-Per case, mode and completion seed: rho within the case; per mode and seed also the rho of
-all cases' points pooled (does a confidence mean the same in every cloud?), and per mode
-the rho between each run's mean confidence and its mean error (does it rank clouds?). ``--figure``
+Each case and seed is completed once, with the first of ``--modes``; the other modes score
+the same completed points (their confidence recomputed from the result, as a completion with
+that mode would give it, to rounding). Per case, mode and completion seed: rho within the
+case; per mode and seed also the rho of all cases' points pooled (does a confidence mean the
+same in every cloud?), and per mode the rho between each run's mean confidence and its mean
+error (does it rank clouds?). ``--figure``
 draws, for the first seed and mode, each case's error and confidence over the (theta, phi)
 of the completion's frame.
 """
@@ -23,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import time
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -31,7 +35,7 @@ from scipy.stats import spearmanr
 import o3d_cpun
 from o3d_cpun.config import config_fields
 from o3d_cpun.core import shapes
-from o3d_cpun.core.pipeline import frame_angles
+from o3d_cpun.core.pipeline import frame_angles, recompute_confidence
 
 try:
     from benchmarks.scans import incomplete_scan
@@ -59,31 +63,44 @@ def load_case(spec: str) -> dict:
     return incomplete_scan(name, box=box)       # "0" or "h0": scans.incomplete_scan reads both
 
 
-def measure(case: dict, arrays: dict | None = None, **overrides) -> dict:
-    """Complete ``case`` and score its confidence; with ``arrays`` (a dict), also store the
-    per-point error, confidence and angles there (for pooling and the figure)."""
-    res = o3d_cpun.complete(case["observed"], **overrides)
+def measure(case: dict, modes: list[str], arrays: dict | None = None,
+            **overrides) -> dict[str, dict]:
+    """Complete ``case`` once (with ``confidence=modes[0]``) and score each mode's
+    confidence of the same completed points (the others recomputed from the result,
+    ``pipeline.recompute_confidence``). With ``arrays`` (mode -> dict), also store each
+    mode's per-point error, confidence and angles there (for pooling and the figure)."""
+    res = o3d_cpun.complete(case["observed"], confidence=modes[0], **overrides)
     new = res.completed_points
     if new.shape[0] < 3:
-        return {"points": int(new.shape[0]), "spearman": None}
+        return {mode: {"points": int(new.shape[0]), "spearman": None} for mode in modes}
     err = cKDTree(case["truth"]).query(new)[0]
-    conf = res.confidence[res.completed_mask]
-    rho = spearmanr(conf, err).statistic
     obs = case["observed"]
     diag = float(np.linalg.norm(obs.max(0) - obs.min(0)))
-    if arrays is not None:
-        s_new, s_obs = frame_angles(res, new), frame_angles(res, obs)
-        arrays.update(err_rel=err / diag, confidence=conf, theta=s_new.theta, phi=s_new.phi,
-                      obs_theta=s_obs.theta, obs_phi=s_obs.phi)
-    upper = conf >= np.median(conf)
-    return {"points": int(new.shape[0]), "spearman": float(rho),
+    s_new, s_obs = frame_angles(res, new), frame_angles(res, obs)
+    out = {}
+    for mode in modes:
+        t = time.perf_counter()
+        if mode == modes[0]:
+            conf = res.confidence[res.completed_mask]
+            secs = float(res.report["seconds"].get("confidence", 0.0))
+        else:
+            conf = recompute_confidence(res, mode)
+            secs = time.perf_counter() - t
+        rho = spearmanr(conf, err).statistic
+        if arrays is not None:
+            arrays[mode].update(err_rel=err / diag, confidence=conf, theta=s_new.theta,
+                                phi=s_new.phi, obs_theta=s_obs.theta, obs_phi=s_obs.phi)
+        upper = conf >= np.median(conf)
+        out[mode] = {
+            "points": int(new.shape[0]), "spearman": float(rho),
             "mean_error": float(err.mean()), "mean_error_rel": float(err.mean() / diag),
             "mean_confidence": float(conf.mean()),
             # calibration: what share of the points is in fact within 1 % of the diagonal
             "share_within_1pct": float(np.mean(err < 0.01 * diag)),
             "error_upper_half_rel": float(err[upper].mean() / diag),
             "error_lower_half_rel": float(err[~upper].mean() / diag),
-            "seconds_confidence": float(res.report["seconds"].get("confidence", 0.0))}
+            "seconds_confidence": secs}
+    return out
 
 
 def pooled_spearman(per_case: list[dict]) -> float | None:
@@ -149,10 +166,10 @@ def main() -> None:
         except FileNotFoundError as e:
             print(f"{c}: skipped ({e})")
             continue
-        for mode in args.modes:
-            for seed in args.seeds:
-                a = arrays.setdefault((mode, seed), {}).setdefault(c, {})
-                m = measure(case, arrays=a, confidence=mode, seed=seed, **kw)
+        for seed in args.seeds:
+            a = {mode: arrays.setdefault((mode, seed), {}).setdefault(c, {})
+                 for mode in args.modes}
+            for mode, m in measure(case, args.modes, arrays=a, seed=seed, **kw).items():
                 out["cases"].setdefault(c, {}).setdefault(mode, {})[str(seed)] = m
                 print(c, mode, seed, json.dumps(m), flush=True)
     print("\n| case | confidence | seed | points | Spearman rho | mean confidence | share within "

@@ -154,6 +154,9 @@ def test_confidence_ranks_the_errors():
     from scipy.spatial import cKDTree
     from scipy.stats import spearmanr
 
+    from o3d_cpun import ConfigError
+    from o3d_cpun.core.pipeline import recompute_confidence
+
     p, _ = shapes.sample_shape("ellipsoid", 8000, 0)
     cut = shapes.cut_cap(p, [0.7, -0.5, 0.5], np.radians(40))
     res = complete_points(p[~cut], CompletionConfig(**FAST))
@@ -174,6 +177,11 @@ def test_confidence_ranks_the_errors():
         assert np.all((c >= 0) & (c <= 1)) and not np.array_equal(c, conf)
         assert (other.report["seconds"]["confidence"] > 0) == (mode == "agreement")
         np.testing.assert_array_equal(other.points, res.points)   # the same completion
+        # recomputed from the first result, without fitting again: the same, to rounding
+        np.testing.assert_allclose(recompute_confidence(res, mode), c, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(recompute_confidence(res, "estimate"), conf, rtol=0, atol=1e-9)
+    with pytest.raises(ConfigError):
+        recompute_confidence(res, "psychic")
 
 
 def test_estimate_confidence_formula():

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from typing import Any, Callable
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from ..config import CompletionConfig
 from ..errors import CompletionError, NotStarShapedError
@@ -26,6 +27,7 @@ from .star import non_star_share
 from .validate import check_points
 
 __all__ = ["CompletionResult", "complete_points", "NotStarShapedWarning", "confidence_of",
+           "recompute_confidence",
            "agreement_confidence", "estimate_confidence", "error_estimate", "local_residual",
            "rim_neighbours", "rim_correction",
            "frame_angles", "missing_share"]
@@ -193,6 +195,54 @@ def _estimate_summary(error: np.ndarray, diagonal: float) -> dict[str, Any]:
             "p90": float(f"{np.quantile(fin, 0.9):.6g}") if fin.size else None,
             "units": "estimated error of the completed points (prior, not calibrated), "
                      "relative to the bounding-box diagonal"}
+
+
+def _completed_confidence(mode: str, model: RadialRegressor, sph, theta: np.ndarray,
+                          phi: np.ndarray, nearest_angle: np.ndarray, r_fit: np.ndarray,
+                          spread: np.ndarray, neighbours, diagonal: float,
+                          cfg: CompletionConfig) -> tuple[np.ndarray, dict[str, Any] | None]:
+    """The confidence (m,) of completed directions ``(theta, phi)`` under ``mode`` (a
+    ``CompletionConfig.confidence`` choice), and with ``"estimate"`` its report summary.
+    ``r_fit``, ``spread``: the model's combined radius and restart spread there (before the
+    rim correction); ``neighbours``: :func:`rim_neighbours` of the directions or (None,
+    None); ``diagonal``: the working frame's bounding-box diagonal, in the units of r."""
+    if mode == "extrapolation":
+        return confidence_of(nearest_angle, spread, r_fit), None
+    if neighbours[0] is None:
+        neighbours = rim_neighbours(model, sph, theta, phi)
+    r_second = _second_opinion(model, sph, cfg).predict(theta, phi)
+    e_local = local_residual(model, sph, theta, phi, neighbours=neighbours)
+    if mode == "estimate":
+        err = error_estimate(r_fit, r_second, spread, nearest_angle, e_local)
+        return estimate_confidence(err, diagonal), _estimate_summary(err, diagonal)
+    return agreement_confidence(r_fit, r_second, spread, e_local), None
+
+
+def recompute_confidence(result: CompletionResult, mode: str) -> np.ndarray:
+    """The completed points' confidence (m,) under another ``confidence`` mode, from
+    ``result`` alone, without detecting or fitting again (the fitted ``result.model``, the
+    observed points, the frame in ``result.report``; only the second model of
+    ``"agreement"`` and ``"estimate"`` is refitted, as the completion fits it). Equal to
+    what ``complete(..., confidence=mode)`` with the same settings gives, to rounding: the
+    directions are recovered from the stored points, which are in the input's dtype.
+    Raises ConfigError for an unknown mode."""
+    cfg = CompletionConfig(**result.report["config"]).replace(confidence=mode)
+    mask = result.completed_mask
+    if not mask.any() or result.model is None:
+        return np.zeros(0)
+    model = result.model
+    sph = frame_angles(result, result.points[~mask])
+    new = frame_angles(result, result.points[mask])
+    q = (np.asarray(result.points[~mask], dtype=np.float64)
+         - np.asarray(result.report["centre"])) / result.report["scale"] @ result.rotation.T
+    diagonal = float(np.linalg.norm(q.max(axis=0) - q.min(axis=0)))
+    tree = cKDTree(unit_directions(sph.theta, sph.phi))
+    chord, _ = tree.query(unit_directions(new.theta, new.phi), k=1)
+    nearest = 2.0 * np.arcsin(np.clip(chord / 2.0, 0.0, 1.0))
+    r_fit, spread = model.predict_with_spread(new.theta, new.phi)
+    conf, _ = _completed_confidence(mode, model, sph, new.theta, new.phi, nearest, r_fit,
+                                    spread, (None, None), diagonal, cfg)
+    return conf
 
 
 def _second_opinion(model: RadialRegressor, sph, cfg: CompletionConfig) -> RadialRegressor:
@@ -505,24 +555,16 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
             new_q = c_q + unit_directions(gen.theta, gen.phi) * r_new[:, None]
             if not with_confidence:
                 conf_new = np.zeros(r_new.shape[0])
-            elif second_model:
-                t2 = time.perf_counter()
-                r_second = _second_opinion(model, sph, cfg).predict(gen.theta, gen.phi)
-                e_local = local_residual(model, sph, gen.theta, gen.phi,
-                                         neighbours=(nb_resid, nb_angle))
-                if cfg.confidence == "estimate":
-                    # the working frame's box: the principal axes with pose="auto" (the same
-                    # for a rotated copy), the input's axes with pose="none"
-                    diagonal = float(np.linalg.norm(q.max(axis=0) - q.min(axis=0)))
-                    err = error_estimate(r_fit, r_second, spread, gen.nearest_observed,
-                                         e_local)
-                    conf_new = estimate_confidence(err, diagonal)
-                    estimate_report = _estimate_summary(err, diagonal)
-                else:
-                    conf_new = agreement_confidence(r_fit, r_second, spread, e_local)
-                seconds["confidence"] = time.perf_counter() - t2
             else:
-                conf_new = confidence_of(gen.nearest_observed, spread, r_fit)
+                t2 = time.perf_counter()
+                # the working frame's box: the principal axes with pose="auto" (the same
+                # for a rotated copy), the input's axes with pose="none"
+                diagonal = float(np.linalg.norm(q.max(axis=0) - q.min(axis=0)))
+                conf_new, estimate_report = _completed_confidence(
+                    cfg.confidence, model, sph, gen.theta, gen.phi, gen.nearest_observed,
+                    r_fit, spread, (nb_resid, nb_angle), diagonal, cfg)
+                if second_model:        # "extrapolation" costs no more than generating
+                    seconds["confidence"] = time.perf_counter() - t2
         seconds["generate"] = time.perf_counter() - t - seconds.get("confidence", 0.0)
         fit_report = {
             "network": cfg.network, "engine": cfg.engine, "layers": list(cfg.hidden_layers),
