@@ -170,7 +170,12 @@ def generate_directions(predict: Predict, det: Detection, obs_theta: np.ndarray,
         return Generated(empty.theta, empty.phi, empty.region, dens, empty.nearest_observed)
     th = np.concatenate(thetas)
     ph = np.concatenate(phis)
-    chord, _ = tree.query(unit_directions(th, ph), k=1)
-    ang = 2.0 * np.arcsin(np.clip(chord / 2.0, 0.0, 1.0))
     return Generated(theta=th, phi=ph, region=np.concatenate(labels), density=dens,
-                     nearest_observed=ang)
+                     nearest_observed=nearest_angle(tree, th, ph))
+
+
+def nearest_angle(tree: cKDTree, theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
+    """Angle (radians, (m,)) from each direction ``(theta, phi)`` to the nearest of the unit
+    directions in ``tree`` (a k-d tree of unit vectors: the chord turned into an arc)."""
+    chord, _ = tree.query(unit_directions(theta, phi), k=1)
+    return 2.0 * np.arcsin(np.clip(chord / 2.0, 0.0, 1.0))

@@ -18,7 +18,7 @@ from ..config import CompletionConfig
 from ..errors import CompletionError, NotStarShapedError
 from . import pose as pose_mod
 from .detect import Detection, detect_missing, make_grid
-from .generate import generate_directions, surface_frame
+from .generate import generate_directions, nearest_angle, surface_frame
 from .regressor import RadialRegressor
 from .rim import NEIGHBOURS, corrected_radius, rim_correction, rim_neighbours
 from .select import select_network
@@ -236,9 +236,7 @@ def recompute_confidence(result: CompletionResult, mode: str) -> np.ndarray:
     q = (np.asarray(result.points[~mask], dtype=np.float64)
          - np.asarray(result.report["centre"])) / result.report["scale"] @ result.rotation.T
     diagonal = float(np.linalg.norm(q.max(axis=0) - q.min(axis=0)))
-    tree = cKDTree(unit_directions(sph.theta, sph.phi))
-    chord, _ = tree.query(unit_directions(new.theta, new.phi), k=1)
-    nearest = 2.0 * np.arcsin(np.clip(chord / 2.0, 0.0, 1.0))
+    nearest = nearest_angle(cKDTree(unit_directions(sph.theta, sph.phi)), new.theta, new.phi)
     r_fit, spread = model.predict_with_spread(new.theta, new.phi)
     conf, _ = _completed_confidence(mode, model, sph, new.theta, new.phi, nearest, r_fit,
                                     spread, (None, None), diagonal, cfg)
