@@ -1,0 +1,88 @@
+"""How should the restarts be combined? The raw model (before the rim correction) on the
+removed truth of each real-scan box: the mean absolute radial error, in % of the
+bounding-box diagonal, of the median of the restarts (``combine="median"``, the default),
+of their mean, of the restart with the best held-out score (``combine="best"``), and of a
+single restart on average. One completion per case at default settings (plus ``--set``).
+
+    python benchmarks/restart_combine.py [--objects bottle bunny] [--seed 0]
+        [--set restarts=8] [--json out/restart_combine.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+
+import numpy as np
+
+import o3d_cpun
+from o3d_cpun.core.pipeline import frame_angles
+
+try:
+    from benchmarks.protocol import parse_set
+    from benchmarks.scans import BOXES, incomplete_scan
+except ImportError:  # run as a script from benchmarks/
+    from protocol import parse_set
+    from scans import BOXES, incomplete_scan
+
+COMBINATIONS = ("median", "mean", "best", "single")
+
+
+def combinations(res, truth: np.ndarray, diag: float) -> dict[str, float]:
+    """Mean |r_pred - r_true| / diag of each way of combining ``res.model``'s restarts on
+    the directions of ``truth`` (the completion's frame); "single": a restart alone,
+    averaged over the restarts; "median": over the restarts ``combine="median"`` uses (those
+    within ``COMBINE_FACTOR`` of the best held-out score), the others over all."""
+    s = frame_angles(res, truth)
+    all_r = res.model.predict_restarts(s.theta, s.phi)
+    scale = res.report["scale"] / diag
+
+    def err(r_pred: np.ndarray) -> float:
+        return float(np.abs(r_pred - s.r).mean() * scale)
+
+    sel = res.model.selected_restarts_()      # what combine="median" takes the median of
+    return {"median": err(np.median(all_r[sel], axis=0)), "mean": err(all_r.mean(axis=0)),
+            "best": err(all_r[res.model.best_restart_]),
+            "single": float(np.mean([err(r) for r in all_r]))}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--objects", nargs="+", default=list(BOXES), choices=list(BOXES))
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE")
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args()
+    kw = parse_set(args.set)
+    rows = []
+    for obj in args.objects:
+        for box in range(len(BOXES[obj])):
+            try:
+                case = incomplete_scan(obj, box=box, seed=args.seed)
+            except FileNotFoundError as e:
+                print(f"{obj}: skipped ({e})")
+                break
+            res = o3d_cpun.complete(case["observed"], seed=args.seed, **kw)
+            row = {"object": obj, "box": box, "restarts": int(res.model.restart_scores_.size),
+                   **combinations(res, case["truth"], case["diag"])}
+            rows.append(row)
+            print(f"{obj} box {box}: " + ", ".join(f"{k} {100 * row[k]:.2f}"
+                                                    for k in COMBINATIONS), flush=True)
+    if not rows:
+        return
+    print("\n| case | " + " | ".join(COMBINATIONS) + " |\n| --- |" + " --- |" * 4)
+    for r in rows:
+        print(f"| {r['object']} {r['box']} | "
+              + " | ".join(f"{100 * r[k]:.2f}" for k in COMBINATIONS) + " |")
+    means = {k: float(np.mean([r[k] for r in rows])) for k in COMBINATIONS}
+    print("| mean | " + " | ".join(f"{100 * means[k]:.2f}" for k in COMBINATIONS) + " |")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"machine": platform.processor() or platform.machine(),
+                       "settings": {k: str(v) for k, v in kw.items()}, "seed": args.seed,
+                       "cases": rows, "mean": means}, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
