@@ -10,6 +10,8 @@ and writes JSON {"results": {shape: {network: {"interp", "extrap", "total", "sec
     python benchmarks/table1.py                        # 4 shapes x 3 networks x 5 runs
     python benchmarks/table1.py --shapes cone --runs 2 --epochs 500 --split polar
     python benchmarks/table1.py --set input_scale=3.14159   # inputs in radians
+    python benchmarks/table1.py --frames rotated   # each restart in its own frame (not the
+                                                   # protocol; every network alike)
 """
 
 from __future__ import annotations
@@ -33,17 +35,20 @@ NETWORKS = ("cpun", "nn", "nn-l")
 
 
 def run_one(shape: str, network: str, seed: int, split: str, epochs: int, engine: str,
-            validation: str | None = None, overrides: dict | None = None) -> dict:
+            validation: str | None = None, overrides: dict | None = None,
+            frames: str = "same") -> dict:
     """One fit of the protocol; ``overrides`` replace any CompletionConfig field (recipe.py
-    varies the learning rate too; this script's --set refuses the protocol's fields)."""
+    varies the learning rate too; this script's --set refuses the protocol's fields).
+    ``frames``: ``restart_frames``, the protocol's "same" unless asked otherwise."""
     train, extrap = split_case(shape, seed, split)
     lr = 0.01 if network == "cpun" else NN_LR[shape]
     extra = {"validation": validation} if validation else {}
     extra.update(overrides or {})
     # the protocol fixes the spherical coordinates (about the centroid, in the shape's
-    # axes): every restart sees them as they are (restart_frames="same")
+    # axes): every restart sees them as they are (restart_frames="same"); --frames rotated
+    # is a variant outside it, for every network alike
     cfg = CompletionConfig(**{"network": network, "lr": lr, "epochs": epochs, "seed": seed,
-                              "engine": engine, "restart_frames": "same", **extra})
+                              "engine": engine, "restart_frames": frames, **extra})
     t = time.perf_counter()
     m = RadialRegressor(cfg).fit(train["theta"], train["phi"], train["r"])
     return {**losses(m, train, extrap), "seconds": time.perf_counter() - t}
@@ -64,6 +69,10 @@ def main() -> None:
                     help="other CompletionConfig fields for every network, e.g. "
                     "input_scale=3.14159 (the protocol's fields, lr included, stay fixed; "
                     "exponent_l1 acts on the CPUN only)")
+    ap.add_argument("--frames", choices=("same", "rotated"), default="same",
+                    help="restart_frames for every network: 'same' is the protocol's; "
+                    "'rotated' (the library's default) lets each restart see the directions "
+                    "in its own fixed rotation, a variant outside the protocol")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     overrides = parse_set(args.set)
@@ -77,7 +86,7 @@ def main() -> None:
             runs = []
             for seed in range(args.runs):
                 runs.append(run_one(shape, net, seed, args.split, args.epochs, args.engine,
-                                    args.validation, overrides))
+                                    args.validation, overrides, args.frames))
                 r = runs[-1]
                 print(f"{shape:9s} {net:5s} seed {seed}: interp {1e4 * r['interp']:9.3f}  "
                       f"extrap {1e4 * r['extrap']:9.3f}  total {1e4 * r['total']:9.3f} [1e-4]"
@@ -90,11 +99,11 @@ def main() -> None:
             results.setdefault(shape, {})[net] = agg
     meta = {"split": args.split, "epochs": args.epochs, "runs": args.runs,
             "engine": args.engine, "validation": args.validation or "auto (library default)",
-            "overrides": overrides,
+            "overrides": overrides, "restart_frames": args.frames,
             "torch_threads": torch.get_num_threads(),
             "machine": f"{platform.machine()} {platform.processor()}".strip()}
     print(f"\n{args.split} split, {args.runs} run(s), {args.epochs} epochs, engine "
-          f"{args.engine}; MSE of r [1e-4], ours as mean (std); paper in brackets\n")
+          f"{args.engine}, restart frames {args.frames}; MSE of r [1e-4], ours as mean (std); paper in brackets\n")
     print("| shape | network | interp | extrap | total | seconds |")
     print("| --- | --- | --- | --- | --- | --- |")
     for shape, per in results.items():

@@ -233,6 +233,9 @@ def test_table1_fits_take_overrides_and_its_command_line_refuses_protocol_fields
     cfg = seen[0]
     assert (cfg.input_scale, cfg.exponent_l1, cfg.restarts, cfg.lr) == (np.pi, 3e-4, 2, 0.005)
     assert cfg.restart_frames == "same" and cfg.epochs == 20
+    table1.run_one("cone", "nn", 0, "azimuth", 5, "fast", overrides={"restarts": 2},
+                   frames="rotated")
+    assert seen[-1].restart_frames == "rotated" and seen[-1].network == "nn"
     monkeypatch.setattr(sys, "argv", ["table1.py", "--set", "lr=0.1"])
     with pytest.raises(SystemExit) as e:
         table1.main()
