@@ -198,22 +198,23 @@ def _estimate_summary(error: np.ndarray, diagonal: float) -> dict[str, Any]:
 
 
 def _completed_confidence(mode: str, model: RadialRegressor, sph, theta: np.ndarray,
-                          phi: np.ndarray, nearest_angle: np.ndarray, r_fit: np.ndarray,
+                          phi: np.ndarray, nearest: np.ndarray, r_fit: np.ndarray,
                           spread: np.ndarray, neighbours, diagonal: float,
                           cfg: CompletionConfig) -> tuple[np.ndarray, dict[str, Any] | None]:
     """The confidence (m,) of completed directions ``(theta, phi)`` under ``mode`` (a
     ``CompletionConfig.confidence`` choice), and with ``"estimate"`` its report summary.
     ``r_fit``, ``spread``: the model's combined radius and restart spread there (before the
-    rim correction); ``neighbours``: :func:`rim_neighbours` of the directions or (None,
-    None); ``diagonal``: the working frame's bounding-box diagonal, in the units of r."""
+    rim correction); ``nearest``: the angle to the nearest observed direction;
+    ``neighbours``: :func:`rim_neighbours` of the directions or (None, None);
+    ``diagonal``: the working frame's bounding-box diagonal, in the units of r."""
     if mode == "extrapolation":
-        return confidence_of(nearest_angle, spread, r_fit), None
+        return confidence_of(nearest, spread, r_fit), None
     if neighbours[0] is None:
         neighbours = rim_neighbours(model, sph, theta, phi)
     r_second = _second_opinion(model, sph, cfg).predict(theta, phi)
     e_local = local_residual(model, sph, theta, phi, neighbours=neighbours)
     if mode == "estimate":
-        err = error_estimate(r_fit, r_second, spread, nearest_angle, e_local)
+        err = error_estimate(r_fit, r_second, spread, nearest, e_local)
         return estimate_confidence(err, diagonal), _estimate_summary(err, diagonal)
     return agreement_confidence(r_fit, r_second, spread, e_local), None
 
