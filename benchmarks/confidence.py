@@ -82,10 +82,12 @@ def measure(case: dict, modes: list[str], arrays: dict | None = None,
         t = time.perf_counter()
         if mode == modes[0]:
             conf = res.confidence[res.completed_mask]
-            secs = float(res.report["seconds"].get("confidence", 0.0))
+            secs = {"seconds_confidence": float(res.report["seconds"].get("confidence", 0.0))}
         else:
             conf = recompute_confidence(res, mode)
-            secs = time.perf_counter() - t
+            # the whole recompute (directions recovered, prediction, neighbours, second
+            # model), not comparable with a completion's "confidence" stage
+            secs = {"seconds_recompute": time.perf_counter() - t}
         rho = spearmanr(conf, err).statistic
         if arrays is not None:
             arrays[mode].update(err_rel=err / diag, confidence=conf, theta=s_new.theta,
@@ -98,8 +100,7 @@ def measure(case: dict, modes: list[str], arrays: dict | None = None,
             # calibration: what share of the points is in fact within 1 % of the diagonal
             "share_within_1pct": float(np.mean(err < 0.01 * diag)),
             "error_upper_half_rel": float(err[upper].mean() / diag),
-            "error_lower_half_rel": float(err[~upper].mean() / diag),
-            "seconds_confidence": secs}
+            "error_lower_half_rel": float(err[~upper].mean() / diag), **secs}
     return out
 
 

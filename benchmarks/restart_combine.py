@@ -32,19 +32,21 @@ COMBINATIONS = ("median", "mean", "best", "single")
 def combinations(res, truth: np.ndarray, diag: float) -> dict[str, float]:
     """Mean |r_pred - r_true| / diag of each way of combining ``res.model``'s restarts on
     the directions of ``truth`` (the completion's frame); "single": a restart alone,
-    averaged over the restarts; "median": over the restarts ``combine="median"`` uses (those
-    within ``COMBINE_FACTOR`` of the best held-out score), the others over all."""
+    averaged over the restarts. All four over the restarts ``combine="median"`` uses (those
+    within ``COMBINE_FACTOR`` of the best held-out score; "selected" of "restarts"); a
+    non-finite prediction makes the error non-finite, shown as it is."""
     s = frame_angles(res, truth)
-    all_r = res.model.predict_restarts(s.theta, s.phi)
+    sel = res.model.selected_restarts_()      # what combine="median" takes the median of
+    all_r = res.model.predict_restarts(s.theta, s.phi)[sel]
     scale = res.report["scale"] / diag
 
-    def err(r_pred: np.ndarray) -> float:
+    def err(r_pred: np.ndarray) -> float:      # non-finite (a restart that overflows) kept
         return float(np.abs(r_pred - s.r).mean() * scale)
 
-    sel = res.model.selected_restarts_()      # what combine="median" takes the median of
-    return {"median": err(np.median(all_r[sel], axis=0)), "mean": err(all_r.mean(axis=0)),
-            "best": err(all_r[res.model.best_restart_]),
-            "single": float(np.mean([err(r) for r in all_r]))}
+    best = int(np.flatnonzero(sel == res.model.best_restart_)[0])
+    return {"median": err(np.median(all_r, axis=0)), "mean": err(all_r.mean(axis=0)),
+            "best": err(all_r[best]), "single": float(np.mean([err(r) for r in all_r])),
+            "selected": int(sel.size), "restarts": int(res.model.restart_scores_.size)}
 
 
 def main() -> None:
@@ -55,6 +57,8 @@ def main() -> None:
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     kw = parse_set(args.set)
+    if "seed" in kw or kw.get("combine", "median") != "median":
+        ap.error("--set may not change seed (use --seed) or combine (this compares them)")
     rows = []
     for obj in args.objects:
         for box in range(len(BOXES[obj])):
@@ -64,11 +68,12 @@ def main() -> None:
                 print(f"{obj}: skipped ({e})")
                 break
             res = o3d_cpun.complete(case["observed"], seed=args.seed, **kw)
-            row = {"object": obj, "box": box, "restarts": int(res.model.restart_scores_.size),
+            row = {"object": obj, "box": box,
                    **combinations(res, case["truth"], case["diag"])}
             rows.append(row)
-            print(f"{obj} box {box}: " + ", ".join(f"{k} {100 * row[k]:.2f}"
-                                                    for k in COMBINATIONS), flush=True)
+            print(f"{obj} box {box} ({row['selected']} of {row['restarts']} restarts "
+                  "selected): " + ", ".join(f"{k} {100 * row[k]:.2f}" for k in COMBINATIONS),
+                  flush=True)
     if not rows:
         return
     print("\n| case | " + " | ".join(COMBINATIONS) + " |\n| --- |" + " --- |" * 4)

@@ -48,7 +48,7 @@ def run_one(shape: str, network: str, seed: int, split: str, epochs: int, engine
     # axes): every restart sees them as they are (restart_frames="same"); --frames rotated
     # is a variant outside it, for every network alike
     cfg = CompletionConfig(**{"network": network, "lr": lr, "epochs": epochs, "seed": seed,
-                              "engine": engine, "restart_frames": frames, **extra})
+                              "engine": engine, **extra, "restart_frames": frames})
     t = time.perf_counter()
     m = RadialRegressor(cfg).fit(train["theta"], train["phi"], train["r"])
     return {**losses(m, train, extrap), "seconds": time.perf_counter() - t}
@@ -80,6 +80,9 @@ def main() -> None:
                                      "restart_frames", "validation"})
     if fixed:
         ap.error(f"--set may not change the protocol's {fixed}")
+    if args.frames == "rotated" and (args.engine == "reference"
+                                     or overrides.get("restarts", 2) < 2):
+        ap.error("--frames rotated acts on the fast engine's restarts only (several)")
     results: dict = {}
     for shape in args.shapes:
         for net in args.networks:

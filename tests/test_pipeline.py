@@ -171,14 +171,19 @@ def test_confidence_ranks_the_errors():
                                rtol=1e-5)
     assert 0 < est["median"] <= est["p90"]
     # the other measures are still there, bounded, and leave the completion alone
-    for mode in ("agreement", "extrapolation"):
-        other = complete_points(p[~cut], CompletionConfig(**FAST, confidence=mode))
+    others = {mode: complete_points(p[~cut], CompletionConfig(**FAST, confidence=mode))
+              for mode in ("agreement", "extrapolation")}
+    for mode, other in others.items():
         c = other.confidence[other.completed_mask]
         assert np.all((c >= 0) & (c <= 1)) and not np.array_equal(c, conf)
         assert (other.report["seconds"]["confidence"] > 0) == (mode == "agreement")
         np.testing.assert_array_equal(other.points, res.points)   # the same completion
-        # recomputed from the first result, without fitting again: the same, to rounding
-        np.testing.assert_allclose(recompute_confidence(res, mode), c, rtol=0, atol=1e-9)
+    # recomputed from the first result, without fitting again: the same, to rounding
+    # (after the completions: docs/BENCHMARKS.md, "Determinism", saw a same-seed
+    # difference only where a recompute ran between two completions)
+    for mode, other in others.items():
+        np.testing.assert_allclose(recompute_confidence(res, mode),
+                                   other.confidence[other.completed_mask], rtol=0, atol=1e-9)
     np.testing.assert_allclose(recompute_confidence(res, "estimate"), conf, rtol=0, atol=1e-9)
     with pytest.raises(ConfigError):
         recompute_confidence(res, "psychic")

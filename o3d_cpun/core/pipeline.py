@@ -225,8 +225,10 @@ def recompute_confidence(result: CompletionResult, mode: str) -> np.ndarray:
     observed points, the frame in ``result.report``; only the second model of
     ``"agreement"`` and ``"estimate"`` is refitted, as the completion fits it). Equal to
     what ``complete(..., confidence=mode)`` with the same settings gives, to rounding: the
-    directions are recovered from the stored points, which are in the input's dtype.
-    Raises ConfigError for an unknown mode."""
+    directions are recovered from the stored points, which are in the input's dtype (for
+    float32 input far from the origin the recovered angles, and so the values, are only
+    as good as float32's step at those coordinates). Raises ConfigError for an unknown
+    mode, CompletionError where a completed point lies at the centre."""
     cfg = CompletionConfig(**result.report["config"]).replace(confidence=mode)
     mask = result.completed_mask
     if not mask.any() or result.model is None:
@@ -234,6 +236,10 @@ def recompute_confidence(result: CompletionResult, mode: str) -> np.ndarray:
     model = result.model
     sph = frame_angles(result, result.points[~mask])
     new = frame_angles(result, result.points[mask])
+    if len(new) != int(mask.sum()):
+        raise CompletionError("a completed point lies at the centre (its radius was clipped "
+                              "to 0), so its direction cannot be recovered from the result; "
+                              "complete again with the confidence wanted")
     q = (np.asarray(result.points[~mask], dtype=np.float64)
          - np.asarray(result.report["centre"])) / result.report["scale"] @ result.rotation.T
     diagonal = float(np.linalg.norm(q.max(axis=0) - q.min(axis=0)))
