@@ -2,7 +2,8 @@
 removed truth of each real-scan box: the mean absolute radial error, in % of the
 bounding-box diagonal, of the median of the restarts (``combine="median"``, the default),
 of their mean, of the restart with the best held-out score (``combine="best"``), and of a
-single restart on average. One completion per case at default settings (plus ``--set``).
+single restart on average (and each restart's own, restart 0 in the pose frame). One
+completion per case at default settings (plus ``--set``).
 
     python benchmarks/restart_combine.py [--objects bottle bunny] [--seed 0]
         [--set restarts=8] [--json out/restart_combine.json]
@@ -46,6 +47,7 @@ def combinations(res, truth: np.ndarray, diag: float) -> dict[str, float]:
     best = int(np.flatnonzero(sel == res.model.best_restart_)[0])
     return {"median": err(np.median(all_r, axis=0)), "mean": err(all_r.mean(axis=0)),
             "best": err(all_r[best]), "single": float(np.mean([err(r) for r in all_r])),
+            "per_restart": [err(r) for r in all_r],
             "selected": int(sel.size), "restarts": int(res.model.restart_scores_.size)}
 
 
@@ -72,7 +74,8 @@ def main() -> None:
                    **combinations(res, case["truth"], case["diag"])}
             rows.append(row)
             print(f"{obj} box {box} ({row['selected']} of {row['restarts']} restarts "
-                  "selected): " + ", ".join(f"{k} {100 * row[k]:.2f}" for k in COMBINATIONS),
+                  "selected): " + ", ".join(f"{k} {100 * row[k]:.2f}" for k in COMBINATIONS)
+                  + "; per restart " + " ".join(f"{100 * e:.2f}" for e in row["per_restart"]),
                   flush=True)
     if not rows:
         return
