@@ -36,11 +36,16 @@ NETWORKS = ("cpun", "nn", "nn-l")
 
 def run_one(shape: str, network: str, seed: int, split: str, epochs: int, engine: str,
             validation: str | None = None, overrides: dict | None = None,
-            frames: str = "same") -> dict:
+            frames: str = "same", phi_offset: float = 0.0) -> dict:
     """One fit of the protocol; ``overrides`` replace any CompletionConfig field (recipe.py
     varies the learning rate too; this script's --set refuses the protocol's fields).
-    ``frames``: ``restart_frames``, the protocol's "same" unless asked otherwise."""
+    ``frames``: ``restart_frames``, the protocol's "same" unless asked otherwise.
+    ``phi_offset`` (radians, a diagnostic outside the protocol): the networks see phi
+    turned by it about z, wrapped to (-pi, pi]; the split and the losses are unchanged."""
     train, extrap = split_case(shape, seed, split)
+    if phi_offset:
+        for part in (train, extrap):
+            part["phi"] = np.pi - np.mod(np.pi - (part["phi"] + phi_offset), 2 * np.pi)
     lr = 0.01 if network == "cpun" else NN_LR[shape]
     extra = {"validation": validation} if validation else {}
     extra.update(overrides or {})
@@ -73,6 +78,10 @@ def main() -> None:
                     help="restart_frames for every network: 'same' is the protocol's; "
                     "'rotated' (the library's default) lets each restart see the directions "
                     "in its own fixed rotation, a variant outside the protocol")
+    ap.add_argument("--phi-offset", type=float, default=0.0, metavar="DEG",
+                    help="a diagnostic outside the protocol: every network sees phi turned by "
+                    "DEG degrees about z (the split is unchanged); 180 moves the held-out "
+                    "azimuth wedge away from the phi = +-pi seam")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     overrides = parse_set(args.set)
@@ -89,7 +98,8 @@ def main() -> None:
             runs = []
             for seed in range(args.runs):
                 runs.append(run_one(shape, net, seed, args.split, args.epochs, args.engine,
-                                    args.validation, overrides, args.frames))
+                                    args.validation, overrides, args.frames,
+                                    np.radians(args.phi_offset)))
                 r = runs[-1]
                 print(f"{shape:9s} {net:5s} seed {seed}: interp {1e4 * r['interp']:9.3f}  "
                       f"extrap {1e4 * r['extrap']:9.3f}  total {1e4 * r['total']:9.3f} [1e-4]"
@@ -103,10 +113,12 @@ def main() -> None:
     meta = {"split": args.split, "epochs": args.epochs, "runs": args.runs,
             "engine": args.engine, "validation": args.validation or "auto (library default)",
             "overrides": overrides, "restart_frames": args.frames,
+            "phi_offset_deg": args.phi_offset,
             "torch_threads": torch.get_num_threads(),
             "machine": f"{platform.machine()} {platform.processor()}".strip()}
     print(f"\n{args.split} split, {args.runs} run(s), {args.epochs} epochs, engine "
-          f"{args.engine}, restart frames {args.frames}; MSE of r [1e-4], ours as mean (std); paper in brackets\n")
+          f"{args.engine}, restart frames {args.frames}, phi offset {args.phi_offset:g} deg; "
+          "MSE of r [1e-4], ours as mean (std); paper in brackets\n")
     print("| shape | network | interp | extrap | total | seconds |")
     print("| --- | --- | --- | --- | --- | --- |")
     for shape, per in results.items():

@@ -220,10 +220,16 @@ def test_table1_fits_take_overrides_and_its_command_line_refuses_protocol_fields
     from benchmarks import table1
     seen = []
 
+    phis = []
+
     class Recording(table1.RadialRegressor):
         def __init__(self, cfg):
             seen.append(cfg)
             super().__init__(cfg)
+
+        def fit(self, theta, phi, r, **kw):
+            phis.append(np.asarray(phi))
+            return super().fit(theta, phi, r, **kw)
 
     monkeypatch.setattr(table1, "RadialRegressor", Recording)
     out = table1.run_one("cone", "cpun", 0, "azimuth", 20, "fast",
@@ -236,6 +242,14 @@ def test_table1_fits_take_overrides_and_its_command_line_refuses_protocol_fields
     table1.run_one("cone", "nn", 0, "azimuth", 5, "fast", overrides={"restarts": 2},
                    frames="rotated")
     assert seen[-1].restart_frames == "rotated" and seen[-1].network == "nn"
+    # --phi-offset: the same training points, phi turned about z and wrapped to (-pi, pi]
+    table1.run_one("ellipsoid", "nn", 0, "azimuth", 5, "fast", overrides={"restarts": 2},
+                   phi_offset=np.pi)
+    train, _ = table1.split_case("ellipsoid", 0, "azimuth")
+    turned = np.angle(np.exp(1j * (train["phi"] + np.pi)))
+    np.testing.assert_allclose(np.cos(phis[-1]), np.cos(turned), atol=1e-9)
+    np.testing.assert_allclose(np.sin(phis[-1]), np.sin(turned), atol=1e-9)
+    assert phis[-1].min() > -np.pi and phis[-1].max() <= np.pi
     monkeypatch.setattr(sys, "argv", ["table1.py", "--set", "lr=0.1"])
     with pytest.raises(SystemExit) as e:
         table1.main()
