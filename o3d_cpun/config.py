@@ -68,8 +68,10 @@ class CompletionConfig:
                              "engine): 'rotated' (restart k sees the directions turned by a "
                              "fixed rotation, the first the identity, so the poles and the phi "
                              "seam lie elsewhere for each and the median outvotes one frame's "
-                             "artefacts: benchmarks/scan_recipe.py) or 'same' (every restart "
-                             "in the one frame)", choices=("rotated", "same"))
+                             "artefacts: benchmarks/scan_recipe.py), 'clear' (as rotated, "
+                             "the rotations chosen per cloud to keep the detected holes away "
+                             "from each frame's poles and seam) or 'same' (every restart "
+                             "in the one frame)", choices=("rotated", "clear", "same"))
     combine: str = _f("median", "how restarts predict: 'median' of those whose held-out loss is "
                       "within 10x the best (robust to one that extrapolates wildly) or 'best'",
                       choices=("median", "best"))

@@ -77,6 +77,46 @@ def test_exponent_l1_is_the_same_objective_in_both_engines_and_shrinks_the_expon
     assert size(fast) < 0.9 * size(plain)
 
 
+def test_clear_frames_keep_the_hole_off_each_frames_poles_and_seam():
+    from o3d_cpun import InputError
+    from o3d_cpun.core.pose import seam_clearance
+    from o3d_cpun.core.regressor import CLEAR_POOL, clear_frames, restart_frames
+    from o3d_cpun.core.spherical import unit_directions
+    rng = np.random.default_rng(0)
+    # a hole on the +x side, at the seam of none of the frames in particular
+    dirs = unit_directions(rng.uniform(1.2, 1.9, 200), rng.uniform(-0.4, 0.4, 200))
+    f = clear_frames(4, dirs)
+    assert f.shape == (4, 3, 3) and np.array_equal(f[0], np.eye(3))
+    pool = restart_frames(CLEAR_POOL + 1)[1:]
+
+    def clearance(m):
+        return np.mean(np.minimum(np.degrees(seam_clearance(dirs @ m.T)), 45.0))
+
+    scores = sorted((clearance(m) for m in pool), reverse=True)
+    np.testing.assert_allclose(sorted((clearance(m) for m in f[1:]), reverse=True),
+                               scores[:3])
+    assert any(not np.allclose(a, b) for a, b in zip(f[1:], restart_frames(4)[1:]))
+    assert np.array_equal(clear_frames(4, np.zeros((0, 3))), restart_frames(4))
+    # the regressor takes the frames it is given, and checks their shape
+    th, ph, r = _data()
+    m = RadialRegressor(epochs=5, restarts=4).fit(th, ph, r, frames=f)
+    assert np.array_equal(m.frames_, f)
+    with pytest.raises(InputError):
+        RadialRegressor(epochs=5, restarts=3).fit(th, ph, r, frames=f)
+
+
+def test_pipeline_passes_clear_frames_for_the_detected_hole():
+    from o3d_cpun import CompletionConfig, complete_points
+    from o3d_cpun.core import pose, shapes
+    from o3d_cpun.core.regressor import clear_frames
+    p, _ = shapes.sphere(4000, seed=1)
+    cut = shapes.cut_cap(p, [0.8, 0.5, 0.3], np.radians(35))
+    res = complete_points(p[~cut], CompletionConfig(epochs=20, restarts=3,
+                                                     restart_frames="clear"))
+    np.testing.assert_array_equal(res.model.frames_,
+                                  clear_frames(3, pose.missing_directions(res.detection)))
+
+
 def test_restart_frames_are_fixed_rotations_and_predictions_do_not_depend_on_the_chunk():
     from o3d_cpun.core.regressor import frame_inputs, restart_frames, scale_inputs
     f = restart_frames(5)

@@ -19,7 +19,7 @@ from ..errors import CompletionError, NotStarShapedError
 from . import pose as pose_mod
 from .detect import Detection, detect_missing, make_grid
 from .generate import generate_directions, nearest_angle, surface_frame
-from .regressor import RadialRegressor
+from .regressor import RadialRegressor, clear_frames
 from .rim import NEIGHBOURS, corrected_radius, rim_correction, rim_neighbours
 from .select import select_network
 from .spherical import to_spherical, unit_directions
@@ -532,7 +532,12 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
         if cfg.network == "auto":
             model, selection = select_network(sph.theta, sph.phi, sph.r, det, cfg, progress)
         else:
-            model = RadialRegressor(cfg).fit(sph.theta, sph.phi, sph.r, progress=progress)
+            frames = None
+            if (cfg.restart_frames == "clear" and cfg.engine == "fast" and cfg.restarts > 1
+                    and cfg.network != "sh"):
+                frames = clear_frames(cfg.restarts, pose_mod.missing_directions(det))
+            model = RadialRegressor(cfg).fit(sph.theta, sph.phi, sph.r, progress=progress,
+                                             frames=frames)
         seconds["fit"] = time.perf_counter() - t
         t = time.perf_counter()
         gen = generate_directions(model.predict, det, sph.theta, sph.phi, rng,

@@ -16,7 +16,7 @@ from . import baselines, harmonics, product_units
 from .spherical import random_rotation, unit_directions
 from .train import TrainResult, forward_r, train_fast, train_reference
 
-__all__ = ["RadialRegressor", "restart_frames", "frame_inputs"]
+__all__ = ["RadialRegressor", "restart_frames", "clear_frames", "frame_inputs"]
 
 #: Predictions are capped at this multiple of the largest radius seen in fitting. Product
 #: units far outside the data can overflow; a capped value is counted in
@@ -40,6 +40,30 @@ def restart_frames(restarts: int) -> np.ndarray:
     with ``FRAME_SEED``; restart k's frame does not depend on how many restarts there are."""
     rng = np.random.default_rng(FRAME_SEED)
     return np.stack([np.eye(3)] + [random_rotation(rng) for _ in range(restarts - 1)])
+
+
+#: ``restart_frames="clear"``: how many of the fixed rotations (the sequence of
+#: :func:`restart_frames`) are scored for each cloud.
+CLEAR_POOL = 32
+
+
+def clear_frames(restarts: int, missing_dirs: np.ndarray) -> np.ndarray:
+    """The rotations (R, 3, 3) of ``restart_frames="clear"``: the identity for restart 0,
+    then, of the first ``CLEAR_POOL`` fixed rotations of :func:`restart_frames`, the
+    R - 1 that keep the missing directions ``missing_dirs`` (k, 3; unit vectors in the
+    fitting frame) farthest from their poles and phi = +-pi seam (mean clearance, capped
+    as ``pose="auto"`` caps it; ties to the earlier rotation). A hole near a frame's pole
+    or seam is where a restart's extrapolation runs away. Without missing directions the
+    frames of ``"rotated"``."""
+    from .pose import SAFE_DEG, seam_clearance
+    dirs = np.asarray(missing_dirs, dtype=np.float64).reshape(-1, 3)
+    if restarts <= 1 or dirs.shape[0] == 0:
+        return restart_frames(restarts)
+    pool = restart_frames(max(CLEAR_POOL, restarts - 1) + 1)[1:]
+    score = np.array([np.mean(np.minimum(np.degrees(seam_clearance(dirs @ f.T)), SAFE_DEG))
+                      for f in pool])
+    order = np.argsort(-score, kind="stable")[:restarts - 1]
+    return np.concatenate([np.eye(3)[None], pool[order]])
 
 
 def frame_inputs(theta: np.ndarray, phi: np.ndarray, frames: np.ndarray | None,
@@ -186,7 +210,8 @@ class RadialRegressor:
 
     # ------------------------------------------------------------------ fitting
     def fit(self, theta: Any, phi: Any, r: Any,
-            progress: Callable[[int, int, float], None] | None = None) -> "RadialRegressor":
+            progress: Callable[[int, int, float], None] | None = None,
+            frames: np.ndarray | None = None) -> "RadialRegressor":
         """Fit r(theta, phi) on observed samples; returns ``self``.
 
         Parameters
@@ -194,6 +219,10 @@ class RadialRegressor:
         theta, phi, r : (n,) float
             Polar angle, azimuth (radians) and radius > 0.
         progress : callable(epoch, epochs, best_loss), optional
+        frames : (restarts, 3, 3) rotations, optional
+            The frame each restart sees (fast engine, several restarts, not ``"sh"``),
+            instead of those ``restart_frames`` gives; the first should be the identity.
+            The pipeline passes :func:`clear_frames` with ``restart_frames="clear"``.
         """
         cfg = self.config
         theta, phi, r = _check_angles(theta, phi, r)
@@ -214,8 +243,15 @@ class RadialRegressor:
         self.r_max_ = float(r.max())
         self.n_fit_ = int(fit_idx.shape[0])
         R = 1 if cfg.engine == "reference" else cfg.restarts
-        self.frames_ = (restart_frames(R) if cfg.restart_frames == "rotated" and R > 1
-                        and not is_sh else None)
+        several = R > 1 and not is_sh
+        if frames is not None:
+            frames = np.asarray(frames, dtype=np.float64)
+            if frames.shape != (R, 3, 3):
+                raise InputError(f"frames has shape {frames.shape}, expected ({R}, 3, 3)")
+            self.frames_ = frames if several else None
+        else:
+            self.frames_ = (restart_frames(R) if cfg.restart_frames in ("rotated", "clear")
+                            and several else None)
         self.input_scale_ = float(cfg.input_scale)
         x = frame_inputs(th, ph, self.frames_, self.input_scale_)
         y = rr / self.r_scale_
