@@ -47,7 +47,7 @@ def combinations(res, truth: np.ndarray, diag: float) -> dict[str, float]:
     best = int(np.flatnonzero(sel == res.model.best_restart_)[0])
     return {"median": err(np.median(all_r, axis=0)), "mean": err(all_r.mean(axis=0)),
             "best": err(all_r[best]), "single": float(np.mean([err(r) for r in all_r])),
-            "per_restart": [err(r) for r in all_r],
+            "per_restart": [err(r) for r in all_r],         # the selected ones, in order
             "selected": int(sel.size), "restarts": int(res.model.restart_scores_.size)}
 
 
@@ -75,7 +75,8 @@ def main() -> None:
             rows.append(row)
             print(f"{obj} box {box} ({row['selected']} of {row['restarts']} restarts "
                   "selected): " + ", ".join(f"{k} {100 * row[k]:.2f}" for k in COMBINATIONS)
-                  + "; per restart " + " ".join(f"{100 * e:.2f}" for e in row["per_restart"]),
+                  + "; per selected restart " + " ".join(f"{100 * e:.2f}"
+                                                         for e in row["per_restart"]),
                   flush=True)
     if not rows:
         return

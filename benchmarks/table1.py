@@ -45,7 +45,8 @@ def run_one(shape: str, network: str, seed: int, split: str, epochs: int, engine
     train, extrap = split_case(shape, seed, split)
     if phi_offset:
         for part in (train, extrap):
-            part["phi"] = np.pi - np.mod(np.pi - (part["phi"] + phi_offset), 2 * np.pi)
+            w = np.pi - np.mod(np.pi - (part["phi"] + phi_offset), 2 * np.pi)
+            part["phi"] = np.where(w <= -np.pi, np.pi, w)
     lr = 0.01 if network == "cpun" else NN_LR[shape]
     extra = {"validation": validation} if validation else {}
     extra.update(overrides or {})

@@ -70,8 +70,9 @@ class CompletionConfig:
                              "seam lie elsewhere for each and the median outvotes one frame's "
                              "artefacts: benchmarks/scan_recipe.py), 'clear' (as rotated, "
                              "the rotations chosen per cloud to keep the detected holes away "
-                             "from each frame's poles and seam; measured worse on average, "
-                             "as 'rotated' within network='auto') or 'same' (every restart "
+                             "from each frame's poles and seam; worse on the bottle and the "
+                             "real-scan boxes without bunny 2, docs/BENCHMARKS.md; as "
+                             "'rotated' within network='auto') or 'same' (every restart "
                              "in the one frame)", choices=("rotated", "clear", "same"))
     combine: str = _f("median", "how restarts predict: 'median' of those whose held-out loss is "
                       "within 10x the best (robust to one that extrapolates wildly) or 'best'",

@@ -79,22 +79,22 @@ def test_exponent_l1_is_the_same_objective_in_both_engines_and_shrinks_the_expon
 
 def test_clear_frames_keep_the_hole_off_each_frames_poles_and_seam():
     from o3d_cpun import InputError
-    from o3d_cpun.core.pose import seam_clearance
+    from o3d_cpun.core.pose import SAFE_DEG, seam_clearance
     from o3d_cpun.core.regressor import CLEAR_POOL, clear_frames, restart_frames
     from o3d_cpun.core.spherical import unit_directions
     rng = np.random.default_rng(0)
-    # a hole on the +x side, at the seam of none of the frames in particular
-    dirs = unit_directions(rng.uniform(1.2, 1.9, 200), rng.uniform(-0.4, 0.4, 200))
+    # a large hole on the +x side (large, so that few frames reach the clearance cap)
+    dirs = unit_directions(rng.uniform(0.5, 2.6, 400), rng.uniform(-1.3, 1.3, 400))
     f = clear_frames(4, dirs)
     assert f.shape == (4, 3, 3) and np.array_equal(f[0], np.eye(3))
     pool = restart_frames(CLEAR_POOL + 1)[1:]
-
-    def clearance(m):
-        return np.mean(np.minimum(np.degrees(seam_clearance(dirs @ m.T)), 45.0))
-
-    scores = sorted((clearance(m) for m in pool), reverse=True)
-    np.testing.assert_allclose(sorted((clearance(m) for m in f[1:]), reverse=True),
-                               scores[:3])
+    scores = np.array([np.mean(np.minimum(np.degrees(seam_clearance(dirs @ m.T)), SAFE_DEG))
+                       for m in pool])
+    assert np.unique(scores).size == scores.size          # no ties: the order is the test
+    best = np.argsort(-scores)[:3]
+    np.testing.assert_array_equal(f[1:], pool[best])
+    # frames applied as frame_inputs applies them: u @ f.T; the transposes score worse
+    assert scores[best].min() > np.median(scores)
     assert any(not np.allclose(a, b) for a, b in zip(f[1:], restart_frames(4)[1:]))
     assert np.array_equal(clear_frames(4, np.zeros((0, 3))), restart_frames(4))
     # the regressor takes the frames it is given, and checks their shape
@@ -103,6 +103,8 @@ def test_clear_frames_keep_the_hole_off_each_frames_poles_and_seam():
     assert np.array_equal(m.frames_, f)
     with pytest.raises(InputError):
         RadialRegressor(epochs=5, restarts=3).fit(th, ph, r, frames=f)
+    with pytest.raises(InputError):                       # the first must be the identity
+        RadialRegressor(epochs=5, restarts=4).fit(th, ph, r, frames=f[::-1])
 
 
 def test_pipeline_passes_clear_frames_for_the_detected_hole():
@@ -113,8 +115,10 @@ def test_pipeline_passes_clear_frames_for_the_detected_hole():
     cut = shapes.cut_cap(p, [0.8, 0.5, 0.3], np.radians(35))
     res = complete_points(p[~cut], CompletionConfig(epochs=20, restarts=3,
                                                      restart_frames="clear"))
+    from o3d_cpun.core.regressor import restart_frames
     np.testing.assert_array_equal(res.model.frames_,
                                   clear_frames(3, pose.missing_directions(res.detection)))
+    assert not np.array_equal(res.model.frames_, restart_frames(3))   # really chosen
 
 
 def test_restart_frames_are_fixed_rotations_and_predictions_do_not_depend_on_the_chunk():
@@ -260,7 +264,7 @@ def test_table1_fits_take_overrides_and_its_command_line_refuses_protocol_fields
     from benchmarks import table1
     seen = []
 
-    phis = []
+    phis, predicted = [], []
 
     class Recording(table1.RadialRegressor):
         def __init__(self, cfg):
@@ -270,6 +274,10 @@ def test_table1_fits_take_overrides_and_its_command_line_refuses_protocol_fields
         def fit(self, theta, phi, r, **kw):
             phis.append(np.asarray(phi))
             return super().fit(theta, phi, r, **kw)
+
+        def predict(self, theta, phi):
+            predicted.append(np.asarray(phi))
+            return super().predict(theta, phi)
 
     monkeypatch.setattr(table1, "RadialRegressor", Recording)
     out = table1.run_one("cone", "cpun", 0, "azimuth", 20, "fast",
@@ -285,11 +293,13 @@ def test_table1_fits_take_overrides_and_its_command_line_refuses_protocol_fields
     # --phi-offset: the same training points, phi turned about z and wrapped to (-pi, pi]
     table1.run_one("ellipsoid", "nn", 0, "azimuth", 5, "fast", overrides={"restarts": 2},
                    phi_offset=np.pi)
-    train, _ = table1.split_case("ellipsoid", 0, "azimuth")
-    turned = np.angle(np.exp(1j * (train["phi"] + np.pi)))
-    np.testing.assert_allclose(np.cos(phis[-1]), np.cos(turned), atol=1e-9)
-    np.testing.assert_allclose(np.sin(phis[-1]), np.sin(turned), atol=1e-9)
-    assert phis[-1].min() > -np.pi and phis[-1].max() <= np.pi
+    train, extrap = table1.split_case("ellipsoid", 0, "azimuth")
+    # the fit and the extrapolation loss (the last prediction) both see phi turned
+    for got, part in ((phis[-1], train), (predicted[-1], extrap)):
+        turned = part["phi"] + np.pi
+        np.testing.assert_allclose(np.cos(got), np.cos(turned), atol=1e-9)
+        np.testing.assert_allclose(np.sin(got), np.sin(turned), atol=1e-9)
+        assert got.min() > -np.pi and got.max() <= np.pi
     monkeypatch.setattr(sys, "argv", ["table1.py", "--set", "lr=0.1"])
     with pytest.raises(SystemExit) as e:
         table1.main()

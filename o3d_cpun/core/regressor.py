@@ -183,7 +183,9 @@ class RadialRegressor:
     n_fit_ : int, points used for fitting (after subsampling).
     train_mse_ : float, MSE of r on the fitting points, in the units of r.
     frames_ : (R, 3, 3) float64 or None, the frame of each restart
-        (``restart_frames="rotated"``, see :func:`restart_frames`); None: one frame.
+        (``restart_frames="rotated"``, see :func:`restart_frames`; ``"clear"`` in the
+        pipeline, or frames given to :meth:`fit`, see :func:`clear_frames`); None: one
+        frame.
     input_scale_ : float, ``config.input_scale`` at fitting (the factor on the inputs).
     sh_ : harmonics.SHFit (``network="sh"`` only): the chosen degree, its coefficients and
         the held-out MSE of every degree tried (also in ``val_curve_``, index = degree).
@@ -245,9 +247,13 @@ class RadialRegressor:
         R = 1 if cfg.engine == "reference" else cfg.restarts
         several = R > 1 and not is_sh
         if frames is not None:
-            frames = np.asarray(frames, dtype=np.float64)
+            frames = np.array(frames, dtype=np.float64)       # a copy: the model keeps it
             if frames.shape != (R, 3, 3):
                 raise InputError(f"frames has shape {frames.shape}, expected ({R}, 3, 3)")
+            if not (np.isfinite(frames).all() and np.allclose(frames[0], np.eye(3))
+                    and np.allclose(frames @ frames.transpose(0, 2, 1), np.eye(3), atol=1e-9)
+                    and (np.linalg.det(frames) > 0).all()):
+                raise InputError("frames must be rotations, the first the identity")
             self.frames_ = frames if several else None
         else:
             self.frames_ = (restart_frames(R) if cfg.restart_frames in ("rotated", "clear")
