@@ -30,7 +30,7 @@ __all__ = ["CompletionResult", "complete_points", "NotStarShapedWarning", "confi
            "recompute_confidence",
            "agreement_confidence", "estimate_confidence", "error_estimate", "local_residual",
            "rim_neighbours", "rim_correction",
-           "frame_angles", "missing_share"]
+           "frame_angles", "frame_points", "missing_share"]
 
 #: Angular distance (radians) from the nearest observed direction at which the distance
 #: part of the confidence falls to 1/e.
@@ -234,14 +234,13 @@ def recompute_confidence(result: CompletionResult, mode: str) -> np.ndarray:
     if not mask.any() or result.model is None:
         return np.zeros(0)
     model = result.model
-    sph = frame_angles(result, result.points[~mask])
+    q = frame_points(result, result.points[~mask])
+    sph = to_spherical(q, centre=np.zeros(3))
     new = frame_angles(result, result.points[mask])
     if len(new) != int(mask.sum()):
         raise CompletionError("a completed point lies at the centre (its radius was clipped "
                               "to 0), so its direction cannot be recovered from the result; "
                               "complete again with the confidence wanted")
-    q = (np.asarray(result.points[~mask], dtype=np.float64)
-         - np.asarray(result.report["centre"])) / result.report["scale"] @ result.rotation.T
     diagonal = float(np.linalg.norm(q.max(axis=0) - q.min(axis=0)))
     nearest = nearest_angle(cKDTree(unit_directions(sph.theta, sph.phi)), new.theta, new.phi)
     r_fit, spread = model.predict_with_spread(new.theta, new.phi)
@@ -269,9 +268,15 @@ def frame_angles(result: CompletionResult, points: np.ndarray):
     """Spherical coordinates of ``points`` (k, 3) in the frame the completion detected
     and fitted in (its centre, unit scale and pose rotation): the frame of
     ``result.detection`` and of the regions' angles."""
+    return to_spherical(frame_points(result, points), centre=np.zeros(3))
+
+
+def frame_points(result: CompletionResult, points: np.ndarray) -> np.ndarray:
+    """``points`` (k, 3) in the completion's working frame: about its centre, at unit
+    scale, turned by its pose rotation (the Cartesian side of :func:`frame_angles`)."""
     q = (np.asarray(points, dtype=np.float64) - np.asarray(result.report["centre"])) \
         / result.report["scale"]
-    return to_spherical(q @ result.rotation.T, centre=np.zeros(3))
+    return q @ result.rotation.T
 
 
 def _auto_pose(q: np.ndarray, cfg: CompletionConfig) -> tuple[np.ndarray, dict]:
