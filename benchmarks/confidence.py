@@ -10,14 +10,17 @@ Target of the confidence issue: rho <= -0.5.
 
     python benchmarks/confidence.py [--cases bottle:0 bunny:1 cone ellipsoid] [--epochs N]
         [--modes estimate agreement extrapolation] [--seeds 0 1] [--figure out/confidence.png]
-        [--json out/confidence.json]
+        [--json out/confidence.json] [--terms]
 
 Each case and seed is completed once, with the first of ``--modes``; the other modes score
 the same completed points (their confidence recomputed from the result, as a completion with
 that mode would give it, to rounding). Per case, mode and completion seed: rho within the
 case; per mode and seed also the rho of all cases' points pooled (does a confidence mean the
 same in every cloud?), and per mode the rho between each run's mean confidence and its mean
-error (does it rank clouds?). ``--figure``
+error (does it rank clouds?). ``--terms`` also scores each term of the default estimate
+alone (``pipeline.error_terms``: disagreement with the second model, restart spread, local
+fit residual, arc; rho of minus the term against the error, so that -0.5 reads as for a
+confidence) and their sum. ``--figure``
 draws, for the first seed and mode, each case's error and confidence over the (theta, phi)
 of the completion's frame.
 """
@@ -35,7 +38,7 @@ from scipy.stats import spearmanr
 import o3d_cpun
 from o3d_cpun.config import config_fields
 from o3d_cpun.core import shapes
-from o3d_cpun.core.pipeline import frame_angles, recompute_confidence
+from o3d_cpun.core.pipeline import error_terms, frame_angles, recompute_confidence
 
 try:
     from benchmarks.scans import incomplete_scan
@@ -63,12 +66,28 @@ def load_case(spec: str) -> dict:
     return incomplete_scan(name, box=box)       # "0" or "h0": scans.incomplete_scan reads both
 
 
+TERMS = ("disagreement", "spread", "local_residual", "arc")
+
+
+def term_spearman(res, err: np.ndarray) -> dict[str, float]:
+    """rho of minus each :func:`~o3d_cpun.core.pipeline.error_terms` term (and of minus
+    their sum) against the completed points' true error ``err``; nan where a term is
+    constant (a single restart has no spread)."""
+    terms = error_terms(res)
+    out = {}
+    for name, t in [*((k, terms[k]) for k in TERMS), ("sum", sum(terms.values()))]:
+        t = np.nan_to_num(t, posinf=1e300)
+        out[name] = float(spearmanr(-t, err).statistic) if np.ptp(t) > 0 else float("nan")
+    return out
+
+
 def measure(case: dict, modes: list[str], arrays: dict | None = None,
-            **overrides) -> dict[str, dict]:
+            terms: dict | None = None, **overrides) -> dict[str, dict]:
     """Complete ``case`` once (with ``confidence=modes[0]``) and score each mode's
     confidence of the same completed points (the others recomputed from the result,
     ``pipeline.recompute_confidence``). With ``arrays`` (mode -> dict), also store each
-    mode's per-point error, confidence and angles there (for pooling and the figure)."""
+    mode's per-point error, confidence and angles there (for pooling and the figure). With
+    ``terms`` (a dict), fill it with :func:`term_spearman` of the completion."""
     res = o3d_cpun.complete(case["observed"], confidence=modes[0], **overrides)
     new = res.completed_points
     if new.shape[0] < 3:
@@ -77,6 +96,8 @@ def measure(case: dict, modes: list[str], arrays: dict | None = None,
     obs = case["observed"]
     diag = float(np.linalg.norm(obs.max(0) - obs.min(0)))
     s_new, s_obs = frame_angles(res, new), frame_angles(res, obs)
+    if terms is not None:
+        terms.update(term_spearman(res, err))
     out = {}
     for mode in modes:
         t = time.perf_counter()
@@ -145,6 +166,23 @@ def figure(arrays: dict[str, dict], path: str) -> None:
     plt.close(fig)
 
 
+def print_terms(terms: dict) -> None:
+    """The ``--terms`` table: per case and seed, rho of each term alone and of the sum,
+    then per term the runs it meets -0.5 on and its mean rho."""
+    names = (*TERMS, "sum")
+    print("\n| case | seed | " + " | ".join(names) + " |\n|" + " --- |" * (len(names) + 2))
+    runs = [(c, seed, t) for c, seeds in terms.items() for seed, t in seeds.items()]
+    for c, seed, t in runs:
+        print(f"| {c} | {seed} | " + " | ".join(f"{t[k]:+.2f}" for k in names) + " |")
+    cells = []
+    for k in names:
+        v = np.array([t[k] for _, _, t in runs], dtype=float)
+        ok = v[np.isfinite(v)]
+        cells.append(f"{int((ok <= -0.5).sum())} of {ok.size}, {ok.mean():+.2f}"
+                     if ok.size else "-")
+    print("| runs with rho <= -0.5, mean rho | | " + " | ".join(cells) + " |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", nargs="+", default=["bottle:0", "bottle:1", "bottle:2",
@@ -157,6 +195,8 @@ def main() -> None:
     ap.add_argument("--epochs", type=int, default=None)
     ap.add_argument("--figure", default=None, help="PNG of error and confidence maps")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--terms", action="store_true",
+                    help="also score each term of the default estimate alone")
     args = ap.parse_args()
     kw = {"epochs": args.epochs} if args.epochs else {}
     out: dict = {"cases": {}, "pooled": {}}
@@ -170,9 +210,14 @@ def main() -> None:
         for seed in args.seeds:
             a = {mode: arrays.setdefault((mode, seed), {}).setdefault(c, {})
                  for mode in args.modes}
-            for mode, m in measure(case, args.modes, arrays=a, seed=seed, **kw).items():
+            terms = {} if args.terms else None
+            for mode, m in measure(case, args.modes, arrays=a, terms=terms, seed=seed,
+                                   **kw).items():
                 out["cases"].setdefault(c, {}).setdefault(mode, {})[str(seed)] = m
                 print(c, mode, seed, json.dumps(m), flush=True)
+            if terms is not None:
+                out.setdefault("terms", {}).setdefault(c, {})[str(seed)] = terms
+                print(c, "terms", seed, json.dumps(terms), flush=True)
     print("\n| case | confidence | seed | points | Spearman rho | mean confidence | share within "
           "1 % | mean error, upper / lower half of confidence [% diag] |\n"
           "| --- | --- | --- | --- | --- | --- | --- | --- |")
@@ -205,6 +250,8 @@ def main() -> None:
             rho = float(spearmanr(*zip(*runs)).statistic)
             out.setdefault("across_clouds", {})[mode] = {"runs": len(runs), "rho": rho}
             print(f"{mode}: rho(mean confidence, mean error) over {len(runs)} runs = {rho:+.2f}")
+    if "terms" in out:
+        print_terms(out["terms"])
     if args.figure:
         figure(arrays[(args.modes[0], args.seeds[0])], args.figure)
         print(f"figure: {args.figure}")

@@ -155,7 +155,7 @@ def test_confidence_ranks_the_errors():
     from scipy.stats import spearmanr
 
     from o3d_cpun import ConfigError
-    from o3d_cpun.core.pipeline import recompute_confidence
+    from o3d_cpun.core.pipeline import error_terms, recompute_confidence
 
     p, _ = shapes.sample_shape("ellipsoid", 8000, 0)
     cut = shapes.cut_cap(p, [0.7, -0.5, 0.5], np.radians(40))
@@ -185,6 +185,14 @@ def test_confidence_ranks_the_errors():
         np.testing.assert_allclose(recompute_confidence(res, mode),
                                    other.confidence[other.completed_mask], rtol=0, atol=1e-9)
     np.testing.assert_allclose(recompute_confidence(res, "estimate"), conf, rtol=0, atol=1e-9)
+    # the estimate's four terms, relative to the diagonal, sum to what the confidence inverts
+    terms = error_terms(res)
+    assert set(terms) == {"disagreement", "spread", "local_residual", "arc"}
+    for t in terms.values():
+        assert t.shape == conf.shape and np.all(t >= 0)
+    assert np.all(terms["arc"] > 0) and np.any(terms["spread"] > 0)
+    np.testing.assert_allclose(np.exp(-sum(terms.values()) / CONF_ERROR), conf, rtol=0,
+                               atol=1e-9)
     with pytest.raises(ConfigError):
         recompute_confidence(res, "psychic")
 

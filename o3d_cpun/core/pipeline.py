@@ -27,7 +27,7 @@ from .star import non_star_share
 from .validate import check_points
 
 __all__ = ["CompletionResult", "complete_points", "NotStarShapedWarning", "confidence_of",
-           "recompute_confidence",
+           "recompute_confidence", "error_terms",
            "agreement_confidence", "estimate_confidence", "error_estimate", "local_residual",
            "rim_neighbours", "rim_correction",
            "frame_angles", "frame_points", "missing_share"]
@@ -219,6 +219,28 @@ def _completed_confidence(mode: str, model: RadialRegressor, sph, theta: np.ndar
     return agreement_confidence(r_fit, r_second, spread, e_local), None
 
 
+def _recovered(result: CompletionResult):
+    """What :func:`recompute_confidence` and :func:`error_terms` need, recovered from
+    ``result``: the observed points' spherical coordinates in the working frame, the
+    completed directions, the angle of each to the nearest observed direction, the model's
+    combined radius and restart spread there, and the frame's diagonal (None when nothing
+    was completed)."""
+    mask = result.completed_mask
+    if not mask.any() or result.model is None:
+        return None
+    q = frame_points(result, result.points[~mask])
+    sph = to_spherical(q, centre=np.zeros(3))
+    new = frame_angles(result, result.points[mask])
+    if len(new) != int(mask.sum()):
+        raise CompletionError("a completed point lies at the centre (its radius was clipped "
+                              "to 0), so its direction cannot be recovered from the result; "
+                              "complete again with the confidence wanted")
+    diagonal = float(np.linalg.norm(q.max(axis=0) - q.min(axis=0)))
+    nearest = nearest_angle(cKDTree(unit_directions(sph.theta, sph.phi)), new.theta, new.phi)
+    r_fit, spread = result.model.predict_with_spread(new.theta, new.phi)
+    return sph, new, nearest, r_fit, spread, diagonal
+
+
 def recompute_confidence(result: CompletionResult, mode: str) -> np.ndarray:
     """The completed points' confidence (m,) under another ``confidence`` mode, from
     ``result`` alone, without detecting or fitting again (the fitted ``result.model``, the
@@ -230,23 +252,37 @@ def recompute_confidence(result: CompletionResult, mode: str) -> np.ndarray:
     as good as float32's step at those coordinates). Raises ConfigError for an unknown
     mode, CompletionError where a completed point lies at the centre."""
     cfg = CompletionConfig(**result.report["config"]).replace(confidence=mode)
-    mask = result.completed_mask
-    if not mask.any() or result.model is None:
+    got = _recovered(result)
+    if got is None:
         return np.zeros(0)
-    model = result.model
-    q = frame_points(result, result.points[~mask])
-    sph = to_spherical(q, centre=np.zeros(3))
-    new = frame_angles(result, result.points[mask])
-    if len(new) != int(mask.sum()):
-        raise CompletionError("a completed point lies at the centre (its radius was clipped "
-                              "to 0), so its direction cannot be recovered from the result; "
-                              "complete again with the confidence wanted")
-    diagonal = float(np.linalg.norm(q.max(axis=0) - q.min(axis=0)))
-    nearest = nearest_angle(cKDTree(unit_directions(sph.theta, sph.phi)), new.theta, new.phi)
-    r_fit, spread = model.predict_with_spread(new.theta, new.phi)
-    conf, _ = _completed_confidence(mode, model, sph, new.theta, new.phi, nearest, r_fit,
-                                    spread, (None, None), diagonal, cfg)
+    sph, new, nearest, r_fit, spread, diagonal = got
+    conf, _ = _completed_confidence(mode, result.model, sph, new.theta, new.phi, nearest,
+                                    r_fit, spread, (None, None), diagonal, cfg)
     return conf
+
+
+def error_terms(result: CompletionResult) -> dict[str, np.ndarray]:
+    """The four terms of :func:`error_estimate` for the completed points of ``result``,
+    each (m,) and relative to the bounding-box diagonal of the observed points in the
+    working frame (the diagonal the confidence is scaled by):
+    ``"disagreement"`` (``|r - r_second|``), ``"spread"`` (of the restarts),
+    ``"local_residual"`` and ``"arc"`` (``CONF_SLOPE * r * angle``). Their sum is the
+    estimate behind ``confidence="estimate"`` (inf where a prediction was capped). For
+    studying which symptom ranks the error where (``benchmarks/confidence.py --terms``);
+    recovered from the result like :func:`recompute_confidence` (the second model is
+    refitted). Empty arrays when nothing was completed."""
+    got = _recovered(result)
+    names = ("disagreement", "spread", "local_residual", "arc")
+    if got is None:
+        return {k: np.zeros(0) for k in names}
+    sph, new, nearest, r_fit, spread, diagonal = got
+    cfg = CompletionConfig(**result.report["config"])
+    model = result.model
+    r_second = _second_opinion(model, sph, cfg).predict(new.theta, new.phi)
+    e_local = local_residual(model, sph, new.theta, new.phi)
+    d = max(diagonal, 1e-300)
+    return {"disagreement": np.abs(r_fit - r_second) / d, "spread": spread / d,
+            "local_residual": e_local / d, "arc": CONF_SLOPE * np.abs(r_fit) * nearest / d}
 
 
 def _second_opinion(model: RadialRegressor, sph, cfg: CompletionConfig) -> RadialRegressor:
