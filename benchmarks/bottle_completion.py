@@ -54,6 +54,7 @@ def run(box: int = 0, seed: int = 0, figure: str | None = None,
         err = np.abs(res.model.predict(s.theta, s.phi) - s.r) * res.report["scale"]
         out["observed_radial_error_rel"] = float(err.mean() / case["diag"])
         out["hole_radial_error"] = hole_radial_error(res, case["truth"], case["diag"])
+        out["uncovered"] = uncovered_truth(res, obs, case["truth"], case["diag"])
     if figure:
         o3d_cpun.save_preview(res, figure, title=f"bottle, box {box}: observed (blue), "
                               "completed (orange)", views=((15, -90), (15, 0)))
@@ -74,6 +75,46 @@ def hole_radial_error(res, truth: np.ndarray, diag: float) -> dict:
 
     return {"combined": stats(res.model.predict(s.theta, s.phi)),
             "restarts": [stats(r) for r in res.model.predict_restarts(s.theta, s.phi)]}
+
+
+#: Depth bins [degrees] of :func:`uncovered_truth`: the angle from a truth point's direction
+#: to the nearest observed direction.
+DEPTH_BINS = (0.0, 3.0, 6.0, 10.0, 180.0)
+
+
+def uncovered_truth(res, observed: np.ndarray, truth: np.ndarray, diag: float) -> dict:
+    """Where the coverage is lost: the removed truth split by depth into the hole (the angle
+    of each truth point's direction to the nearest observed direction, bins
+    :data:`DEPTH_BINS`), with the share of each bin that has no completed point within 2 %
+    of ``diag``; and the signed radial offset of the completed surface (the completed point
+    whose direction is nearest, minus the truth, relative to ``diag``; negative: inside)
+    at the 10th, 50th and 90th percentile, for the uncovered and the covered truth."""
+    from scipy.spatial import cKDTree
+
+    from o3d_cpun.core.spherical import unit_directions
+
+    new = res.completed_points
+    if new.shape[0] == 0:
+        return {}
+    uncovered = cKDTree(new).query(truth)[0] >= 0.02 * diag
+    st, so, sn = (frame_angles(res, x) for x in (truth, observed, new))
+    u_t = unit_directions(st.theta, st.phi)
+    chord = cKDTree(unit_directions(so.theta, so.phi)).query(u_t)[0]
+    depth = np.degrees(2.0 * np.arcsin(np.clip(chord / 2.0, 0.0, 1.0)))
+    j = cKDTree(unit_directions(sn.theta, sn.phi)).query(u_t)[1]
+    offset = (sn.r[j] - st.r) * res.report["scale"] / diag
+    bins = []
+    for lo, hi in zip(DEPTH_BINS[:-1], DEPTH_BINS[1:]):
+        m = (depth >= lo) & (depth < hi)
+        bins.append({"depth_deg": [lo, hi], "truth_points": int(m.sum()),
+                     "uncovered_share": float(uncovered[m].mean()) if m.any() else None})
+
+    def pct(x: np.ndarray) -> list | None:
+        return [float(v) for v in np.percentile(x, [10, 50, 90])] if x.size else None
+
+    return {"share": float(uncovered.mean()), "by_depth": bins,
+            "offset_rel_uncovered_p10_50_90": pct(offset[uncovered]),
+            "offset_rel_covered_p10_50_90": pct(offset[~uncovered])}
 
 
 def seeds(args, kw: dict) -> None:
