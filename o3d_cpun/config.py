@@ -77,6 +77,13 @@ class CompletionConfig:
     combine: str = _f("median", "how restarts predict: 'median' of those whose held-out loss is "
                       "within 10x the best (robust to one that extrapolates wildly) or 'best'",
                       choices=("median", "best"))
+    plausible_radius: float = _f(1.5, "how restarts predict: a restart's radius above this "
+                                 "multiple of the largest observed radius is left out of the "
+                                 "median where another restart stays below it, since two "
+                                 "restarts running away together carry a median of four with "
+                                 "them; the restart spread, and so the confidence, still counts "
+                                 "them (0 = off; benchmarks/stress_rim_sampling.py)",
+                                 lo=0.0, hi=100.0, kind="off_or_factor")
     input_scale: float = _f(1.0, "cpun, nn, nn-l see theta / pi and phi / pi times this (pi: "
                             "radians, which fits the observed points closer; measured, it "
                             "extrapolates better on Table 1's ellipsoid and cuboid, worse on "
@@ -250,6 +257,8 @@ def allowed(f: dataclasses.Field) -> str:
     if f.type in ("bool",) or isinstance(f.default, bool):
         return "True or False"
     lo, hi = m["lo"], m["hi"]
+    if m["kind"] == "off_or_factor":
+        return f"0 (off) or a number in [1, {hi}]"
     if lo is None and hi is None:
         return "any value"
     left = "(" if m["lo_open"] else "["
@@ -304,6 +313,8 @@ def _validate(f: dataclasses.Field, v: Any) -> None:
     if lo is not None and (x < lo or (m["lo_open"] and x == lo)):
         raise bad()
     if hi is not None and x > hi:
+        raise bad()
+    if m["kind"] == "off_or_factor" and 0.0 < x < 1.0:
         raise bad()
 
 

@@ -282,6 +282,13 @@ def test_rim_correction_closes_the_step_at_the_rim_and_keeps_the_rest():
     assert np.isfinite(on.points).all()
     rep = on.report["fit"]["rim_correction"]
     assert rep["mean_abs"] > 0 and "rim_correction" not in off.report["fit"]
+    # how many completed directions had a restart left out of the median (plausible_radius)
+    n_out = on.report["fit"]["implausible_predictions"]
+    assert isinstance(n_out, int) and 0 <= n_out <= on.n_completed
+    plain = complete_points(obs, cfg.replace(rim_correction=25.0, plausible_radius=0.0))
+    assert plain.report["fit"]["implausible_predictions"] == 0
+    if n_out == 0:      # nothing was left out: the same completion to the bit
+        np.testing.assert_array_equal(plain.points, on.points)
 
     def unit(x, res):
         d = x - res.report["centre"]

@@ -143,6 +143,37 @@ def test_restart_frames_are_fixed_rotations_and_predictions_do_not_depend_on_the
     assert np.allclose(chunked.predict_restarts(th, ph), whole, rtol=1e-6)
 
 
+def test_median_leaves_out_restarts_that_run_away_together_but_the_spread_keeps_them():
+    from o3d_cpun.core.regressor import R_CAP_FACTOR
+    th, ph, r = _data()
+    m = RadialRegressor(epochs=10, restarts=4).fit(th, ph, r)
+    m.restart_scores_ = np.ones(4)                          # all four selected
+    m.r_max_ = 2.0
+    hi = m.config.plausible_radius * m.r_max_
+    cols = np.array([[1.0, 1.1, hi + 5, hi + 7],            # two run away together
+                     [hi + 1, hi + 2, hi + 3, hi + 4],      # all of them: the plain median
+                     [1.0, 2.0, 1.5, 1.2],                  # none
+                     [1.0, np.nan, hi + 1, np.inf]]).T      # non-finite and wild
+    pred, spread = m._combine(cols)
+    assert pred[0] == pytest.approx(1.05)                   # not (1.1 + hi + 5) / 2
+    assert spread[0] == pytest.approx(np.std(cols[:, 0]))   # the disagreement is still seen
+    assert pred[1] == pytest.approx(min(hi + 2.5, R_CAP_FACTOR * m.r_max_))
+    assert pred[2] == pytest.approx(1.35) and spread[2] == pytest.approx(np.std(cols[:, 2]))
+    assert pred[3] == pytest.approx(1.0)
+    assert np.isfinite(pred).all()
+    assert m.n_implausible_ == 2                            # columns 0 and 3
+    # 0 turns it off: the plain median of the finite values
+    off = RadialRegressor(m.config.replace(plausible_radius=0.0))
+    off.__dict__.update({k: v for k, v in m.__dict__.items() if k != "config"})
+    pred_off, spread_off = off._combine(cols)
+    assert pred_off[0] == pytest.approx(np.median(cols[:, 0]))
+    np.testing.assert_array_equal(spread_off, spread)
+    assert off.n_implausible_ == 0
+    for bad in (0.5, -1.0, 101.0):
+        with pytest.raises(ConfigError, match="plausible_radius"):
+            CompletionConfig(plausible_radius=bad)
+
+
 def test_input_scale_multiplies_the_network_inputs_at_fit_and_predict():
     from o3d_cpun.core.regressor import frame_inputs, restart_frames, scale_inputs
     from o3d_cpun.core.train import forward_r

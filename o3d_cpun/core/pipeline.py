@@ -583,12 +583,12 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
         t = time.perf_counter()
         gen = generate_directions(model.predict, det, sph.theta, sph.phi, rng,
                                   density_scale=cfg.density_scale, max_points=cfg.max_new_points)
-        capped = 0
+        capped = implausible = 0
         rim_report: dict[str, Any] | None = None
         estimate_report: dict[str, Any] | None = None
         if gen.theta.size:
             r_new, spread = model.predict_with_spread(gen.theta, gen.phi)
-            capped = model.n_capped_
+            capped, implausible = model.n_capped_, model.n_implausible_
             _, _, new_n = surface_frame(model.predict, gen.theta, gen.phi)
             second_model = with_confidence and cfg.confidence in ("agreement", "estimate")
             nb_resid = nb_angle = None
@@ -627,7 +627,8 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
                                for v in model.restart_scores_],
             "best_restart": model.best_restart_, "retries": model.retries_,
             "validation": model.validation_kind_,
-            "capped_predictions": int(capped), "training_seconds": model.training_seconds_,
+            "capped_predictions": int(capped), "implausible_predictions": int(implausible),
+            "training_seconds": model.training_seconds_,
         }
         fit_report["network"] = model.config.network
         if model.config.network == "sh":

@@ -301,6 +301,7 @@ class RadialRegressor:
         self.training_seconds_ = res.seconds
         self.epochs_run_ = res.epochs_run
         self.n_capped_ = 0
+        self.n_implausible_ = 0
         pred = self.predict(th, ph)
         self.train_mse_ = float(np.mean((pred - rr) ** 2))
         return self
@@ -320,6 +321,7 @@ class RadialRegressor:
         self.val_curve_ = self.sh_.scores.copy()
         self.epochs_run_ = 0
         self.n_capped_ = 0
+        self.n_implausible_ = 0
         self.training_seconds_ = time.perf_counter() - t
         self.train_mse_ = float(np.mean((self.predict(th, ph) - rr) ** 2))
         return self
@@ -391,18 +393,27 @@ class RadialRegressor:
         """Prediction and spread (k,) from the restarts' radii (R, k).
 
         The prediction is the median over the selected restarts, skipping non-finite
-        values; where none is finite, the other restarts in order of their score are
-        tried; then it is clipped to [0, R_CAP_FACTOR * r_max]. The spread is the standard
-        deviation over the selected restarts (0 with one), inf where a value was capped
-        or non-finite.
+        values and, where at least one selected restart stays below it, values above
+        ``config.plausible_radius * r_max`` (two restarts running away together would
+        otherwise carry the median of four); where none is finite, the other restarts in order
+        of their score are tried; then it is clipped to [0, R_CAP_FACTOR * r_max]. The
+        spread is the standard deviation over the selected restarts' finite values (0
+        with one), the implausible ones included, inf where a value was capped or
+        non-finite.
         """
         sel = self.selected_restarts_()
         sub = all_r[sel]
         with np.errstate(invalid="ignore", over="ignore"), warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)      # all-NaN columns
             fin = np.where(np.isfinite(sub), sub, np.nan)
-            pred = np.nanmedian(fin, axis=0)
             spread = np.nanstd(fin, axis=0) if sel.size > 1 else np.zeros(all_r.shape[1])
+            keep, left_out = fin, np.zeros(all_r.shape[1], dtype=bool)
+            if self.config.plausible_radius > 0:
+                wild = fin > self.config.plausible_radius * self.r_max_
+                drop = wild & (~wild & np.isfinite(fin)).any(axis=0)
+                keep, left_out = np.where(drop, np.nan, fin), drop.any(axis=0)
+            self.n_implausible_ = int(left_out.sum())
+            pred = np.nanmedian(keep, axis=0)
         for j in np.argsort(self.restart_scores_):
             bad = ~np.isfinite(pred)
             if not bad.any():
