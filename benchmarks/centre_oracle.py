@@ -8,6 +8,8 @@ that centre (``pipeline._one_pass``, the step ``recenter_rounds`` repeats).
 
     python benchmarks/centre_oracle.py [--cases bottle:0 bottle:2] [--seeds 0 1 2]
         [--json out/centre_oracle.json]
+
+``--seeds`` are completion seeds; the cloud is always sampled with seed 0.
 """
 
 from __future__ import annotations

@@ -215,7 +215,7 @@ def main() -> None:
                                    **kw).items():
                 out["cases"].setdefault(c, {}).setdefault(mode, {})[str(seed)] = m
                 print(c, mode, seed, json.dumps(m), flush=True)
-            if terms is not None:
+            if terms:           # empty where fewer than 3 points were completed
                 out.setdefault("terms", {}).setdefault(c, {})[str(seed)] = terms
                 print(c, "terms", seed, json.dumps(terms), flush=True)
     print("\n| case | confidence | seed | points | Spearman rho | mean confidence | share within "

@@ -12,6 +12,8 @@ coverage are scored against the removed truth as in ``bottle_completion.py``.
 
     python benchmarks/pseudo_bias.py [--cases bottle:0 bottle:1] [--seeds 0 1 2]
         [--json out/pseudo_bias.json]
+
+``--seeds`` are completion seeds; the cloud is always sampled with seed 0.
 """
 
 from __future__ import annotations

@@ -7,7 +7,10 @@ values above ``plausible_radius`` times the largest fitted radius for that.
 ``--frac`` of the ``max_fit_points`` are drawn from the observed points within ``--band``
 degrees of a missing cell, the rest uniformly; everything else is the default completion.
 ``--plausible`` sets ``CompletionConfig.plausible_radius`` for each run (0: off, the plain
-median of four).
+median of four). The networks see only the subsample, so their largest fitted radius (the
+limit's base, and the 4x cap's) is the subsample's, not every observed point's as in a
+normal completion. ``--seeds`` are completion seeds (they also draw the subsample); the
+cloud is always sampled with seed 0.
 
     python benchmarks/stress_rim_sampling.py [--cases bottle:2] [--seeds 0] [--frac 0.5]
         [--band 15] [--plausible 1.5 0] [--json out/stress_rim_sampling.json]

@@ -62,7 +62,8 @@ class FilterParameter:
     name, type : str, the keyword and its Python type as written in the dataclass.
     default : the default value.
     description : str, one line: what it does and its allowed values.
-    kind : "percent", "color", "layers" or "" (from the field metadata).
+    kind : "percent", "color", "layers", "off_or_factor" (0 = off, else a factor >= 1) or
+        "" (from the field metadata).
     origin : "CompletionConfig" or "SurfaceOptions".
     """
 
@@ -101,7 +102,7 @@ def _base_type(f: dataclasses.Field) -> str:
 
 
 def _numeric(f: dataclasses.Field) -> bool:
-    return f.metadata["kind"] == "" and _base_type(f) in ("int", "float")
+    return f.metadata["kind"] in ("", "off_or_factor") and _base_type(f) in ("int", "float")
 
 
 def _coerce(f: dataclasses.Field, v: Any) -> Any:

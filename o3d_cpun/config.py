@@ -82,7 +82,10 @@ class CompletionConfig:
                                  "median where another restart stays below it, since two "
                                  "restarts running away together carry a median of four with "
                                  "them; the restart spread, and so the confidence, still counts "
-                                 "them (0 = off; benchmarks/stress_rim_sampling.py)",
+                                 "them. One restart below the limit is enough, so an object "
+                                 "whose missing part truly reaches beyond it (a removed tip) "
+                                 "wants a larger value or 0 (off; "
+                                 "benchmarks/stress_rim_sampling.py)",
                                  lo=0.0, hi=100.0, kind="off_or_factor")
     input_scale: float = _f(1.0, "cpun, nn, nn-l see theta / pi and phi / pi times this (pi: "
                             "radians, which fits the observed points closer; measured, it "
@@ -259,7 +262,7 @@ def allowed(f: dataclasses.Field) -> str:
         return "True or False"
     lo, hi = m["lo"], m["hi"]
     if m["kind"] == "off_or_factor":
-        return f"0 (off) or a number in [1, {hi}]"
+        return f"0 (off) or a number in [1, {hi:g}]"
     if lo is None and hi is None:
         return "any value"
     left = "(" if m["lo_open"] else "["

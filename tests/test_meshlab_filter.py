@@ -322,8 +322,10 @@ def test_pymeshlab_value_types():
     cfg, opts = mf.resolve_parameters({
         "density_threshold": ml.PercentageValue(50), "star_tolerance": 12.5,
         "density_scale": ml.PureValue(2.0), "epochs": ml.PureValue(100),
-        "completed_color": ml.Color(255, 0, 0), "poisson_depth": ml.PureValue(6)}, FILTER_NAME)
+        "completed_color": ml.Color(255, 0, 0), "poisson_depth": ml.PureValue(6),
+        "plausible_radius": ml.PureValue(2.0)}, FILTER_NAME)
     assert cfg.density_threshold == 50.0 and cfg.star_tolerance == 12.5
+    assert cfg.plausible_radius == 2.0
     assert cfg.density_scale == 2.0 and cfg.epochs == 100 and isinstance(cfg.epochs, int)
     assert cfg.completed_color == (1.0, 0.0, 0.0) and opts.poisson_depth == 6
     with pytest.raises(mf.FilterParameterError, match="epochs is not a percentage"):

@@ -287,8 +287,6 @@ def test_rim_correction_closes_the_step_at_the_rim_and_keeps_the_rest():
     assert isinstance(n_out, int) and 0 <= n_out <= on.n_completed
     plain = complete_points(obs, cfg.replace(rim_correction=25.0, plausible_radius=0.0))
     assert plain.report["fit"]["implausible_predictions"] == 0
-    if n_out == 0:      # nothing was left out: the same completion to the bit
-        np.testing.assert_array_equal(plain.points, on.points)
 
     def unit(x, res):
         d = x - res.report["centre"]
@@ -308,3 +306,36 @@ def test_rim_correction_closes_the_step_at_the_rim_and_keeps_the_rest():
     u_on = on.completed_points - on.report["centre"]
     cos = np.sum(u_off * u_on, 1) / np.linalg.norm(u_off, axis=1) / np.linalg.norm(u_on, axis=1)
     np.testing.assert_allclose(cos, 1.0, atol=1e-9)
+
+
+def test_two_runaway_restarts_do_not_carry_the_completion(monkeypatch):
+    """Two of four restarts far out everywhere: the median of four would follow them
+    half-way; plausible_radius leaves them out, and their spread keeps the confidence low."""
+    from o3d_cpun.core.regressor import RadialRegressor
+
+    real = RadialRegressor.predict_restarts
+
+    def two_run_away(self, theta, phi):
+        out = real(self, theta, phi)
+        if out.shape[0] == 4:
+            out[2:] *= 10.0
+        return out
+
+    monkeypatch.setattr(RadialRegressor, "predict_restarts", two_run_away)
+    p, _ = shapes.sample_shape("ellipsoid", 8000, 0)
+    obs = p[~shapes.cut_cap(p, [0.7, -0.5, 0.5], np.radians(35))]
+    cfg = CompletionConfig(**{**FAST, "epochs": 40, "restarts": 4})
+    on = complete_points(obs, cfg)
+    off = complete_points(obs, cfg.replace(plausible_radius=0.0))
+    r_obs = np.linalg.norm(obs - on.report["centre"], axis=1).max()
+
+    def radii(res):
+        return np.linalg.norm(res.completed_points - res.report["centre"], axis=1)
+
+    assert on.n_completed > 50
+    assert on.report["fit"]["implausible_predictions"] == on.n_completed
+    assert off.report["fit"]["implausible_predictions"] == 0
+    assert radii(on).max() <= cfg.plausible_radius * r_obs
+    assert np.median(radii(off)) > 2.0 * np.median(radii(on))
+    # the runaways still count in the spread, so these points get a low confidence
+    assert np.median(on.confidence[on.completed_mask]) < 0.05

@@ -398,8 +398,9 @@ class RadialRegressor:
         otherwise carry the median of four); where none is finite, the other restarts in order
         of their score are tried; then it is clipped to [0, R_CAP_FACTOR * r_max]. The
         spread is the standard deviation over the selected restarts' finite values (0
-        with one), the implausible ones included, inf where a value was capped or
-        non-finite.
+        with one), the implausible ones included, inf where the prediction was capped or
+        no selected restart was finite. Sets ``n_capped_`` and ``n_implausible_`` (the
+        points where a restart was left out) for this call only.
         """
         sel = self.selected_restarts_()
         sub = all_r[sel]
