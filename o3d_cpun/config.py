@@ -94,8 +94,9 @@ class CompletionConfig:
                             lo=0.0, hi=100.0, lo_open=True)
     exponent_l1: float = _f(0.0, "network='cpun' only (nn, nn-l and sh ignore it; 'auto' "
                             "applies it to its CPUN candidate): weight of an L1 penalty on "
-                            "the product units' exponents, sum(|Re W2| + |Im W2|), added to the loss (in "
-                            "the scaled units the network sees); it drives exponents to zero, "
+                            "the product units' exponents, sum(|Re W2| + |Im W2|), added to "
+                            "the loss (in the scaled units the network sees); it drives "
+                            "exponents to zero, "
                             "so each unit is a power law of few factors. 3e-4 with "
                             "input_scale=pi is the best Table-1 recipe measured; on the real "
                             "scans it completes no better: docs/BENCHMARKS.md",
