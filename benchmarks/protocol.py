@@ -44,18 +44,40 @@ def losses(model, train: dict, extrap: dict) -> dict:
 
 
 def parse_set(items: list[str]) -> dict:
-    """``--set FIELD=VALUE ...`` as CompletionConfig overrides: a value is a number where the
-    field's default is one (``input_scale=3.14159``), else the string (so on/off and tuple
-    fields cannot be set this way; the command line's own flags can)."""
-    numeric = {f.name for f in config_fields()
-               if isinstance(f.default, (int, float)) and not isinstance(f.default, bool)
-               or (f.default is None and "float" in str(f.type))}
+    """``--set FIELD=VALUE ...`` as CompletionConfig overrides, each value of its field's
+    type: a number where the field holds one (``input_scale=3.14159``), ``true``/``false``
+    (also ``1``/``0``, ``on``/``off``, ``yes``/``no``) for a switch (``strict=true``),
+    comma-separated numbers for a colour or the layers (``layers=20,240``), ``none`` for a
+    field whose default is None (``lr=none``), else the string. Raises ConfigError for a
+    malformed item; the values themselves are validated by CompletionConfig."""
+    fields = {f.name: f for f in config_fields()}
+    truth = {"true": True, "1": True, "on": True, "yes": True,
+             "false": False, "0": False, "off": False, "no": False}
     out = {}
     for item in items:
         if "=" not in item:
             raise ConfigError(f"--set wants FIELD=VALUE, got {item!r}")
         k, v = item.split("=", 1)
-        if k in numeric:
+        f = fields.get(k)
+        if f is None:
+            out[k] = v                  # CompletionConfig names the unknown field
+            continue
+        kind = f.metadata["kind"]
+        if f.default is None and v.lower() == "none":
+            out[k] = None
+        elif isinstance(f.default, bool):
+            if v.lower() not in truth:
+                raise ConfigError(f"--set {k} wants true or false, got {v!r}")
+            out[k] = truth[v.lower()]
+        elif kind in ("color", "layers"):
+            try:
+                nums = tuple((int if kind == "layers" else float)(x) for x in v.split(","))
+            except ValueError:
+                raise ConfigError(f"--set {k} wants comma-separated numbers, got {v!r}") \
+                    from None
+            out[k] = nums
+        elif (isinstance(f.default, (int, float)) or
+              (f.default is None and "float" in str(f.type))):
             try:
                 out[k] = int(v)
             except ValueError:

@@ -205,8 +205,19 @@ def test_benchmark_set_overrides_take_the_field_types():
     from benchmarks.protocol import parse_set
     assert parse_set(["input_scale=3.14159", "restarts=8", "combine=best", "lr=0.1"]) == {
         "input_scale": 3.14159, "restarts": 8, "combine": "best", "lr": 0.1}
+    got = parse_set(["strict=true", "layers=20,240", "completed_color=1,0.5,0", "lr=none",
+                     "strict=Off"])
+    assert got == {"strict": False, "layers": (20, 240), "completed_color": (1.0, 0.5, 0.0),
+                   "lr": None}
+    assert CompletionConfig(**got).layers == (20, 240)
     with pytest.raises(ConfigError, match="FIELD=VALUE"):
         parse_set(["restarts"])
+    with pytest.raises(ConfigError, match="true or false"):
+        parse_set(["strict=maybe"])
+    with pytest.raises(ConfigError, match="comma-separated"):
+        parse_set(["layers=20,x"])
+    with pytest.raises(ConfigError, match="a number"):
+        parse_set(["epochs=many"])
 
 
 def test_cpun_extrapolates_a_power_law_at_least_5_times_better_than_nn():
