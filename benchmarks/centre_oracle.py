@@ -4,7 +4,8 @@ true centroid and the complete cloud's bounding-box centre (both known only beca
 box was removed on purpose: oracles, not options).
 
 Everything else is the library's default pass (pose, detection, fit, rim correction) at
-that centre (``pipeline._one_pass``, the step ``recenter_rounds`` repeats).
+that centre (``pipeline._unit_frame``, ``_auto_pose`` and ``_one_pass``, the steps of
+``complete_points``; ``_one_pass`` is the one ``recenter_rounds`` repeats).
 
     python benchmarks/centre_oracle.py [--cases bottle:0 bottle:2] [--seeds 0 1 2]
         [--json out/centre_oracle.json]
@@ -21,7 +22,7 @@ import numpy as np
 
 from o3d_cpun.config import CompletionConfig
 from o3d_cpun.core.metrics import completion_metrics
-from o3d_cpun.core.pipeline import _auto_pose, _one_pass
+from o3d_cpun.core.pipeline import _auto_pose, _one_pass, _unit_frame
 
 try:
     from benchmarks.scans import incomplete_scan
@@ -37,10 +38,7 @@ def run(name: str, box: str, seed: int) -> dict[str, dict]:
     full = np.concatenate([obs, case["removed"]])
     cfg = CompletionConfig(seed=seed)
     # the pipeline's own frame: about the mean, unit scale, turned by the pose
-    p64 = np.ascontiguousarray(obs, dtype=np.float64)
-    centre = p64.mean(axis=0)
-    scale = float(np.sqrt(np.mean(np.sum((p64 - centre) ** 2, axis=1))))
-    q = (p64 - centre) / scale
+    centre, scale, q = _unit_frame(obs)
     rot, _ = _auto_pose(q, cfg)
     q_f = q @ rot.T
     centres = {"mean": np.zeros(3),

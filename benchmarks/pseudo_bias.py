@@ -26,6 +26,7 @@ from scipy.spatial import cKDTree
 
 import o3d_cpun
 from o3d_cpun.config import CompletionConfig
+from o3d_cpun.core.generate import nearest_angle
 from o3d_cpun.core.metrics import completion_metrics
 from o3d_cpun.core.pipeline import frame_angles
 from o3d_cpun.core.regressor import RadialRegressor
@@ -40,8 +41,7 @@ except ImportError:  # run as a script from benchmarks/
 
 def _depth(ref, theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
     """Angle (radians) from each direction to the nearest direction of ``ref``."""
-    chord = cKDTree(unit_directions(ref.theta, ref.phi)).query(unit_directions(theta, phi))[0]
-    return 2.0 * np.arcsin(np.clip(chord / 2.0, 0.0, 1.0))
+    return nearest_angle(cKDTree(unit_directions(ref.theta, ref.phi)), theta, phi)
 
 
 def run(name: str, box: str, seed: int) -> dict:

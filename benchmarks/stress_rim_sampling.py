@@ -27,8 +27,8 @@ from scipy.spatial import cKDTree
 
 import o3d_cpun
 from o3d_cpun.core import pipeline, pose
+from o3d_cpun.core.generate import nearest_angle
 from o3d_cpun.core.metrics import completion_metrics
-from o3d_cpun.core.spherical import unit_directions
 
 try:
     from benchmarks.scans import incomplete_scan
@@ -52,10 +52,8 @@ def rim_sampling(frac: float, band_deg: float):
             cap = self.config.max_fit_points
             if self.config.network == "sh" or len(r) <= cap or "det" not in state:
                 return super().fit(theta, phi, r, progress=progress, frames=frames)
-            chord = cKDTree(pose.missing_directions(state["det"])).query(
-                unit_directions(theta, phi))[0]
-            near = np.flatnonzero(np.degrees(2 * np.arcsin(np.clip(chord / 2, 0, 1)))
-                                  < band_deg)
+            angle = nearest_angle(cKDTree(pose.missing_directions(state["det"])), theta, phi)
+            near = np.flatnonzero(np.degrees(angle) < band_deg)
             rng = np.random.default_rng(self.config.seed + 12345)
             a = rng.choice(near, size=min(int(frac * cap), near.size), replace=False)
             b = rng.choice(np.setdiff1d(np.arange(len(r)), a), size=cap - a.size,

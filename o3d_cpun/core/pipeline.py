@@ -143,6 +143,17 @@ def agreement_confidence(r: np.ndarray, r_second: np.ndarray, spread: np.ndarray
     return np.clip(np.nan_to_num(c, nan=0.0, posinf=0.0, neginf=0.0), 0.0, 1.0)
 
 
+def _estimate_terms(r: np.ndarray, r_second: np.ndarray, spread: np.ndarray,
+                    nearest_angle: np.ndarray,
+                    local_residual: np.ndarray | None) -> dict[str, np.ndarray]:
+    """The terms :func:`error_estimate` adds, each a length in the units of ``r``
+    (``"local_residual"`` zero when not given)."""
+    return {"disagreement": np.abs(r - r_second), "spread": spread,
+            "local_residual": (np.zeros_like(r) if local_residual is None
+                               else local_residual),
+            "arc": CONF_SLOPE * np.abs(r) * nearest_angle}
+
+
 def error_estimate(r: np.ndarray, r_second: np.ndarray, spread: np.ndarray,
                    nearest_angle: np.ndarray,
                    local_residual: np.ndarray | None = None) -> np.ndarray:
@@ -159,8 +170,9 @@ def error_estimate(r: np.ndarray, r_second: np.ndarray, spread: np.ndarray,
     a fixed prior, not fitted per cloud. Non-finite where a prediction was capped (spread
     inf).
     """
-    e = np.abs(r - r_second) + spread + CONF_SLOPE * np.abs(r) * nearest_angle
-    return e if local_residual is None else e + local_residual
+    t = _estimate_terms(r, r_second, spread, nearest_angle, local_residual)
+    e = t["disagreement"] + t["spread"] + t["arc"]
+    return e if local_residual is None else e + t["local_residual"]
 
 
 def estimate_confidence(error: np.ndarray, diagonal: float) -> np.ndarray:
@@ -272,17 +284,16 @@ def error_terms(result: CompletionResult) -> dict[str, np.ndarray]:
     recovered from the result like :func:`recompute_confidence` (the second model is
     refitted). Empty arrays when nothing was completed."""
     got = _recovered(result)
-    names = ("disagreement", "spread", "local_residual", "arc")
     if got is None:
-        return {k: np.zeros(0) for k in names}
+        return {k: np.zeros(0) for k in ("disagreement", "spread", "local_residual", "arc")}
     sph, new, nearest, r_fit, spread, diagonal = got
     cfg = CompletionConfig(**result.report["config"])
     model = result.model
     r_second = _second_opinion(model, sph, cfg).predict(new.theta, new.phi)
     e_local = local_residual(model, sph, new.theta, new.phi)
     d = max(diagonal, 1e-300)
-    return {"disagreement": np.abs(r_fit - r_second) / d, "spread": spread / d,
-            "local_residual": e_local / d, "arc": CONF_SLOPE * np.abs(r_fit) * nearest / d}
+    terms = _estimate_terms(r_fit, r_second, spread, nearest, e_local)
+    return {k: t / d for k, t in terms.items()}
 
 
 def _second_opinion(model: RadialRegressor, sph, cfg: CompletionConfig) -> RadialRegressor:
@@ -313,6 +324,16 @@ def frame_points(result: CompletionResult, points: np.ndarray) -> np.ndarray:
     q = (np.asarray(points, dtype=np.float64) - np.asarray(result.report["centre"])) \
         / result.report["scale"]
     return q @ result.rotation.T
+
+
+def _unit_frame(points: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
+    """The working frame before the pose: the mean ``centre`` (3,), the RMS radius
+    ``scale`` about it and the points ``q`` (n, 3) centred and divided by it, in float64
+    (C order, so that the mean's rounding does not depend on the caller's layout)."""
+    p64 = np.ascontiguousarray(points, dtype=np.float64)
+    centre = p64.mean(axis=0)
+    scale = float(np.sqrt(np.mean(np.sum((p64 - centre) ** 2, axis=1))))
+    return centre, scale, (p64 - centre) / scale
 
 
 def _auto_pose(q: np.ndarray, cfg: CompletionConfig) -> tuple[np.ndarray, dict]:
@@ -391,11 +412,7 @@ def complete_points(points: Any, config: CompletionConfig | None = None,
     n = pts_in.shape[0]
 
     # work in a centred, unit-scale frame so offsets of 1e6 or scales of 1e-6 do not matter
-    # C order: the mean's rounding must not depend on the caller's memory layout
-    p64 = np.ascontiguousarray(pts_in, dtype=np.float64)
-    centre = p64.mean(axis=0)
-    scale = float(np.sqrt(np.mean(np.sum((p64 - centre) ** 2, axis=1))))
-    q = (p64 - centre) / scale
+    centre, scale, q = _unit_frame(pts_in)
     seconds["prepare"] = time.perf_counter() - t_start
 
     # with pose="auto", detect and fit in a canonical frame: q_f = q @ rot.T
