@@ -2,8 +2,10 @@
 removed truth of each real-scan box: the mean absolute radial error, in % of the
 bounding-box diagonal, of the median of the restarts (``combine="median"``, the default),
 of their mean, of the restart with the best held-out score (``combine="best"``), and of a
-single restart on average (and each restart's own, restart 0 in the pose frame). One
-completion per case at default settings (plus ``--set``).
+single restart on average (and each restart's own, restart 0 in the pose frame, with how
+far the removed truth's directions lie from that restart's poles and phi = +-pi seam in
+its own frame: the mean angle, capped as ``pose="auto"`` caps it, and the share within
+10 degrees). One completion per case at default settings (plus ``--set``).
 
     python benchmarks/restart_combine.py [--objects bottle bunny] [--seed 0]
         [--set restarts=8] [--json out/restart_combine.json]
@@ -18,7 +20,9 @@ import platform
 import numpy as np
 
 import o3d_cpun
-from o3d_cpun.core.pipeline import frame_angles
+from o3d_cpun.core.pipeline import frame_points
+from o3d_cpun.core.pose import SAFE_DEG, seam_clearance
+from o3d_cpun.core.spherical import to_spherical
 
 try:
     from benchmarks.protocol import parse_set
@@ -36,7 +40,8 @@ def combinations(res, truth: np.ndarray, diag: float) -> dict[str, float]:
     averaged over the restarts. All four over the restarts ``combine="median"`` uses (those
     within ``COMBINE_FACTOR`` of the best held-out score; "selected" of "restarts"); a
     non-finite prediction makes the error non-finite, shown as it is."""
-    s = frame_angles(res, truth)
+    q = frame_points(res, truth)
+    s = to_spherical(q, centre=np.zeros(3))
     sel = res.model.selected_restarts_()      # what combine="median" takes the median of
     all_r = res.model.predict_restarts(s.theta, s.phi)[sel]
     scale = res.report["scale"] / diag
@@ -45,9 +50,16 @@ def combinations(res, truth: np.ndarray, diag: float) -> dict[str, float]:
         return float(np.abs(r_pred - s.r).mean() * scale)
 
     best = int(np.flatnonzero(sel == res.model.best_restart_)[0])
+    frames = res.model.frames_
+    u = q / np.linalg.norm(q, axis=1, keepdims=True)
+    clear = [np.degrees(seam_clearance(u if frames is None else u @ frames[k].T))
+             for k in sel]
     return {"median": err(np.median(all_r, axis=0)), "mean": err(all_r.mean(axis=0)),
             "best": err(all_r[best]), "single": float(np.mean([err(r) for r in all_r])),
             "per_restart": [err(r) for r in all_r],         # the selected ones, in order
+            # the truth's clearance from each selected restart's poles and seam [deg]
+            "clearance": [float(np.minimum(c, SAFE_DEG).mean()) for c in clear],
+            "near_seam": [float((c < 10.0).mean()) for c in clear],
             "selected": int(sel.size), "restarts": int(res.model.restart_scores_.size)}
 
 
@@ -75,8 +87,9 @@ def main() -> None:
             rows.append(row)
             print(f"{obj} box {box} ({row['selected']} of {row['restarts']} restarts "
                   "selected): " + ", ".join(f"{k} {100 * row[k]:.2f}" for k in COMBINATIONS)
-                  + "; per selected restart " + " ".join(f"{100 * e:.2f}"
-                                                         for e in row["per_restart"]),
+                  + "; per selected restart (error, clearance deg, share within 10 deg) "
+                  + "  ".join(f"{100 * e:.2f} {c:.0f} {100 * n:.0f}%" for e, c, n in
+                              zip(row["per_restart"], row["clearance"], row["near_seam"])),
                   flush=True)
     if not rows:
         return

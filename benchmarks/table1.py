@@ -12,6 +12,7 @@ and writes JSON {"results": {shape: {network: {"interp", "extrap", "total", "sec
     python benchmarks/table1.py --set input_scale=3.14159   # inputs in radians
     python benchmarks/table1.py --frames rotated   # each restart in its own frame (not the
                                                    # protocol; every network alike)
+    python benchmarks/table1.py --paper-training   # section 2.4's training, see PAPER_TRAINING
 """
 
 from __future__ import annotations
@@ -32,6 +33,14 @@ except ImportError:
     from protocol import NN_LR, PAPER, losses, parse_set, split_case
 
 NETWORKS = ("cpun", "nn", "nn-l")
+
+#: ``--paper-training``: train as the paper's section 2.4 describes it, on the fast engine:
+#: one run per seed, full batch on every training point, no hold-out (so no early stopping;
+#: the checkpoint is the lowest training loss, checked every 10 epochs), angles in radians.
+#: In float64 this is the reference engine's run to the digit (cylinder, seed 0: interp
+#: 0.168, extrap 44.279 [1e-4] both ways); in float32, the engine's default, 5 times faster.
+PAPER_TRAINING = {"input_scale": float(np.pi), "restarts": 1, "max_fit_points": 100_000_000,
+                  "validation_fraction": 0.0}
 
 
 def run_one(shape: str, network: str, seed: int, split: str, epochs: int, engine: str,
@@ -83,9 +92,21 @@ def main() -> None:
                     help="a diagnostic outside the protocol: every network sees phi turned by "
                     "DEG degrees about z (the split is unchanged); 180 moves the held-out "
                     "azimuth wedge away from the phi = +-pi seam")
+    ap.add_argument("--paper-training", action="store_true",
+                    help="train as section 2.4 does: one run, full batch on all training "
+                    "points, no hold-out or early stopping, angles in radians "
+                    "(PAPER_TRAINING; every network alike)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     overrides = parse_set(args.set)
+    if args.paper_training:
+        clash = sorted(set(overrides) & set(PAPER_TRAINING))
+        if clash or args.validation or args.frames != "same":
+            ap.error(f"--paper-training fixes {sorted(PAPER_TRAINING)} and leaves no "
+                     f"hold-out or frames to choose; got --set {clash}" if clash else
+                     "--paper-training leaves no hold-out (--validation) or restart frames "
+                     "(--frames) to choose")
+        overrides.update(PAPER_TRAINING)
     fixed = sorted(set(overrides) & {"network", "lr", "epochs", "seed", "engine",
                                      "restart_frames", "validation"})
     if fixed:
@@ -113,7 +134,8 @@ def main() -> None:
             results.setdefault(shape, {})[net] = agg
     meta = {"split": args.split, "epochs": args.epochs, "runs": args.runs,
             "engine": args.engine, "validation": args.validation or "auto (library default)",
-            "overrides": overrides, "restart_frames": args.frames,
+            "overrides": overrides, "paper_training": args.paper_training,
+            "restart_frames": args.frames,
             "phi_offset_deg": args.phi_offset,
             "torch_threads": torch.get_num_threads(),
             "machine": f"{platform.machine()} {platform.processor()}".strip()}

@@ -156,10 +156,14 @@ def test_median_leaves_out_restarts_that_run_away_together_but_the_spread_keeps_
                      [1.0, np.nan, hi + 1, np.inf]]).T      # non-finite and wild
     pred, spread = m._combine(cols)
     assert pred[0] == pytest.approx(1.05)                   # not (1.1 + hi + 5) / 2
-    assert spread[0] == pytest.approx(np.std(cols[:, 0]))   # the disagreement is still seen
+    cap = R_CAP_FACTOR * m.r_max_                           # 8: hi + 7 counts as 8
+    assert spread[0] == pytest.approx(np.std(np.minimum(cols[:, 0], cap)))  # still seen
     assert pred[1] == pytest.approx(min(hi + 2.5, R_CAP_FACTOR * m.r_max_))
     assert pred[2] == pytest.approx(1.35) and spread[2] == pytest.approx(np.std(cols[:, 2]))
     assert pred[3] == pytest.approx(1.0)
+    # the spread counts the overflowing restarts at the cap: NaN and inf disagree most
+    assert spread[3] == pytest.approx(np.std([1.0, cap, hi + 1, cap]))
+    assert spread[1] == pytest.approx(np.std(np.minimum(cols[:, 1], cap)))
     assert np.isfinite(pred).all()
     assert m.n_implausible_ == 2                            # columns 0 and 3
     # 0 turns it off: the plain median of the finite values
@@ -346,3 +350,33 @@ def test_table1_fits_take_overrides_and_its_command_line_refuses_protocol_fields
     with pytest.raises(SystemExit) as e:
         table1.main()
     assert e.value.code == 2
+
+
+def test_table1_paper_training_is_the_reference_engine_on_the_fast_one(monkeypatch):
+    """--paper-training's settings make the fast engine train as the reference engine does
+    (full batch, one run, no hold-out): in float64 the same predictions; and the flag
+    refuses a --set of the fields it fixes."""
+    import sys
+    from benchmarks import table1
+    train, _ = table1.split_case("cone", 0, "azimuth", n=400)
+    kw = dict(network="cpun", epochs=30, seed=3, lr=0.01, input_scale=np.pi)
+    fast = RadialRegressor(engine="fast", precision="float64",
+                           **{**table1.PAPER_TRAINING, **kw}).fit(
+        train["theta"], train["phi"], train["r"])
+    ref = RadialRegressor(engine="reference", **kw).fit(train["theta"], train["phi"],
+                                                        train["r"])
+    assert fast.n_fit_ == ref.n_fit_ == train["r"].size and fast.validation_kind_ == "none"
+    np.testing.assert_allclose(fast.predict(train["theta"], train["phi"]),
+                               ref.predict(train["theta"], train["phi"]), rtol=1e-7)
+    calls = []
+    monkeypatch.setattr(table1, "run_one", lambda *a, **k: calls.append((a, k)) or
+                        {"interp": 1.0, "extrap": 1.0, "total": 1.0, "seconds": 0.0})
+    monkeypatch.setattr(sys, "argv", ["table1.py", "--paper-training", "--shapes", "cone",
+                                      "--networks", "nn", "--runs", "1"])
+    table1.main()
+    assert calls[0][0][7] == table1.PAPER_TRAINING
+    for extra in (["--set", "restarts=4"], ["--validation", "rim"], ["--frames", "rotated"]):
+        monkeypatch.setattr(sys, "argv", ["table1.py", "--paper-training", *extra])
+        with pytest.raises(SystemExit) as e:
+            table1.main()
+        assert e.value.code == 2

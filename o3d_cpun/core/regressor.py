@@ -397,17 +397,22 @@ class RadialRegressor:
         ``config.plausible_radius * r_max`` (two restarts running away together would
         otherwise carry the median of four); where none is finite, the other restarts in order
         of their score are tried; then it is clipped to [0, R_CAP_FACTOR * r_max]. The
-        spread is the standard deviation over the selected restarts' finite values (0
-        with one), the implausible ones included, inf where the prediction was capped or
-        no selected restart was finite. Sets ``n_capped_`` and ``n_implausible_`` (the
-        points where a restart was left out) for this call only.
+        spread is the standard deviation over the selected restarts (0 with one), the
+        implausible ones included, each radius clipped to that same range and a restart
+        that overflowed (inf or NaN) counted at its top, so a restart that ran away
+        beyond float range disagrees at least as much as one that stopped at the cap;
+        inf where the prediction was capped or no selected restart was finite. Sets
+        ``n_capped_`` and ``n_implausible_`` (the points where a restart was left out)
+        for this call only.
         """
         sel = self.selected_restarts_()
         sub = all_r[sel]
+        cap = R_CAP_FACTOR * self.r_max_
         with np.errstate(invalid="ignore", over="ignore"), warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)      # all-NaN columns
             fin = np.where(np.isfinite(sub), sub, np.nan)
-            spread = np.nanstd(fin, axis=0) if sel.size > 1 else np.zeros(all_r.shape[1])
+            spread = (np.std(np.clip(np.where(np.isnan(sub), cap, sub), 0.0, cap), axis=0)
+                      if sel.size > 1 else np.zeros(all_r.shape[1]))
             keep, left_out = fin, np.zeros(all_r.shape[1], dtype=bool)
             if self.config.plausible_radius > 0:
                 wild = fin > self.config.plausible_radius * self.r_max_
@@ -421,7 +426,6 @@ class RadialRegressor:
                 break
             if np.isfinite(self.restart_scores_[j]):
                 pred[bad] = all_r[j][bad]
-        cap = R_CAP_FACTOR * self.r_max_
         capped = ~np.isfinite(pred) | (pred > cap)
         self.n_capped_ = int(capped.sum())
         pred = np.clip(np.where(np.isnan(pred), cap, pred), 0.0, cap)
