@@ -37,8 +37,9 @@ NETWORKS = ("cpun", "nn", "nn-l")
 #: ``--paper-training``: train as the paper's section 2.4 describes it, on the fast engine:
 #: one run per seed, full batch on every training point, no hold-out (so no early stopping;
 #: the checkpoint is the lowest training loss, checked every 10 epochs), angles in radians.
-#: In float64 this is the reference engine's run to the digit (cylinder, seed 0: interp
-#: 0.168, extrap 44.279 [1e-4] both ways); in float32, the engine's default, 5 times faster.
+#: In float64 this is the reference engine's run at the same input scale, to the digit
+#: (cylinder, seed 0: interp 0.168, extrap 44.279 [1e-4] both ways, 193 s); in float32,
+#: the engine's default, 34 s.
 PAPER_TRAINING = {"input_scale": float(np.pi), "restarts": 1, "max_fit_points": 100_000_000,
                   "validation_fraction": 0.0}
 

@@ -52,8 +52,10 @@ def clear_frames(restarts: int, missing_dirs: np.ndarray) -> np.ndarray:
     then, of the first ``CLEAR_POOL`` fixed rotations of :func:`restart_frames`, the
     R - 1 that keep the missing directions ``missing_dirs`` (k, 3; unit vectors in the
     fitting frame) farthest from their poles and phi = +-pi seam (mean clearance, capped
-    as ``pose="auto"`` caps it; ties to the earlier rotation). A hole near a frame's pole
-    or seam is where a restart's extrapolation runs away. Without missing directions the
+    as ``pose="auto"`` caps it; ties to the earlier rotation). The idea: a hole near a
+    frame's pole or seam is where a restart's extrapolation runs away; measured on the
+    real-scan boxes, a restart's clearance did not predict its error
+    (benchmarks/restart_combine.py, docs/BENCHMARKS.md). Without missing directions the
     frames of ``"rotated"``."""
     from .pose import SAFE_DEG, seam_clearance
     dirs = np.asarray(missing_dirs, dtype=np.float64).reshape(-1, 3)
