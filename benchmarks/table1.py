@@ -36,11 +36,12 @@ NETWORKS = ("cpun", "nn", "nn-l")
 
 #: ``--paper-training``: train as the paper's section 2.4 describes it, on the fast engine:
 #: one run per seed, full batch on every training point, no hold-out (so no early stopping;
-#: the checkpoint is the lowest training loss, checked every 10 epochs), angles in radians.
+#: the checkpoint is the lowest training loss, checked every 10 epochs), angles in radians
+#: (3.14159, as the other tables' commands write pi).
 #: In float64 this is the reference engine's run at the same input scale, to the digit
 #: (cylinder, seed 0: interp 0.168, extrap 44.279 [1e-4] both ways, 193 s); in float32,
 #: the engine's default, 34 s.
-PAPER_TRAINING = {"input_scale": float(np.pi), "restarts": 1, "max_fit_points": 100_000_000,
+PAPER_TRAINING = {"input_scale": 3.14159, "restarts": 1, "max_fit_points": 100_000_000,
                   "validation_fraction": 0.0}
 
 
@@ -134,7 +135,9 @@ def main() -> None:
             agg["runs"] = runs
             results.setdefault(shape, {})[net] = agg
     meta = {"split": args.split, "epochs": args.epochs, "runs": args.runs,
-            "engine": args.engine, "validation": args.validation or "auto (library default)",
+            "engine": args.engine,
+            "validation": ("none (--paper-training)" if args.paper_training
+                           else args.validation or "auto (library default)"),
             "overrides": overrides, "paper_training": args.paper_training,
             "restart_frames": args.frames,
             "phi_offset_deg": args.phi_offset,

@@ -163,9 +163,17 @@ def test_median_leaves_out_restarts_that_run_away_together_but_the_spread_keeps_
     assert pred[3] == pytest.approx(1.0)
     # the spread counts the overflowing restarts at the cap: NaN and inf disagree most
     assert spread[3] == pytest.approx(np.std([1.0, cap, hi + 1, cap]))
-    assert spread[1] == pytest.approx(np.std(np.minimum(cols[:, 1], cap)))
     assert np.isfinite(pred).all()
     assert m.n_implausible_ == 2                            # columns 0 and 3
+    over = np.array([[1.0], [1.2], [20.0], [-np.inf]])      # above the cap; -inf overflowed
+    assert m._combine(over)[1][0] == pytest.approx(np.std([1.0, 1.2, cap, cap]))
+    # no selected restart finite: the prediction comes from an unselected one, and the
+    # spread is inf (nothing agrees), not the 0 of four values all counted at the cap
+    m.restart_scores_ = np.array([1.0, 1.0, 1.0, 1e3])      # restart 3 not selected
+    assert m.selected_restarts_().tolist() == [0, 1, 2]
+    pred_u, spread_u = m._combine(np.array([[np.nan], [np.inf], [np.nan], [1.3]]))
+    assert pred_u[0] == pytest.approx(1.3) and spread_u[0] == np.inf
+    m.restart_scores_ = np.ones(4)
     # 0 turns it off: the plain median of the finite values
     off = RadialRegressor(m.config.replace(plausible_radius=0.0))
     off.__dict__.update({k: v for k, v in m.__dict__.items() if k != "config"})
@@ -352,14 +360,15 @@ def test_table1_fits_take_overrides_and_its_command_line_refuses_protocol_fields
     assert e.value.code == 2
 
 
-def test_table1_paper_training_is_the_reference_engine_on_the_fast_one(monkeypatch):
+def test_table1_paper_training_is_the_reference_engine_on_the_fast_one(monkeypatch, capsys):
     """--paper-training's settings make the fast engine train as the reference engine does
     (full batch, one run, no hold-out): in float64 the same predictions; and the flag
     refuses a --set of the fields it fixes."""
     import sys
     from benchmarks import table1
     train, _ = table1.split_case("cone", 0, "azimuth", n=400)
-    kw = dict(network="cpun", epochs=30, seed=3, lr=0.01, input_scale=np.pi)
+    kw = dict(network="cpun", epochs=30, seed=3, lr=0.01,
+              input_scale=table1.PAPER_TRAINING["input_scale"])
     fast = RadialRegressor(engine="fast", precision="float64",
                            **{**table1.PAPER_TRAINING, **kw}).fit(
         train["theta"], train["phi"], train["r"])
@@ -375,8 +384,11 @@ def test_table1_paper_training_is_the_reference_engine_on_the_fast_one(monkeypat
                                       "--networks", "nn", "--runs", "1"])
     table1.main()
     assert calls[0][0][7] == table1.PAPER_TRAINING
-    for extra in (["--set", "restarts=4"], ["--validation", "rim"], ["--frames", "rotated"]):
+    for extra, said in ((["--set", "restarts=4"], "fixes"),
+                        (["--validation", "rim"], "leaves no hold-out"),
+                        (["--frames", "rotated"], "leaves no hold-out")):
         monkeypatch.setattr(sys, "argv", ["table1.py", "--paper-training", *extra])
         with pytest.raises(SystemExit) as e:
             table1.main()
-        assert e.value.code == 2
+        err = capsys.readouterr().err
+        assert e.value.code == 2 and "--paper-training" in err and said in err

@@ -401,7 +401,7 @@ class RadialRegressor:
         of their score are tried; then it is clipped to [0, R_CAP_FACTOR * r_max]. The
         spread is the standard deviation over the selected restarts (0 with one), the
         implausible ones included, each radius clipped to that same range and a restart
-        that overflowed (inf or NaN) counted at its top, so a restart that ran away
+        that overflowed (+-inf or NaN) counted at its top, so a restart that ran away
         beyond float range disagrees at least as much as one that stopped at the cap;
         inf where the prediction was capped or no selected restart was finite. Sets
         ``n_capped_`` and ``n_implausible_`` (the points where a restart was left out)
@@ -413,8 +413,9 @@ class RadialRegressor:
         with np.errstate(invalid="ignore", over="ignore"), warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)      # all-NaN columns
             fin = np.where(np.isfinite(sub), sub, np.nan)
-            spread = (np.std(np.clip(np.where(np.isnan(sub), cap, sub), 0.0, cap), axis=0)
+            spread = (np.std(np.clip(np.where(np.isfinite(sub), sub, cap), 0.0, cap), axis=0)
                       if sel.size > 1 else np.zeros(all_r.shape[1]))
+            none_finite = ~np.isfinite(sub).any(axis=0)
             keep, left_out = fin, np.zeros(all_r.shape[1], dtype=bool)
             if self.config.plausible_radius > 0:
                 wild = fin > self.config.plausible_radius * self.r_max_
@@ -431,7 +432,7 @@ class RadialRegressor:
         capped = ~np.isfinite(pred) | (pred > cap)
         self.n_capped_ = int(capped.sum())
         pred = np.clip(np.where(np.isnan(pred), cap, pred), 0.0, cap)
-        spread = np.where(np.isfinite(spread) & ~capped, spread, np.inf)
+        spread = np.where(np.isfinite(spread) & ~capped & ~none_finite, spread, np.inf)
         return pred, spread
 
     def predict(self, theta: Any, phi: Any) -> np.ndarray:
