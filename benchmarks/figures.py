@@ -5,6 +5,8 @@ line in black. Protocol as benchmarks/table1.py (one seed).
     python benchmarks/figures.py [--seed 0] [--split azimuth] [--out docs/fig4_azimuth.png]
         [--validation rim]     # docs/fig4_azimuth.png was drawn with the rim hold-out
         [--cpun-set input_scale=3.14159 exponent_l1=0.0003]   # the CPUN's recipe only
+        [--paper-training]     # every network as section 2.4 trains it (table1.py's
+                               # PAPER_TRAINING): docs/fig4_paper_training.png
 """
 
 from __future__ import annotations
@@ -19,8 +21,10 @@ from o3d_cpun.optional import require
 
 try:
     from benchmarks.protocol import NN_LR, PAPER, parse_set, split_case
+    from benchmarks.table1 import PAPER_TRAINING
 except ImportError:
     from protocol import NN_LR, PAPER, parse_set, split_case
+    from table1 import PAPER_TRAINING
 
 NETWORKS = ("cpun", "nn", "nn-l")
 
@@ -36,8 +40,15 @@ def main() -> None:
     ap.add_argument("--cpun-set", nargs="*", default=[], metavar="FIELD=VALUE",
                     help="CompletionConfig overrides for the CPUN only (the ReLU networks "
                     "stay as the paper trains them)")
+    ap.add_argument("--paper-training", action="store_true",
+                    help="every network trained as section 2.4 does (one run, full batch on "
+                    "all training points, no hold-out, radians; table1.py --paper-training)")
     args = ap.parse_args()
     cpun_overrides = parse_set(args.cpun_set)
+    if args.paper_training and (args.cpun_set or args.validation != "auto"):
+        ap.error("--paper-training fixes the training of every network; it takes no "
+                 "--cpun-set and no --validation")
+    every = PAPER_TRAINING if args.paper_training else {}
     mpl = require("matplotlib", "viz", "matplotlib")
     mpl.use("Agg")
     plt = require("matplotlib.pyplot", "viz", "matplotlib")
@@ -53,7 +64,7 @@ def main() -> None:
             base = {"network": net, "lr": lr, "epochs": args.epochs, "seed": args.seed,
                     "validation": args.validation, "restart_frames": "same"}  # as table1.py
             m = RadialRegressor(CompletionConfig(
-                **{**base, **(cpun_overrides if net == "cpun" else {})}))
+                **{**base, **every, **(cpun_overrides if net == "cpun" else {})}))
             m.fit(train["theta"], train["phi"], train["r"])
             ax = axes[i, j]
             for idx, d, col, lab in ((it, train, "tab:blue", "interpolation"),
@@ -73,7 +84,8 @@ def main() -> None:
                 ax.set_ylabel("predicted r")
             print(f"{shape} {net} done", flush=True)
     axes[0, 0].legend(fontsize=7)
-    fig.suptitle(f"Predicted vs ground-truth r, {args.split} split, seed {args.seed}")
+    how = ", the paper's training" if args.paper_training else ""
+    fig.suptitle(f"Predicted vs ground-truth r, {args.split} split, seed {args.seed}{how}")
     fig.tight_layout()
     with atomic_path(args.out) as tmp:
         fig.savefig(tmp, format="png")

@@ -392,3 +392,15 @@ def test_table1_paper_training_is_the_reference_engine_on_the_fast_one(monkeypat
             table1.main()
         err = capsys.readouterr().err
         assert e.value.code == 2 and "--paper-training" in err and said in err
+
+
+def test_fig4_paper_training_refuses_other_recipes(monkeypatch, capsys):
+    """figures.py --paper-training trains every network one way: a --cpun-set or a
+    --validation beside it is refused before any fit."""
+    import sys
+    from benchmarks import figures
+    for extra in (["--cpun-set", "lr=0.1"], ["--validation", "rim"]):
+        monkeypatch.setattr(sys, "argv", ["figures.py", "--paper-training", *extra])
+        with pytest.raises(SystemExit) as e:
+            figures.main()
+        assert e.value.code == 2 and "fixes the training" in capsys.readouterr().err
