@@ -91,7 +91,7 @@ def uncovered_truth(res, observed: np.ndarray, truth: np.ndarray, diag: float) -
     at the 10th, 50th and 90th percentile, for the uncovered and the covered truth."""
     from scipy.spatial import cKDTree
 
-    from o3d_cpun.core.generate import nearest_angle
+    from o3d_cpun.core.generate import nearest_angle_to
     from o3d_cpun.core.spherical import unit_directions
 
     new = res.completed_points
@@ -99,8 +99,7 @@ def uncovered_truth(res, observed: np.ndarray, truth: np.ndarray, diag: float) -
         return {}
     uncovered = cKDTree(new).query(truth)[0] >= 0.02 * diag
     st, so, sn = (frame_angles(res, x) for x in (truth, observed, new))
-    depth = np.degrees(nearest_angle(cKDTree(unit_directions(so.theta, so.phi)), st.theta,
-                                     st.phi))
+    depth = np.degrees(nearest_angle_to(so.theta, so.phi, st.theta, st.phi))
     j = cKDTree(unit_directions(sn.theta, sn.phi)).query(unit_directions(st.theta, st.phi))[1]
     offset = (sn.r[j] - st.r) * res.report["scale"] / diag
     bins = []

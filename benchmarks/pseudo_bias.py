@@ -22,11 +22,9 @@ import argparse
 import json
 
 import numpy as np
-from scipy.spatial import cKDTree
-
 import o3d_cpun
 from o3d_cpun.config import CompletionConfig
-from o3d_cpun.core.generate import nearest_angle
+from o3d_cpun.core.generate import nearest_angle_to
 from o3d_cpun.core.metrics import completion_metrics
 from o3d_cpun.core.pipeline import frame_angles
 from o3d_cpun.core.regressor import RadialRegressor
@@ -37,11 +35,6 @@ try:
     from benchmarks.scans import incomplete_scan
 except ImportError:  # run as a script from benchmarks/
     from scans import incomplete_scan
-
-
-def _depth(ref, theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
-    """Angle (radians) from each direction to the nearest direction of ``ref``."""
-    return nearest_angle(cKDTree(unit_directions(ref.theta, ref.phi)), theta, phi)
 
 
 def run(name: str, box: str, seed: int) -> dict:
@@ -61,12 +54,12 @@ def run(name: str, box: str, seed: int) -> dict:
     err = so.r[hidden] - hidden_prediction(m, so.theta, so.phi, so.r, hidden,
                                            cfg.rim_correction)
     visible = frame_angles(res, obs[seen])
-    depth_h = _depth(visible, so.theta[hidden], so.phi[hidden])
+    depth_h = nearest_angle_to(visible.theta, visible.phi, so.theta[hidden], so.phi[hidden])
     bias = float(np.median(err))
     coef = np.linalg.lstsq(np.stack([np.ones_like(depth_h), depth_h], axis=1), err,
                            rcond=None)[0]
     sg = frame_angles(res, res.completed_points)
-    depth_g = _depth(so, sg.theta, sg.phi)
+    depth_g = nearest_angle_to(so.theta, so.phi, sg.theta, sg.phi)
     scale, rot = res.report["scale"], res.rotation
     centre = np.asarray(res.report["centre"])
 

@@ -103,10 +103,11 @@ def main() -> None:
     overrides = parse_set(args.set)
     if args.paper_training:
         clash = sorted(set(overrides) & set(PAPER_TRAINING))
-        if clash or args.validation or args.frames != "same":
+        if clash:
             ap.error(f"--paper-training fixes {sorted(PAPER_TRAINING)} and leaves no "
-                     f"hold-out or frames to choose; got --set {clash}" if clash else
-                     "--paper-training leaves no hold-out (--validation) or restart frames "
+                     f"hold-out or frames to choose; got --set {clash}")
+        if args.validation or args.frames != "same":
+            ap.error("--paper-training leaves no hold-out (--validation) or restart frames "
                      "(--frames) to choose")
         overrides.update(PAPER_TRAINING)
     fixed = sorted(set(overrides) & {"network", "lr", "epochs", "seed", "engine",

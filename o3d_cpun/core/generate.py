@@ -179,3 +179,10 @@ def nearest_angle(tree: cKDTree, theta: np.ndarray, phi: np.ndarray) -> np.ndarr
     directions in ``tree`` (a k-d tree of unit vectors: the chord turned into an arc)."""
     chord, _ = tree.query(unit_directions(theta, phi), k=1)
     return 2.0 * np.arcsin(np.clip(chord / 2.0, 0.0, 1.0))
+
+
+def nearest_angle_to(ref_theta: np.ndarray, ref_phi: np.ndarray, theta: np.ndarray,
+                     phi: np.ndarray) -> np.ndarray:
+    """:func:`nearest_angle` to the directions ``(ref_theta, ref_phi)``, the tree built here
+    (for a single query; build the tree once for several)."""
+    return nearest_angle(cKDTree(unit_directions(ref_theta, ref_phi)), theta, phi)

@@ -12,13 +12,12 @@ from dataclasses import dataclass, field
 from typing import Any, Callable
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from ..config import CompletionConfig
 from ..errors import CompletionError, NotStarShapedError
 from . import pose as pose_mod
 from .detect import Detection, detect_missing, make_grid
-from .generate import generate_directions, nearest_angle, surface_frame
+from .generate import generate_directions, nearest_angle_to, surface_frame
 from .regressor import RadialRegressor, clear_frames
 from .rim import NEIGHBOURS, corrected_radius, rim_correction, rim_neighbours
 from .select import select_network
@@ -143,6 +142,10 @@ def agreement_confidence(r: np.ndarray, r_second: np.ndarray, spread: np.ndarray
     return np.clip(np.nan_to_num(c, nan=0.0, posinf=0.0, neginf=0.0), 0.0, 1.0)
 
 
+#: The terms of :func:`error_estimate`, in the order :func:`error_terms` returns them.
+ESTIMATE_TERMS = ("disagreement", "spread", "local_residual", "arc")
+
+
 def _estimate_terms(r: np.ndarray, r_second: np.ndarray, spread: np.ndarray,
                     nearest_angle: np.ndarray,
                     local_residual: np.ndarray | None) -> dict[str, np.ndarray]:
@@ -171,8 +174,7 @@ def error_estimate(r: np.ndarray, r_second: np.ndarray, spread: np.ndarray,
     inf).
     """
     t = _estimate_terms(r, r_second, spread, nearest_angle, local_residual)
-    e = t["disagreement"] + t["spread"] + t["arc"]
-    return e if local_residual is None else e + t["local_residual"]
+    return t["disagreement"] + t["spread"] + t["arc"] + t["local_residual"]
 
 
 def estimate_confidence(error: np.ndarray, diagonal: float) -> np.ndarray:
@@ -248,7 +250,7 @@ def _recovered(result: CompletionResult):
                               "to 0), so its direction cannot be recovered from the result; "
                               "complete again with the confidence wanted")
     diagonal = float(np.linalg.norm(q.max(axis=0) - q.min(axis=0)))
-    nearest = nearest_angle(cKDTree(unit_directions(sph.theta, sph.phi)), new.theta, new.phi)
+    nearest = nearest_angle_to(sph.theta, sph.phi, new.theta, new.phi)
     r_fit, spread = result.model.predict_with_spread(new.theta, new.phi)
     return sph, new, nearest, r_fit, spread, diagonal
 
@@ -285,7 +287,7 @@ def error_terms(result: CompletionResult) -> dict[str, np.ndarray]:
     refitted). Empty arrays when nothing was completed."""
     got = _recovered(result)
     if got is None:
-        return {k: np.zeros(0) for k in ("disagreement", "spread", "local_residual", "arc")}
+        return {k: np.zeros(0) for k in ESTIMATE_TERMS}
     sph, new, nearest, r_fit, spread, diagonal = got
     cfg = CompletionConfig(**result.report["config"])
     model = result.model

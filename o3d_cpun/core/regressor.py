@@ -412,14 +412,15 @@ class RadialRegressor:
         cap = R_CAP_FACTOR * self.r_max_
         with np.errstate(invalid="ignore", over="ignore"), warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)      # all-NaN columns
-            fin = np.where(np.isfinite(sub), sub, np.nan)
-            spread = (np.std(np.clip(np.where(np.isfinite(sub), sub, cap), 0.0, cap), axis=0)
+            finite = np.isfinite(sub)
+            fin = np.where(finite, sub, np.nan)
+            spread = (np.std(np.clip(np.where(finite, sub, cap), 0.0, cap), axis=0)
                       if sel.size > 1 else np.zeros(all_r.shape[1]))
-            none_finite = ~np.isfinite(sub).any(axis=0)
+            none_finite = ~finite.any(axis=0)
             keep, left_out = fin, np.zeros(all_r.shape[1], dtype=bool)
             if self.config.plausible_radius > 0:
                 wild = fin > self.config.plausible_radius * self.r_max_
-                drop = wild & (~wild & np.isfinite(fin)).any(axis=0)
+                drop = wild & (finite & ~wild).any(axis=0)
                 keep, left_out = np.where(drop, np.nan, fin), drop.any(axis=0)
             self.n_implausible_ = int(left_out.sum())
             pred = np.nanmedian(keep, axis=0)
@@ -432,7 +433,7 @@ class RadialRegressor:
         capped = ~np.isfinite(pred) | (pred > cap)
         self.n_capped_ = int(capped.sum())
         pred = np.clip(np.where(np.isnan(pred), cap, pred), 0.0, cap)
-        spread = np.where(np.isfinite(spread) & ~capped & ~none_finite, spread, np.inf)
+        spread = np.where(capped | none_finite, np.inf, spread)   # finite otherwise
         return pred, spread
 
     def predict(self, theta: Any, phi: Any) -> np.ndarray:
