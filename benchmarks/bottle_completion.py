@@ -21,6 +21,7 @@ import time
 import numpy as np
 
 import o3d_cpun
+from o3d_cpun.atomic import write_text
 from o3d_cpun.core.metrics import completion_metrics, detection_metrics
 from o3d_cpun.core.pipeline import frame_angles
 
@@ -142,8 +143,7 @@ def seeds(args, kw: dict) -> None:
           f"{cov.mean():.1f} %, {secs.mean():.1f} s; accuracy and coverage targets met on "
           f"{met} of {len(rows)}")
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump({"runs": rows, "summary": summary}, f, indent=1)
+        write_text(args.json, json.dumps({"runs": rows, "summary": summary}, indent=1))
 
 
 def main() -> None:
@@ -172,8 +172,7 @@ def main() -> None:
     print("acceptance (found >= 90 %, flagged < 5 %, accuracy <= 1 %, coverage >= 90 %,"
           f" bit-identical): {'met' if ok else 'NOT met'}")
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(out, f, indent=1)
+        write_text(args.json, json.dumps(out, indent=1))
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ import numpy as np
 
 import o3d_cpun
 from o3d_cpun import CompletionConfig, RadialRegressor
+from o3d_cpun.atomic import write_text
 from o3d_cpun.core.metrics import completion_metrics
 
 try:
@@ -62,8 +63,7 @@ def main() -> None:
               f"{row['cone']['seconds']:.1f} s, interp {1e4 * row['cone']['interp']:.3f}e-4, "
               f"extrap {1e4 * row['cone']['extrap']:.3f}e-4", flush=True)
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(out, f, indent=1)
+        write_text(args.json, json.dumps(out, indent=1))
 
 
 if __name__ == "__main__":

@@ -23,6 +23,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from o3d_cpun.atomic import write_text
+
 ROOT = Path(__file__).resolve().parents[1]
 
 CHILD = """
@@ -82,8 +84,8 @@ def main() -> None:
             print(f"{name:34s} busy {args.busy}: {n} points, identical to the reference: "
                   f"{h == h0}", flush=True)
     if args.json:
-        Path(args.json).write_text(json.dumps({"case": args.case, "runs": runs,
-                                               "sha256_reference": h0}, indent=1))
+        write_text(args.json, json.dumps({"case": args.case, "runs": runs,
+                                          "sha256_reference": h0}, indent=1))
 
 
 if __name__ == "__main__":

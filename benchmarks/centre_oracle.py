@@ -20,6 +20,7 @@ import json
 
 import numpy as np
 
+from o3d_cpun.atomic import write_text
 from o3d_cpun.config import CompletionConfig
 from o3d_cpun.core.metrics import completion_metrics
 from o3d_cpun.core.pipeline import _auto_pose, _one_pass, _unit_frame
@@ -83,8 +84,7 @@ def main() -> None:
             print(f"{label}: accuracy {100 * np.mean(acc):.2f} %, coverage "
                   f"{100 * np.mean(cov):.1f} % over {len(acc)} runs")
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(rows, f, indent=1)
+        write_text(args.json, json.dumps(rows, indent=1))
 
 
 if __name__ == "__main__":

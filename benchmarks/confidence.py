@@ -36,6 +36,7 @@ from scipy.spatial import cKDTree
 from scipy.stats import spearmanr
 
 import o3d_cpun
+from o3d_cpun.atomic import write_text
 from o3d_cpun.config import config_fields
 from o3d_cpun.core import shapes
 from o3d_cpun.core.pipeline import error_terms, frame_angles, recompute_confidence
@@ -256,8 +257,7 @@ def main() -> None:
         figure(arrays[(args.modes[0], args.seeds[0])], args.figure)
         print(f"figure: {args.figure}")
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(out, f, indent=1)
+        write_text(args.json, json.dumps(out, indent=1))
 
 
 if __name__ == "__main__":

@@ -18,9 +18,8 @@ from __future__ import annotations
 import argparse
 import json
 
-import numpy as np
-
 import o3d_cpun
+from o3d_cpun.atomic import write_text
 from o3d_cpun.core.generate import cell_areas
 
 try:
@@ -60,8 +59,7 @@ def main() -> None:
               "sample density " + ", ".join(f"{x:.2f}" for x in
                                             row["region_density_over_sample"]), flush=True)
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(rows, f, indent=1)
+        write_text(args.json, json.dumps(rows, indent=1))
 
 
 if __name__ == "__main__":

@@ -24,6 +24,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from o3d_cpun import CompletionConfig, RadialRegressor
+from o3d_cpun.atomic import write_text
 from o3d_cpun.core.spherical import random_rotation, to_spherical
 
 try:
@@ -84,8 +85,7 @@ def main() -> None:
         print(f"frames {4 * g}-{4 * g + 3}, one restart each (the cost of one fit): "
               f"{100 * e:.2f} %")
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(out, f, indent=1)
+        write_text(args.json, json.dumps(out, indent=1))
 
 
 if __name__ == "__main__":

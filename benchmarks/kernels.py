@@ -22,6 +22,7 @@ import time
 
 import torch
 
+from o3d_cpun.atomic import write_text
 from o3d_cpun.core import product_units as pu
 
 R, N, H1, H2 = 4, 1080, 10, 120
@@ -80,8 +81,7 @@ def main() -> None:
     for k, v in out.items():
         print(f"{k:22s} {v:.3f}" if isinstance(v, float) else f"{k:22s} {v}")
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(out, f, indent=1)
+        write_text(args.json, json.dumps(out, indent=1))
 
 
 if __name__ == "__main__":

@@ -18,6 +18,7 @@ from unittest import mock
 import numpy as np
 
 import o3d_cpun
+from o3d_cpun.atomic import write_text
 from o3d_cpun.core import pose
 from o3d_cpun.core.metrics import completion_metrics
 
@@ -59,8 +60,7 @@ def main() -> None:
               f"{row['hole_phi_deg']:6.0f} deg: accuracy {100 * row['accuracy_rel']:.2f} %",
               flush=True)
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(rows, f, indent=1)
+        write_text(args.json, json.dumps(rows, indent=1))
 
 
 if __name__ == "__main__":

@@ -23,6 +23,7 @@ import json
 
 import numpy as np
 import o3d_cpun
+from o3d_cpun.atomic import write_text
 from o3d_cpun.config import CompletionConfig
 from o3d_cpun.core.generate import nearest_angle_to
 from o3d_cpun.core.metrics import completion_metrics
@@ -104,8 +105,7 @@ def main() -> None:
         if acc:
             print(f"{k}: mean accuracy {100 * np.mean(acc):.2f} % over {len(acc)} runs")
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(rows, f, indent=1)
+        write_text(args.json, json.dumps(rows, indent=1))
 
 
 if __name__ == "__main__":

@@ -42,7 +42,7 @@ from pathlib import Path
 import numpy as np
 
 import o3d_cpun
-from o3d_cpun.atomic import atomic_path
+from o3d_cpun.atomic import atomic_path, write_text
 from o3d_cpun.core import shapes
 from o3d_cpun.core.metrics import completion_metrics, detection_metrics
 from o3d_cpun.optional import require
@@ -232,8 +232,7 @@ def main() -> int:
     if args.json:
         out = {"machine": platform.processor() or platform.machine(),
                "python": platform.python_version(), "rows": rows}
-        with atomic_path(Path(args.json)) as tmp:
-            Path(tmp).write_text(json.dumps(out, indent=1))
+        write_text(args.json, json.dumps(out, indent=1))
     return 0
 
 

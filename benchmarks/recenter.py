@@ -26,6 +26,7 @@ import time
 import numpy as np
 
 import o3d_cpun
+from o3d_cpun.atomic import write_text
 from o3d_cpun.core import shapes
 from o3d_cpun.core.metrics import completion_metrics
 
@@ -118,10 +119,7 @@ def main() -> None:
                       f"{shift / case['diag']:.3f} | {100 * m['accuracy_rel']:.2f} | "
                       f"{100 * m['coverage_2pct']:.1f} % | {secs:.1f} |", flush=True)
     if args.json:
-        from o3d_cpun.atomic import atomic_path
-        with atomic_path(args.json) as tmp:
-            with open(tmp, "w") as f:
-                json.dump({"rows": rows}, f, indent=1)
+        write_text(args.json, json.dumps({"rows": rows}, indent=1))
 
 
 if __name__ == "__main__":

@@ -14,6 +14,8 @@ import json
 
 import numpy as np
 
+from o3d_cpun.atomic import write_text
+
 try:
     from benchmarks.protocol import parse_set
     from benchmarks.table1 import run_one
@@ -55,8 +57,7 @@ def main() -> None:
                   f"{1e4 * mean['extrap']:.3f} | {1e4 * med:.3f} | {mean['seconds']:.1f} |",
                   flush=True)
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(out, f, indent=1)
+        write_text(args.json, json.dumps(out, indent=1))
 
 
 if __name__ == "__main__":

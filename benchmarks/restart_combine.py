@@ -20,6 +20,7 @@ import platform
 import numpy as np
 
 import o3d_cpun
+from o3d_cpun.atomic import write_text
 from o3d_cpun.core.pipeline import frame_points
 from o3d_cpun.core.pose import SAFE_DEG, seam_clearance
 from o3d_cpun.core.spherical import to_spherical
@@ -100,10 +101,10 @@ def main() -> None:
     means = {k: float(np.mean([r[k] for r in rows])) for k in COMBINATIONS}
     print("| mean | " + " | ".join(f"{100 * means[k]:.2f}" for k in COMBINATIONS) + " |")
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump({"machine": platform.processor() or platform.machine(),
-                       "settings": {k: str(v) for k, v in kw.items()}, "seed": args.seed,
-                       "cases": rows, "mean": means}, f, indent=1)
+        out = {"machine": platform.processor() or platform.machine(),
+               "settings": {k: str(v) for k, v in kw.items()}, "seed": args.seed,
+               "cases": rows, "mean": means}
+        write_text(args.json, json.dumps(out, indent=1))
 
 
 if __name__ == "__main__":

@@ -27,6 +27,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 import o3d_cpun
+from o3d_cpun.atomic import write_text
 from o3d_cpun.core.metrics import completion_metrics
 from o3d_cpun.core.pipeline import frame_angles
 from o3d_cpun.core.spherical import unit_directions
@@ -134,8 +135,7 @@ def main() -> None:
               f"{s['roughness']:.3f} | {s['rim_gap']:.3f} | {wins} of {len(sel)} |")
     out["summary"] = summary
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(out, f, indent=1)
+        write_text(args.json, json.dumps(out, indent=1))
 
 
 if __name__ == "__main__":

@@ -20,6 +20,7 @@ import time
 import numpy as np
 
 import o3d_cpun
+from o3d_cpun.atomic import write_text
 from o3d_cpun.core.metrics import completion_metrics, detection_metrics
 from o3d_cpun.core.spherical import random_rotation
 
@@ -83,8 +84,7 @@ def main() -> None:
                   f" over {len(accs)} seeds", flush=True)
         if args.rotations == 0:
             if args.json:
-                with open(args.json, "w") as f:
-                    json.dump(out, f, indent=1)
+                write_text(args.json, json.dumps(out, indent=1))
             return
     summary = {}
     for pose, rows in out["runs"].items():
@@ -105,8 +105,7 @@ def main() -> None:
           f"{summary['auto']['mean']:.2f} % vs the unrotated paper case "
           f"{summary['none']['unrotated']:.2f} %")
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(out, f, indent=1)
+        write_text(args.json, json.dumps(out, indent=1))
 
 
 if __name__ == "__main__":

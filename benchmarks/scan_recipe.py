@@ -16,6 +16,8 @@ import platform
 
 import numpy as np
 
+from o3d_cpun.atomic import write_text
+
 try:
     from benchmarks.real_scans import RADIAL, run_case
     from benchmarks.recipe import parse
@@ -63,10 +65,7 @@ def main() -> None:
         print(f"| {name} | {accs} | {100 * v['mean']['accuracy_rel']:.2f} | "
               f"{100 * v['mean']['coverage_2pct']:.1f} % | {v['mean']['seconds']:.1f} |")
     if args.json:
-        from o3d_cpun.atomic import atomic_path
-        with atomic_path(args.json) as tmp:
-            with open(tmp, "w") as f:
-                json.dump(out, f, indent=1)
+        write_text(args.json, json.dumps(out, indent=1))
 
 
 if __name__ == "__main__":

@@ -18,6 +18,7 @@ import time
 import torch
 
 from o3d_cpun import CompletionConfig, RadialRegressor
+from o3d_cpun.atomic import write_text
 
 try:
     from benchmarks.protocol import losses, split_case
@@ -51,8 +52,7 @@ def main() -> None:
         out["speedup"] = out["reference"]["seconds"] / out["fast"]["seconds"]
         print(f"speed-up (reference / fast wall time): {out['speedup']:.1f}x")
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(out, f, indent=1)
+        write_text(args.json, json.dumps(out, indent=1))
 
 
 if __name__ == "__main__":

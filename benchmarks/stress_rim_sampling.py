@@ -26,6 +26,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 import o3d_cpun
+from o3d_cpun.atomic import write_text
 from o3d_cpun.core import pipeline, pose
 from o3d_cpun.core.generate import nearest_angle
 from o3d_cpun.core.metrics import completion_metrics
@@ -95,8 +96,7 @@ def main() -> None:
                 print(f"| {spec} | {seed} | {f:g} | {100 * m['accuracy_rel']:.2f} | "
                       f"{100 * m['coverage_2pct']:.1f} % | {res.n_completed} |", flush=True)
     if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(rows, fh, indent=1)
+        write_text(args.json, json.dumps(rows, indent=1))
 
 
 if __name__ == "__main__":

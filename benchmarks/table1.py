@@ -26,6 +26,7 @@ import numpy as np
 import torch
 
 from o3d_cpun import CompletionConfig, RadialRegressor
+from o3d_cpun.atomic import write_text
 
 try:
     from benchmarks.protocol import NN_LR, PAPER, losses, parse_set, split_case
@@ -158,8 +159,7 @@ def main() -> None:
                   f"| {1e4 * a['total']:.3f} ({1e4 * s['total']:.3f}) [{pt}] "
                   f"| {a['seconds']:.1f} |")
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump({"meta": meta, "results": results}, f, indent=1)
+        write_text(args.json, json.dumps({"meta": meta, "results": results}, indent=1))
 
 
 if __name__ == "__main__":

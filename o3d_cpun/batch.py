@@ -37,7 +37,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
-from .atomic import atomic_path
+from .atomic import write_text
 from .config import CompletionConfig
 from .errors import CompletionError
 from .io import INPUT_SUFFIXES, OUTPUT_SUFFIXES
@@ -385,13 +385,7 @@ def _finite(x: Any) -> Any:
 
 def write_json(path: str | os.PathLike, data: Any) -> None:
     """Write JSON through a temporary file in the same folder, then rename it into place."""
-    _atomic_text(Path(path), json.dumps(_finite(data), indent=1, allow_nan=False) + "\n")
-
-
-def _atomic_text(path: Path, text: str) -> None:
-    with atomic_path(path) as tmp:
-        with open(tmp, "w", encoding="utf-8", newline="") as f:
-            f.write(text)
+    write_text(path, json.dumps(_finite(data), indent=1, allow_nan=False) + "\n")
 
 
 def write_summary(path: str | os.PathLike, outcomes: Iterable[Outcome]) -> Path:
@@ -409,7 +403,7 @@ def write_summary(path: str | os.PathLike, outcomes: Iterable[Outcome]) -> Path:
         if row["output"] and out.is_absolute() and _under(out, here):
             row["output"] = out.relative_to(here).as_posix()
         w.writerow(row)
-    _atomic_text(path, buf.getvalue())
+    write_text(path, buf.getvalue())
     return path
 
 

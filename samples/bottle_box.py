@@ -19,6 +19,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import o3d_cpun  # noqa: E402
+from o3d_cpun.atomic import write_text  # noqa: E402
 from o3d_cpun.core.metrics import completion_metrics, detection_metrics  # noqa: E402
 
 
@@ -51,7 +52,7 @@ def main() -> int:
                           title=f"mustard bottle, {args.network.upper()}: observed (blue), "
                           "completed (orange), removed truth (grey)",
                           views=((15, -90), (15, 0)))
-    (args.out / "report.json").write_text(json.dumps(res.report, indent=1))
+    write_text(args.out / "report.json", json.dumps(res.report, indent=1))
     print(f"wrote {args.out}/bottle_completed.ply, bottle_fig5.png, report.json")
     return 0
 

@@ -19,8 +19,9 @@ import re
 import sys
 from pathlib import Path
 
-import o3d_cpun
 import meshlab_filter
+import o3d_cpun
+from o3d_cpun.atomic import atomic_path, write_text
 
 ROOT = Path(__file__).resolve().parents[1]
 SCAN = ROOT.parent / "shared" / "data" / "scans" / "stanford_bunny.ply"
@@ -31,7 +32,8 @@ def save_layer(ms, mesh_id: int, path: Path) -> Path:
     writes those only when asked, one ``__ca_vs__<name>=True`` flag each)."""
     ms.set_current_mesh(mesh_id)
     flags = {k: True for k in ms.filter_parameter_values("ply") if k.startswith("__ca_vs__")}
-    ms.save_current_mesh(str(path), binary=True, save_vertex_normal=True, **flags)
+    with atomic_path(path) as tmp:                  # a cut-off run leaves no half-written PLY
+        ms.save_current_mesh(tmp, binary=True, save_vertex_normal=True, **flags)
     return path
 
 
@@ -80,7 +82,7 @@ def main() -> int:
                                   args.out / f"{stem}_cpun_surface.ply"))
     ms.set_current_mesh(out["completed_mesh_id"])
     report = args.out / "report.json"
-    report.write_text(json.dumps(out, indent=2, default=str))
+    write_text(report, json.dumps(out, indent=2, default=str))
     written.append(report)
     print("layers:", ", ".join(f"{ms.mesh(i).label()!r}" for i in range(ms.mesh_number())))
     print("wrote", ", ".join(str(p) for p in written))

@@ -19,6 +19,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 import o3d_cpun
+from o3d_cpun.atomic import write_text
 from o3d_cpun.core import shapes
 
 
@@ -64,7 +65,7 @@ def main() -> None:
     ply = o3d_cpun.write_completed(args.out / "demo_completed.ply", res)
     png = o3d_cpun.save_preview(res, args.out / "demo_completed.png",
                                 title="ellipsoid: observed (blue), completed (orange)")
-    (args.out / "demo_report.json").write_text(json.dumps(res.report, indent=2))
+    write_text(args.out / "demo_report.json", json.dumps(res.report, indent=2))
     print(f"wrote {ply}, {png}, {args.out / 'demo_report.json'}")
     fit = res.report["fit"]
     print(json.dumps({k: res.report[k] for k in ("points_in", "points_added", "cells_missing",

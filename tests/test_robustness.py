@@ -193,3 +193,21 @@ def test_large_input_fits_a_subsample_and_predicts_in_chunks():
     # float32 matrix products round differently with the batch size: equal to 1e-6
     assert big.points.shape == small.points.shape
     assert np.allclose(big.points, small.points, rtol=0, atol=1e-6)
+
+
+def test_atomic_write_text_replaces_whole_or_not_at_all(tmp_path, monkeypatch):
+    from o3d_cpun import atomic
+
+    path = tmp_path / "sub" / "out.json"
+    atomic.write_text(path, "first\n")                   # makes the folder
+    assert path.read_text() == "first\n"
+    assert path.stat().st_mode & 0o777 == 0o666 & ~atomic._umask()
+
+    def no_rename(src, dst):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(atomic.os, "replace", no_rename)
+    with pytest.raises(OSError, match="disk full"):
+        atomic.write_text(path, "second, cut short")
+    assert path.read_text() == "first\n"                 # the old file, untouched
+    assert [p.name for p in path.parent.iterdir()] == ["out.json"]   # no temporary left
