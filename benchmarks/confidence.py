@@ -10,7 +10,7 @@ Target of the confidence issue: rho <= -0.5.
 
     python benchmarks/confidence.py [--cases bottle:0 bunny:1 cone ellipsoid] [--epochs N]
         [--modes estimate agreement extrapolation] [--seeds 0 1] [--figure out/confidence.png]
-        [--json out/confidence.json] [--terms]
+        [--json out/confidence.json] [--terms] [--points out/confidence_points.npz]
 
 Each case and seed is completed once, with the first of ``--modes``; the other modes score
 the same completed points (their confidence recomputed from the result, as a completion with
@@ -36,7 +36,7 @@ from scipy.spatial import cKDTree
 from scipy.stats import spearmanr
 
 import o3d_cpun
-from o3d_cpun.atomic import write_text
+from o3d_cpun.atomic import atomic_path, write_text
 from o3d_cpun.config import config_fields
 from o3d_cpun.core import shapes
 from o3d_cpun.core.pipeline import error_terms, frame_angles, recompute_confidence
@@ -83,12 +83,15 @@ def term_spearman(res, err: np.ndarray) -> dict[str, float]:
 
 
 def measure(case: dict, modes: list[str], arrays: dict | None = None,
-            terms: dict | None = None, **overrides) -> dict[str, dict]:
+            terms: dict | None = None, points: dict | None = None,
+            **overrides) -> dict[str, dict]:
     """Complete ``case`` once (with ``confidence=modes[0]``) and score each mode's
     confidence of the same completed points (the others recomputed from the result,
     ``pipeline.recompute_confidence``). With ``arrays`` (mode -> dict), also store each
     mode's per-point error, confidence and angles there (for pooling and the figure). With
-    ``terms`` (a dict), fill it with :func:`term_spearman` of the completion."""
+    ``terms`` (a dict), fill it with :func:`term_spearman` of the completion. With ``points``
+    (a dict), fill it with the completed points' true error and first mode's confidence
+    and each :func:`~o3d_cpun.core.pipeline.error_terms` term, per point (``--points``)."""
     res = o3d_cpun.complete(case["observed"], confidence=modes[0], **overrides)
     new = res.completed_points
     if new.shape[0] < 3:
@@ -99,6 +102,9 @@ def measure(case: dict, modes: list[str], arrays: dict | None = None,
     s_new, s_obs = frame_angles(res, new), frame_angles(res, obs)
     if terms is not None:
         terms.update(term_spearman(res, err))
+    if points is not None:
+        points.update(err_rel=err / diag, confidence=res.confidence[res.completed_mask],
+                      **{f"term_{k}": v for k, v in error_terms(res).items()})
     out = {}
     for mode in modes:
         t = time.perf_counter()
@@ -198,10 +204,13 @@ def main() -> None:
     ap.add_argument("--json", default=None)
     ap.add_argument("--terms", action="store_true",
                     help="also score each term of the default estimate alone")
+    ap.add_argument("--points", default=None, metavar="NPZ",
+                    help="save each run's per-point true error, confidence and terms")
     args = ap.parse_args()
     kw = {"epochs": args.epochs} if args.epochs else {}
     out: dict = {"cases": {}, "pooled": {}}
     arrays: dict = {}
+    saved: dict = {}
     for c in args.cases:
         try:
             case = load_case(c)
@@ -212,10 +221,13 @@ def main() -> None:
             a = {mode: arrays.setdefault((mode, seed), {}).setdefault(c, {})
                  for mode in args.modes}
             terms = {} if args.terms else None
-            for mode, m in measure(case, args.modes, arrays=a, terms=terms, seed=seed,
-                                   **kw).items():
+            pts = {} if args.points else None
+            for mode, m in measure(case, args.modes, arrays=a, terms=terms, points=pts,
+                                   seed=seed, **kw).items():
                 out["cases"].setdefault(c, {}).setdefault(mode, {})[str(seed)] = m
                 print(c, mode, seed, json.dumps(m), flush=True)
+            if pts:
+                saved.update({f"{c}/{seed}/{k}": v for k, v in pts.items()})
             if terms:           # empty where fewer than 3 points were completed
                 out.setdefault("terms", {}).setdefault(c, {})[str(seed)] = terms
                 print(c, "terms", seed, json.dumps(terms), flush=True)
@@ -258,6 +270,10 @@ def main() -> None:
         print(f"figure: {args.figure}")
     if args.json:
         write_text(args.json, json.dumps(out, indent=1))
+    if args.points:
+        with atomic_path(args.points) as tmp:
+            np.savez_compressed(tmp, **saved)
+        print(f"per-point arrays: {args.points} ({len(saved)} keys, case/seed/name)")
 
 
 if __name__ == "__main__":

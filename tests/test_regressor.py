@@ -143,6 +143,38 @@ def test_restart_frames_are_fixed_rotations_and_predictions_do_not_depend_on_the
     assert np.allclose(chunked.predict_restarts(th, ph), whole, rtol=1e-6)
 
 
+@pytest.mark.parametrize("network", ["cpun", "nn"])
+def test_direction_inputs_are_unit_vectors_in_each_frame_and_have_no_seam(network):
+    from o3d_cpun.core.regressor import frame_inputs, restart_frames, scale_inputs
+    from o3d_cpun.core.spherical import unit_directions
+    from o3d_cpun.core.train import forward_r
+    import torch
+    th, ph, r = _data()
+    f = restart_frames(3)
+    x = frame_inputs(th, ph, f, 2.0, "directions")
+    assert x.shape == (3, 400, 3)
+    assert np.allclose(x[0], 2.0 * unit_directions(th, ph))
+    assert np.array_equal(x[0], scale_inputs(th, ph, 2.0, "directions"))
+    assert np.allclose(x[2], 2.0 * unit_directions(th, ph) @ f[2].T)   # as the angles' frames
+    m = RadialRegressor(network=network, epochs=30, restarts=3, inputs="directions",
+                        precision="float64").fit(th, ph, r)
+    assert m.inputs_ == "directions" and m.params_["W1r" if network == "cpun" else
+                                                   "W1"].shape[-1] == 3
+    xt = torch.as_tensor(frame_inputs(th, ph, m.frames_, 1.0, "directions"))
+    by_hand = forward_r(network, m.params_, xt).numpy() * m.r_scale_
+    assert np.allclose(m.predict_restarts(th, ph), by_hand)
+    # phi = -pi and pi are one direction, so one prediction (the angles are two inputs)
+    t = np.linspace(0.4, 2.7, 9)
+    seam = m.predict_restarts(t, np.full(9, np.pi)), m.predict_restarts(t, np.full(9, -np.pi))
+    assert np.allclose(*seam, rtol=1e-9, atol=1e-12)
+    angles = RadialRegressor(network=network, epochs=30, restarts=3,
+                             precision="float64").fit(th, ph, r)
+    assert not np.allclose(angles.predict_restarts(t, np.full(9, np.pi)),
+                           angles.predict_restarts(t, np.full(9, -np.pi)), rtol=1e-6)
+    with pytest.raises(ConfigError, match="inputs"):
+        CompletionConfig(inputs="cartesian")
+
+
 def test_median_leaves_out_restarts_that_run_away_together_but_the_spread_keeps_them():
     from o3d_cpun.core.regressor import R_CAP_FACTOR
     th, ph, r = _data()

@@ -69,17 +69,21 @@ def clear_frames(restarts: int, missing_dirs: np.ndarray) -> np.ndarray:
 
 
 def frame_inputs(theta: np.ndarray, phi: np.ndarray, frames: np.ndarray | None,
-                 scale: float = 1.0) -> np.ndarray:
-    """Network inputs: (k, 2) as :func:`scale_inputs` without frames, else (R, k, 2), the
+                 scale: float = 1.0, kind: str = "angles") -> np.ndarray:
+    """Network inputs: (k, d) as :func:`scale_inputs` without frames, else (R, k, d), the
     directions (theta, phi) seen in each frame ``frames[j]`` (rows: the frame's axes), the
-    first frame taken as the identity (its inputs are exactly :func:`scale_inputs`')."""
+    first frame taken as the identity (its inputs are exactly :func:`scale_inputs`').
+    ``kind`` is ``config.inputs``: ``"angles"`` (d = 2) or ``"directions"`` (d = 3)."""
     if frames is None:
-        return scale_inputs(theta, phi, scale)
+        return scale_inputs(theta, phi, scale, kind)
     u = unit_directions(theta, phi)
-    out = np.empty((frames.shape[0], theta.shape[0], 2))
-    out[0] = scale_inputs(theta, phi, scale)
+    out = np.empty((frames.shape[0], theta.shape[0], INPUT_DIMS[kind]))
+    out[0] = scale_inputs(theta, phi, scale, kind)
     for j in range(1, frames.shape[0]):
         v = u @ frames[j].T
+        if kind == "directions":
+            out[j] = v * scale
+            continue
         ph = np.arctan2(v[:, 1], v[:, 0])
         ph = np.where(ph == -np.pi, np.pi, ph)
         out[j] = scale_inputs(np.arccos(np.clip(v[:, 2], -1.0, 1.0)), ph, scale)
@@ -105,13 +109,22 @@ def _check_angles(theta: Any, phi: Any, r: Any | None = None) -> tuple[np.ndarra
     return out
 
 
-def scale_inputs(theta: np.ndarray, phi: np.ndarray, scale: float = 1.0) -> np.ndarray:
+#: Network input dimension per ``config.inputs``.
+INPUT_DIMS = {"angles": 2, "directions": 3}
+
+
+def scale_inputs(theta: np.ndarray, phi: np.ndarray, scale: float = 1.0,
+                 kind: str = "angles") -> np.ndarray:
     """Network inputs (k, 2): theta / pi in [0, 1] and phi / pi in (-1, 1], times ``scale``
-    (``config.input_scale``; pi gives radians).
+    (``config.input_scale``; pi gives radians). With ``kind="directions"`` (k, 3): the unit
+    direction (sin theta cos phi, sin theta sin phi, cos theta) times ``scale``, which has
+    no pole and no seam (phi = -pi and pi are the same input).
 
     (Shifting phi to (0, 1] to keep first-layer units off the logarithm's branch cut was
     tried and measured no better on the power-law and sphere cases.)
     """
+    if kind == "directions":
+        return unit_directions(theta, phi) * scale
     if scale == 1.0:
         return np.stack([theta / math.pi, phi / math.pi], axis=1)
     return np.stack([theta * (scale / math.pi), phi * (scale / math.pi)], axis=1)
@@ -189,6 +202,7 @@ class RadialRegressor:
         pipeline, or frames given to :meth:`fit`, see :func:`clear_frames`); None: one
         frame.
     input_scale_ : float, ``config.input_scale`` at fitting (the factor on the inputs).
+    inputs_ : str, ``config.inputs`` at fitting (angles or unit directions).
     sh_ : harmonics.SHFit (``network="sh"`` only): the chosen degree, its coefficients and
         the held-out MSE of every degree tried (also in ``val_curve_``, index = degree).
         With "sh" there are no epochs: ``epochs_run_`` is 0 and ``loss_curve_`` holds the
@@ -261,7 +275,8 @@ class RadialRegressor:
             self.frames_ = (restart_frames(R) if cfg.restart_frames in ("rotated", "clear")
                             and several else None)
         self.input_scale_ = float(cfg.input_scale)
-        x = frame_inputs(th, ph, self.frames_, self.input_scale_)
+        self.inputs_ = cfg.inputs
+        x = frame_inputs(th, ph, self.frames_, self.input_scale_, self.inputs_)
         y = rr / self.r_scale_
 
         dtype = torch.float64 if (cfg.engine == "reference" or cfg.precision == "float64") \
@@ -336,7 +351,7 @@ class RadialRegressor:
         for attempt in range(cfg.max_retries + 1):
             gen = torch.Generator().manual_seed(cfg.seed + attempt * RETRY_SEED_STEP)
             init = product_units.init_params if cfg.network == "cpun" else baselines.init_params
-            params = init(gen, R, 2, h1, h2, dtype=dtype)
+            params = init(gen, R, INPUT_DIMS[cfg.inputs], h1, h2, dtype=dtype)
             if cfg.engine == "reference":
                 res = train_reference(cfg.network, params, xt, yt, epochs=cfg.epochs, lr0=lr,
                                       lr_final_fraction=cfg.lr_final_fraction,
@@ -376,7 +391,8 @@ class RadialRegressor:
             for s in range(0, theta.shape[0], chunk):
                 x = frame_inputs(theta[s:s + chunk], phi[s:s + chunk],
                                  getattr(self, "frames_", None),
-                                 getattr(self, "input_scale_", 1.0))
+                                 getattr(self, "input_scale_", 1.0),
+                                 getattr(self, "inputs_", "angles"))
                 xt = torch.as_tensor(x, dtype=self.dtype_)
                 out[:, s:s + chunk] = forward_r(self.config.network, self.params_, xt).double().numpy()
         with np.errstate(invalid="ignore", over="ignore"):

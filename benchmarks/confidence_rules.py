@@ -1,0 +1,77 @@
+"""Other ways of combining the confidence estimate's four terms, scored offline on the
+per-point arrays ``benchmarks/confidence.py --points`` saves (no completion is re-run).
+
+The default estimate adds its four lengths (``pipeline.error_estimate``). Each rule below
+ranks the completed points by another combination of the same terms; the score is, per run,
+the Spearman rho of minus the combination against the true error (so -0.5 reads as for a
+confidence), then the runs at or below -0.5 and the mean rho:
+
+    python benchmarks/confidence.py --modes estimate --seeds 0 1 2 --terms \\
+        --points out/confidence_points.npz
+    python benchmarks/confidence_rules.py out/confidence_points.npz [more.npz ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+from scipy.stats import rankdata, spearmanr
+
+TERMS = ("disagreement", "spread", "local_residual", "arc")
+
+
+def load_runs(path: str) -> dict[tuple[str, str], dict[str, np.ndarray]]:
+    """(case, seed) -> {"err_rel", "confidence", "term_<name>"} from a ``--points`` file."""
+    with np.load(path) as d:
+        runs: dict = {}
+        for key in d.files:
+            case, seed, name = key.split("/")
+            runs.setdefault((case, seed), {})[name] = d[key]
+    return runs
+
+
+def _share(x: np.ndarray) -> np.ndarray:
+    """Each value's rank within the run, as a share in (0, 1]."""
+    return rankdata(x) / x.size
+
+
+def combinations(run: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Each rule's combined error (larger: less trusted) for one run's points. Capped
+    predictions (an infinite spread) count as a large finite value."""
+    t = {k: np.nan_to_num(run["term_" + k], posinf=1e3) for k in TERMS}
+    total = sum(t.values())
+    stack = np.stack(list(t.values()))
+    return {
+        "sum (default)": total,
+        "root sum of squares": np.sqrt((stack ** 2).sum(0)),
+        "largest term": stack.max(0),
+        "sum of within-run ranks": sum(_share(v) for v in t.values()),
+        "product": np.exp(np.log(stack + 1e-3).sum(0)),
+        "arc counted twice": total + t["arc"],
+        "arc counted half": total - 0.5 * t["arc"],
+        "without the arc": total - t["arc"],
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("points", nargs="+", help="files written by confidence.py --points")
+    args = ap.parse_args()
+    for path in args.points:
+        runs = load_runs(path)
+        rhos: dict[str, list[float]] = {}
+        for run in runs.values():
+            for name, e in combinations(run).items():
+                rhos.setdefault(name, []).append(float(spearmanr(-e, run["err_rel"]).statistic))
+        labels = [f"{c} {s}" for c, s in runs]
+        print(f"\n{path}: {len(runs)} runs\n\n| rule | rho <= -0.5 | mean rho | "
+              + " | ".join(labels) + " |\n|" + " --- |" * (len(labels) + 3))
+        for name, v in rhos.items():
+            a = np.array(v)
+            print(f"| {name} | {int((a <= -0.5).sum())} of {a.size} | {a.mean():+.3f} | "
+                  + " | ".join(f"{x:+.2f}" for x in a) + " |")
+
+
+if __name__ == "__main__":
+    main()
