@@ -92,10 +92,13 @@ class CompletionConfig:
                             "extrapolates better on Table 1's ellipsoid and cuboid, worse on "
                             "its cone and cylinder and on the real scans: docs/BENCHMARKS.md)",
                             lo=0.0, hi=100.0, lo_open=True)
-    inputs: str = _f("angles", "what cpun, nn, nn-l see of a direction: 'angles' (theta / pi "
-                     "and phi / pi, the paper's) or 'directions' (the unit vector, times "
-                     "input_scale: no pole and no phi seam, so phi = -pi and pi are one "
-                     "input; docs/BENCHMARKS.md)", choices=("angles", "directions"))
+    inputs: str = _f("angles", "what cpun, nn, nn-l see of a direction, times input_scale: "
+                     "'angles' (theta / pi and phi / pi, the paper's), 'periodic' (theta / "
+                     "pi, cos phi, sin phi: no phi seam, so phi = -pi and pi are one input) "
+                     "or 'directions' (the unit vector: no seam and no pole). Measured: "
+                     "without the seam Table 1's ellipsoid and cuboid errors fall 10-100x "
+                     "for every network; on the real scans a draw at lower coverage "
+                     "(docs/BENCHMARKS.md)", choices=("angles", "periodic", "directions"))
     exponent_l1: float = _f(0.0, "network='cpun' only (nn, nn-l and sh ignore it; 'auto' "
                             "applies it to its CPUN candidate): weight of an L1 penalty on "
                             "the product units' exponents, sum(|Re W2| + |Im W2|), added to "

@@ -175,6 +175,25 @@ def test_direction_inputs_are_unit_vectors_in_each_frame_and_have_no_seam(networ
         CompletionConfig(inputs="cartesian")
 
 
+def test_periodic_inputs_keep_theta_and_wrap_phi_in_every_frame():
+    from o3d_cpun.core.regressor import frame_inputs, restart_frames, scale_inputs
+    from o3d_cpun.core.spherical import to_spherical, unit_directions
+    th, ph, r = _data()
+    f = restart_frames(3)
+    x = frame_inputs(th, ph, f, 1.0, "periodic")
+    assert x.shape == (3, 400, 3)
+    assert np.array_equal(x[0], scale_inputs(th, ph, 1.0, "periodic"))
+    assert np.allclose(x[0], np.stack([th / np.pi, np.cos(ph), np.sin(ph)], axis=1))
+    s2 = to_spherical(unit_directions(th, ph) @ f[2].T, centre=np.zeros(3))   # frame 2
+    assert np.allclose(x[2], np.stack([s2.theta / np.pi, np.cos(s2.phi), np.sin(s2.phi)], 1))
+    assert np.allclose(scale_inputs(th, ph, 2.0, "periodic"), 2.0 * x[0])
+    m = RadialRegressor(epochs=30, restarts=2, inputs="periodic",
+                        precision="float64").fit(th, ph, r)
+    t = np.linspace(0.4, 2.7, 9)
+    assert np.allclose(m.predict_restarts(t, np.full(9, np.pi)),
+                       m.predict_restarts(t, np.full(9, -np.pi)), rtol=1e-9, atol=1e-12)
+
+
 def test_median_leaves_out_restarts_that_run_away_together_but_the_spread_keeps_them():
     from o3d_cpun.core.regressor import R_CAP_FACTOR
     th, ph, r = _data()

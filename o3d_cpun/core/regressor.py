@@ -73,7 +73,8 @@ def frame_inputs(theta: np.ndarray, phi: np.ndarray, frames: np.ndarray | None,
     """Network inputs: (k, d) as :func:`scale_inputs` without frames, else (R, k, d), the
     directions (theta, phi) seen in each frame ``frames[j]`` (rows: the frame's axes), the
     first frame taken as the identity (its inputs are exactly :func:`scale_inputs`').
-    ``kind`` is ``config.inputs``: ``"angles"`` (d = 2) or ``"directions"`` (d = 3)."""
+    ``kind`` is ``config.inputs``: ``"angles"`` (d = 2), ``"periodic"`` or ``"directions"``
+    (d = 3)."""
     if frames is None:
         return scale_inputs(theta, phi, scale, kind)
     u = unit_directions(theta, phi)
@@ -86,7 +87,7 @@ def frame_inputs(theta: np.ndarray, phi: np.ndarray, frames: np.ndarray | None,
             continue
         ph = np.arctan2(v[:, 1], v[:, 0])
         ph = np.where(ph == -np.pi, np.pi, ph)
-        out[j] = scale_inputs(np.arccos(np.clip(v[:, 2], -1.0, 1.0)), ph, scale)
+        out[j] = scale_inputs(np.arccos(np.clip(v[:, 2], -1.0, 1.0)), ph, scale, kind)
     return out
 
 
@@ -110,7 +111,7 @@ def _check_angles(theta: Any, phi: Any, r: Any | None = None) -> tuple[np.ndarra
 
 
 #: Network input dimension per ``config.inputs``.
-INPUT_DIMS = {"angles": 2, "directions": 3}
+INPUT_DIMS = {"angles": 2, "periodic": 3, "directions": 3}
 
 
 def scale_inputs(theta: np.ndarray, phi: np.ndarray, scale: float = 1.0,
@@ -118,13 +119,17 @@ def scale_inputs(theta: np.ndarray, phi: np.ndarray, scale: float = 1.0,
     """Network inputs (k, 2): theta / pi in [0, 1] and phi / pi in (-1, 1], times ``scale``
     (``config.input_scale``; pi gives radians). With ``kind="directions"`` (k, 3): the unit
     direction (sin theta cos phi, sin theta sin phi, cos theta) times ``scale``, which has
-    no pole and no seam (phi = -pi and pi are the same input).
+    no pole and no seam (phi = -pi and pi are the same input); with ``kind="periodic"``
+    (k, 3): (theta / pi, cos phi, sin phi) times ``scale``, theta as with the angles and
+    no seam in phi.
 
     (Shifting phi to (0, 1] to keep first-layer units off the logarithm's branch cut was
     tried and measured no better on the power-law and sphere cases.)
     """
     if kind == "directions":
         return unit_directions(theta, phi) * scale
+    if kind == "periodic":
+        return np.stack([theta / math.pi, np.cos(phi), np.sin(phi)], axis=1) * scale
     if scale == 1.0:
         return np.stack([theta / math.pi, phi / math.pi], axis=1)
     return np.stack([theta * (scale / math.pi), phi * (scale / math.pi)], axis=1)
