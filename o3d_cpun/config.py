@@ -108,6 +108,11 @@ class CompletionConfig:
                             "input_scale=pi is the best Table-1 recipe measured; on the real "
                             "scans it completes no better: docs/BENCHMARKS.md",
                             lo=0.0, hi=1.0)
+    fit_sample: str = _f("shared", "fast engine, more observed points than max_fit_points: "
+                         "every restart fits the one random subsample ('shared') or each "
+                         "draws its own ('per_restart', a bagged ensemble; measured worse on "
+                         "the bottle and the real scans: docs/BENCHMARKS.md)",
+                         choices=("shared", "per_restart"))
     max_fit_points: int = _f(1200, "the fast engine fits on at most this many observed points "
                              "(a random subsample)", lo=16, hi=100_000_000)
     validation_fraction: float = _f(0.1, "share of the fitting points held out for early "

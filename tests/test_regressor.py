@@ -194,6 +194,42 @@ def test_periodic_inputs_keep_theta_and_wrap_phi_in_every_frame():
                        m.predict_restarts(t, np.full(9, -np.pi)), rtol=1e-9, atol=1e-12)
 
 
+def test_per_restart_subsamples_keep_restart_zero_and_change_the_others(monkeypatch):
+    from o3d_cpun.core import regressor as reg
+    th, ph, r = _data(n=600)
+    seen = []
+    real = reg.RadialRegressor._train_with_retries
+
+    def spy(self, xt, yt, xv, yv, dtype, progress):
+        seen.append((xt.clone(), yt.clone(), xv.clone(), yv.clone()))
+        return real(self, xt, yt, xv, yv, dtype, progress)
+
+    monkeypatch.setattr(reg.RadialRegressor, "_train_with_retries", spy)
+    kw = dict(epochs=20, restarts=3, max_fit_points=200, precision="float64")
+    shared = RadialRegressor(**kw).fit(th, ph, r)
+    bagged = RadialRegressor(**kw, fit_sample="per_restart").fit(th, ph, r)
+    (xs, ys, xvs, yvs), (xb, yb, xvb, yvb) = seen
+    assert yb.shape == (3, 180) and yvb.shape == (3, 20) and xb.shape == (3, 180, 2)
+    assert torch_equal(xb[0], xs[0]) and torch_equal(yb[0], ys)       # restart 0: the same
+    assert torch_equal(xvb[0], xvs[0]) and torch_equal(yvb[0], yvs)
+    assert not torch_equal(yb[1], ys) and not torch_equal(yb[2], yb[1])
+    assert np.isclose(bagged.restart_scores_[0], shared.restart_scores_[0])
+    # every restart's points are observed points, seen in that restart's frame
+    from o3d_cpun.core.regressor import frame_inputs
+    full = frame_inputs(th, ph, bagged.frames_)[2]
+    rows = {tuple(np.round(v, 12)) for v in full}
+    assert all(tuple(np.round(v, 12)) in rows for v in xb[2].numpy())
+    # with no more points than max_fit_points there is nothing to draw: the same fit
+    few = dict(kw, max_fit_points=600)
+    a = RadialRegressor(**few).fit(th, ph, r).predict(th, ph)
+    b = RadialRegressor(**few, fit_sample="per_restart").fit(th, ph, r).predict(th, ph)
+    np.testing.assert_array_equal(a, b)
+
+
+def torch_equal(a, b) -> bool:
+    return bool((a.shape == b.shape) and (a == b).all())
+
+
 def test_median_leaves_out_restarts_that_run_away_together_but_the_spread_keeps_them():
     from o3d_cpun.core.regressor import R_CAP_FACTOR
     th, ph, r = _data()

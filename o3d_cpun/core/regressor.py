@@ -299,10 +299,31 @@ class RadialRegressor:
                     self.validation_kind_ = "random"
         if is_sh:
             return self._fit_sh(th, ph, rr, y, val_mask)
-        xt = torch.as_tensor(np.compress(~val_mask, x, axis=-2), dtype=dtype)
-        yt = torch.as_tensor(y[~val_mask], dtype=dtype)
-        xv = torch.as_tensor(np.compress(val_mask, x, axis=-2), dtype=dtype)
-        yv = torch.as_tensor(y[val_mask], dtype=dtype)
+        if cfg.fit_sample == "per_restart" and cfg.engine == "fast" and R > 1 and n > cap:
+            # restart 0 keeps the shared subsample and hold-out drawn above; each other
+            # restart draws its own, of the same sizes
+            xs, ys, vs = [x[0] if x.ndim == 3 else x], [y], [val_mask]
+            kv = int(val_mask.sum())
+            for j in range(1, R):
+                ij = np.sort(rng.choice(n, size=cap, replace=False))
+                xj = frame_inputs(theta[ij], phi[ij], self.frames_, self.input_scale_,
+                                  self.inputs_)
+                xs.append(xj[j] if xj.ndim == 3 else xj)
+                ys.append(r[ij] / self.r_scale_)
+                vj = np.zeros(cap, dtype=bool)
+                vj[rng.choice(cap, size=kv, replace=False)] = True
+                vs.append(vj)
+            X, Y, V = np.stack(xs), np.stack(ys), np.stack(vs)
+            nt = cap - kv
+            xt = torch.as_tensor(X[~V].reshape(R, nt, -1), dtype=dtype)
+            yt = torch.as_tensor(Y[~V].reshape(R, nt), dtype=dtype)
+            xv = torch.as_tensor(X[V].reshape(R, kv, -1), dtype=dtype)
+            yv = torch.as_tensor(Y[V].reshape(R, kv), dtype=dtype)
+        else:
+            xt = torch.as_tensor(np.compress(~val_mask, x, axis=-2), dtype=dtype)
+            yt = torch.as_tensor(y[~val_mask], dtype=dtype)
+            xv = torch.as_tensor(np.compress(val_mask, x, axis=-2), dtype=dtype)
+            yv = torch.as_tensor(y[val_mask], dtype=dtype)
 
         threads_before = torch.get_num_threads()
         if cfg.threads:
