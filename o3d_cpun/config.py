@@ -72,8 +72,11 @@ class CompletionConfig:
                              "the rotations chosen per cloud to keep the detected holes away "
                              "from each frame's poles and seam; worse on the bottle and the "
                              "real-scan boxes without bunny 2, docs/BENCHMARKS.md; as "
-                             "'rotated' within network='auto') or 'same' (every restart "
-                             "in the one frame)", choices=("rotated", "clear", "same"))
+                             "'rotated' within network='auto'), 'all_rotated' (as rotated "
+                             "without the identity: no restart in the pose frame itself; on "
+                             "the bottle the same accuracy at higher coverage, worse on the "
+                             "bunny, docs/BENCHMARKS.md) or 'same' (every restart in the one "
+                             "frame)", choices=("rotated", "clear", "all_rotated", "same"))
     combine: str = _f("median", "how restarts predict: 'median' of those whose held-out loss is "
                       "within 10x the best (robust to one that extrapolates wildly) or 'best'",
                       choices=("median", "best"))

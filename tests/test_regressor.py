@@ -137,6 +137,16 @@ def test_restart_frames_are_fixed_rotations_and_predictions_do_not_depend_on_the
     assert m.frames_.shape == (3, 3, 3)
     assert RadialRegressor(epochs=30, restarts=3, restart_frames="same").fit(
         th, ph, r).frames_ is None
+    # "all_rotated": the next fixed rotations instead of the identity, restart 0 included
+    a = RadialRegressor(epochs=30, restarts=3, restart_frames="all_rotated").fit(th, ph, r)
+    np.testing.assert_array_equal(a.frames_, restart_frames(4)[1:])
+    xa = frame_inputs(th, ph, a.frames_)
+    np.testing.assert_array_equal(xa, frame_inputs(th, ph, restart_frames(4))[1:])
+    assert not np.allclose(xa[0], scale_inputs(th, ph))
+    from o3d_cpun.core.train import forward_r
+    import torch
+    by_hand = forward_r("cpun", a.params_, torch.as_tensor(xa, dtype=a.dtype_))
+    assert np.allclose(a.predict_restarts(th, ph), by_hand.double().numpy() * a.r_scale_)
     whole = m.predict_restarts(th, ph)
     chunked = RadialRegressor(m.config.replace(prediction_chunk=7))
     chunked.__dict__.update({k: v for k, v in m.__dict__.items() if k != "config"})

@@ -71,16 +71,19 @@ def clear_frames(restarts: int, missing_dirs: np.ndarray) -> np.ndarray:
 def frame_inputs(theta: np.ndarray, phi: np.ndarray, frames: np.ndarray | None,
                  scale: float = 1.0, kind: str = "angles") -> np.ndarray:
     """Network inputs: (k, d) as :func:`scale_inputs` without frames, else (R, k, d), the
-    directions (theta, phi) seen in each frame ``frames[j]`` (rows: the frame's axes), the
-    first frame taken as the identity (its inputs are exactly :func:`scale_inputs`').
+    directions (theta, phi) seen in each frame ``frames[j]`` (rows: the frame's axes); a
+    first frame equal to the identity gives exactly :func:`scale_inputs`' inputs.
     ``kind`` is ``config.inputs``: ``"angles"`` (d = 2), ``"periodic"`` or ``"directions"``
     (d = 3)."""
     if frames is None:
         return scale_inputs(theta, phi, scale, kind)
     u = unit_directions(theta, phi)
     out = np.empty((frames.shape[0], theta.shape[0], INPUT_DIMS[kind]))
-    out[0] = scale_inputs(theta, phi, scale, kind)
-    for j in range(1, frames.shape[0]):
+    first = 0
+    if np.array_equal(frames[0], np.eye(3)):
+        out[0] = scale_inputs(theta, phi, scale, kind)
+        first = 1
+    for j in range(first, frames.shape[0]):
         v = u @ frames[j].T
         if kind == "directions":
             out[j] = v * scale
@@ -277,8 +280,9 @@ class RadialRegressor:
                 raise InputError("frames must be rotations, the first the identity")
             self.frames_ = frames if several else None
         else:
-            self.frames_ = (restart_frames(R) if cfg.restart_frames in ("rotated", "clear")
-                            and several else None)
+            self.frames_ = (None if not several or cfg.restart_frames == "same"
+                            else restart_frames(R + 1)[1:] if cfg.restart_frames == "all_rotated"
+                            else restart_frames(R))
         self.input_scale_ = float(cfg.input_scale)
         self.inputs_ = cfg.inputs
         x = frame_inputs(th, ph, self.frames_, self.input_scale_, self.inputs_)
