@@ -61,8 +61,9 @@ class CompletionConfig:
                                   "(linear decay)", lo=0.0, hi=1.0)
     seed: int = _f(0, "random seed: the same seed gives the same completion", lo=0,
                    hi=2**63 - 1)
-    restarts: int = _f(4, "independent initialisations trained together (fast engine); the best "
-                       "on held-out points predicts, their spread feeds the confidence",
+    restarts: int = _f(4, "independent initialisations trained together (fast engine); they "
+                       "predict together as 'combine' says (by default their median), and "
+                       "their spread feeds the confidence",
                        lo=1, hi=64)
     restart_frames: str = _f("rotated", "the coordinate frame each restart sees (fast "
                              "engine): 'rotated' (restart k sees the directions turned by a "
