@@ -100,7 +100,7 @@ class CompletionConfig:
                      "'angles' (theta / pi and phi / pi, the paper's), 'periodic' (theta / "
                      "pi, cos phi, sin phi: no phi seam, so phi = -pi and pi are one input) "
                      "or 'directions' (the unit vector: no seam and no pole). Measured: "
-                     "without the seam Table 1's ellipsoid and cuboid errors fall 10-100x "
+                     "without the seam Table 1's ellipsoid and cuboid errors fall 3.5-83x "
                      "for every network; on the real scans a draw at lower coverage "
                      "(docs/BENCHMARKS.md)", choices=("angles", "periodic", "directions"))
     exponent_l1: float = _f(0.0, "network='cpun' only (nn, nn-l and sh ignore it; 'auto' "
