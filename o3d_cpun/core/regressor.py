@@ -210,7 +210,7 @@ class RadialRegressor:
         pipeline, or frames given to :meth:`fit`, see :func:`clear_frames`); None: one
         frame.
     input_scale_ : float, ``config.input_scale`` at fitting (the factor on the inputs).
-    inputs_ : str, ``config.inputs`` at fitting (angles or unit directions).
+    inputs_ : str, ``config.inputs`` at fitting (angles, periodic or unit directions).
     sh_ : harmonics.SHFit (``network="sh"`` only): the chosen degree, its coefficients and
         the held-out MSE of every degree tried (also in ``val_curve_``, index = degree).
         With "sh" there are no epochs: ``epochs_run_`` is 0 and ``loss_curve_`` holds the
@@ -305,14 +305,15 @@ class RadialRegressor:
             return self._fit_sh(th, ph, rr, y, val_mask)
         if cfg.fit_sample == "per_restart" and cfg.engine == "fast" and R > 1 and n > cap:
             # restart 0 keeps the shared subsample and hold-out drawn above; each other
-            # restart draws its own, of the same sizes
+            # restart draws its own, of the same sizes (its hold-out random, even with the
+            # rim hold-out, whose size varies)
             xs, ys, vs = [x[0] if x.ndim == 3 else x], [y], [val_mask]
             kv = int(val_mask.sum())
             for j in range(1, R):
                 ij = np.sort(rng.choice(n, size=cap, replace=False))
-                xj = frame_inputs(theta[ij], phi[ij], self.frames_, self.input_scale_,
-                                  self.inputs_)
-                xs.append(xj[j] if xj.ndim == 3 else xj)
+                fj = None if self.frames_ is None else self.frames_[j:j + 1]
+                xj = frame_inputs(theta[ij], phi[ij], fj, self.input_scale_, self.inputs_)
+                xs.append(xj[0] if xj.ndim == 3 else xj)
                 ys.append(r[ij] / self.r_scale_)
                 vj = np.zeros(cap, dtype=bool)
                 vj[rng.choice(cap, size=kv, replace=False)] = True
