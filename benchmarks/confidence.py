@@ -70,11 +70,10 @@ def load_case(spec: str) -> dict:
 TERMS = ("disagreement", "spread", "local_residual", "arc")
 
 
-def term_spearman(res, err: np.ndarray) -> dict[str, float]:
-    """rho of minus each :func:`~o3d_cpun.core.pipeline.error_terms` term (and of minus
-    their sum) against the completed points' true error ``err``; nan where a term is
-    constant (a single restart has no spread)."""
-    terms = error_terms(res)
+def term_spearman(terms: dict[str, np.ndarray], err: np.ndarray) -> dict[str, float]:
+    """rho of minus each :func:`~o3d_cpun.core.pipeline.error_terms` term (``terms``, of a
+    completion) and of minus their sum against the completed points' true error ``err``;
+    nan where a term is constant (a single restart has no spread)."""
     out = {}
     for name, t in [*((k, terms[k]) for k in TERMS), ("sum", sum(terms.values()))]:
         t = np.nan_to_num(t, posinf=1e300)
@@ -100,11 +99,12 @@ def measure(case: dict, modes: list[str], arrays: dict | None = None,
     obs = case["observed"]
     diag = float(np.linalg.norm(obs.max(0) - obs.min(0)))
     s_new, s_obs = frame_angles(res, new), frame_angles(res, obs)
+    per_point = error_terms(res) if terms is not None or points is not None else None
     if terms is not None:
-        terms.update(term_spearman(res, err))
+        terms.update(term_spearman(per_point, err))
     if points is not None:
         points.update(err_rel=err / diag, confidence=res.confidence[res.completed_mask],
-                      **{f"term_{k}": v for k, v in error_terms(res).items()})
+                      **{f"term_{k}": v for k, v in per_point.items()})
     out = {}
     for mode in modes:
         t = time.perf_counter()
