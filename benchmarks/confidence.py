@@ -39,7 +39,8 @@ import o3d_cpun
 from o3d_cpun.atomic import atomic_path, write_text
 from o3d_cpun.config import config_fields
 from o3d_cpun.core import shapes
-from o3d_cpun.core.pipeline import error_terms, frame_angles, recompute_confidence
+from o3d_cpun.core.pipeline import (ESTIMATE_TERMS, error_terms, frame_angles,
+                                    recompute_confidence)
 
 try:
     from benchmarks.scans import incomplete_scan
@@ -67,7 +68,7 @@ def load_case(spec: str) -> dict:
     return incomplete_scan(name, box=box)       # "0" or "h0": scans.incomplete_scan reads both
 
 
-TERMS = ("disagreement", "spread", "local_residual", "arc")
+TERMS = ESTIMATE_TERMS
 
 
 def term_spearman(terms: dict[str, np.ndarray], err: np.ndarray) -> dict[str, float]:

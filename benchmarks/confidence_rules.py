@@ -18,7 +18,7 @@ import argparse
 import numpy as np
 from scipy.stats import rankdata, spearmanr
 
-TERMS = ("disagreement", "spread", "local_residual", "arc")
+from o3d_cpun.core.pipeline import ESTIMATE_TERMS as TERMS
 
 
 def load_runs(path: str) -> dict[tuple[str, str], dict[str, np.ndarray]]:

@@ -219,6 +219,7 @@ def test_per_restart_subsamples_keep_restart_zero_and_change_the_others(monkeypa
     shared = RadialRegressor(**kw).fit(th, ph, r)
     bagged = RadialRegressor(**kw, fit_sample="per_restart").fit(th, ph, r)
     (xs, ys, xvs, yvs), (xb, yb, xvb, yvb) = seen
+    from torch import equal as torch_equal
     assert yb.shape == (3, 180) and yvb.shape == (3, 20) and xb.shape == (3, 180, 2)
     assert torch_equal(xb[0], xs[0]) and torch_equal(yb[0], ys)       # restart 0: the same
     assert torch_equal(xvb[0], xvs[0]) and torch_equal(yvb[0], yvs)
@@ -234,10 +235,6 @@ def test_per_restart_subsamples_keep_restart_zero_and_change_the_others(monkeypa
     a = RadialRegressor(**few).fit(th, ph, r).predict(th, ph)
     b = RadialRegressor(**few, fit_sample="per_restart").fit(th, ph, r).predict(th, ph)
     np.testing.assert_array_equal(a, b)
-
-
-def torch_equal(a, b) -> bool:
-    return bool((a.shape == b.shape) and (a == b).all())
 
 
 def test_median_leaves_out_restarts_that_run_away_together_but_the_spread_keeps_them():
