@@ -16,11 +16,12 @@ from .errors import ConfigError
 
 __all__ = ["CompletionConfig", "NETWORKS", "ENGINES", "PAPER_LAYERS", "config_fields"]
 
-NETWORKS = ("cpun", "nn", "nn-l", "sh", "auto")
+NETWORKS = ("cpun", "nn", "nn-l", "sh", "spline", "auto")
 ENGINES = ("fast", "reference")
 #: Hidden layer sizes of section 2.4: (first layer, second layer).
 PAPER_LAYERS = {"cpun": (10, 120), "nn": (10, 120), "nn-l": (20, 240),
                 "sh": (0, 0),   # spherical harmonics: no hidden layers
+                "spline": (0, 0),   # thin-plate spline: no hidden layers
                 "auto": (10, 120)}  # auto: each candidate uses its own (core/select.py)
 
 
@@ -43,14 +44,28 @@ class CompletionConfig:
 
     # --- the model (paper section 2.4) ---
     network: str = _f("cpun", "radial model: complex product-unit network ('cpun'), a ReLU "
-                      "baseline ('nn', 'nn-l'), spherical-harmonics least squares ('sh'), or "
-                      "'auto': the one that best predicts a pseudo-hole of observed points",
+                      "baseline ('nn', 'nn-l'), spherical-harmonics least squares ('sh'), a "
+                      "thin-plate spline on the directions around the holes ('spline', the "
+                      "classical hole filler; it completes the real scans best: "
+                      "docs/BENCHMARKS.md), or 'auto': the one that best predicts a "
+                      "pseudo-hole of observed points",
                       choices=NETWORKS)
     layers: tuple[int, int] | None = _f(
         None, "hidden layer sizes (first, second); None = the paper's for the network",
         kind="layers")
     sh_max_degree: int = _f(16, "network='sh': the highest degree tried; the degree is chosen "
                             "on the held-out points", lo=0, hi=60)
+    spline_band: float = _f(8.0, "network='spline': observed points within this angle "
+                            "(degrees) of a missing cell support the spline (widened until "
+                            "it holds 32)", lo=0.0, hi=180.0, lo_open=True)
+    spline_points: int = _f(4000, "network='spline': the support is thinned to at most this "
+                            "many points (one per cell of a grid of directions); the solve "
+                            "is dense: its time grows as the cube (about 2 s at 4000), its "
+                            "memory as the square (3.2 GB at the most, 20000)",
+                            lo=8, hi=20000)
+    spline_smoothing: float = _f(0.0, "network='spline': 0 interpolates the support points; "
+                                 "larger values smooth (scipy RBFInterpolator's smoothing)",
+                                 lo=0.0, hi=1e6)
     engine: str = _f("fast", "training engine: 'fast' (real arithmetic, subsampled, restarts, "
                      "early stopping) or 'reference' (the paper's full-batch complex training)",
                      choices=ENGINES)

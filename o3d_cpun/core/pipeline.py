@@ -596,8 +596,9 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
             if (cfg.restart_frames == "clear" and cfg.engine == "fast" and cfg.restarts > 1
                     and cfg.network != "sh"):
                 frames = clear_frames(cfg.restarts, pose_mod.missing_directions(det))
+            support = (pose_mod.missing_directions(det) if cfg.network == "spline" else None)
             model = RadialRegressor(cfg).fit(sph.theta, sph.phi, sph.r, progress=progress,
-                                             frames=frames)
+                                             frames=frames, support=support)
         seconds["fit"] = time.perf_counter() - t
         t = time.perf_counter()
         gen = generate_directions(model.predict, det, sph.theta, sph.phi, rng,
@@ -652,6 +653,9 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
         fit_report["network"] = model.config.network
         if model.config.network == "sh":
             fit_report["sh_degree"] = model.sh_.degree
+        if model.config.network == "spline":
+            fit_report["spline_support"] = model.spline_.n_support
+            fit_report["spline_band_deg"] = model.spline_.band_deg
         if selection is not None:
             fit_report["selection"] = selection
         if rim_report is not None:

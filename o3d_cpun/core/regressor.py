@@ -12,7 +12,7 @@ import torch
 from ..config import CompletionConfig
 from ..errors import (ConfigError, InputError, NotFittedError, TooFewPointsError,
                       TrainingDivergedError)
-from . import baselines, harmonics, product_units
+from . import baselines, harmonics, product_units, spline
 from .spherical import random_rotation, unit_directions
 from .train import TrainResult, forward_r, train_fast, train_reference
 
@@ -181,9 +181,9 @@ class RadialRegressor:
     Parameters
     ----------
     config : CompletionConfig, optional
-        ``network`` ("cpun", "nn", "nn-l", "sh"), ``layers``, ``engine``, ``epochs``, ``lr``,
-        ``seed``, ``restarts`` and the other training fields. Keyword overrides are applied
-        with :meth:`CompletionConfig.replace`.
+        ``network`` ("cpun", "nn", "nn-l", "sh", "spline"), ``layers``, ``engine``,
+        ``epochs``, ``lr``, ``seed``, ``restarts`` and the other training fields. Keyword
+        overrides are applied with :meth:`CompletionConfig.replace`.
 
     Notes
     -----
@@ -215,6 +215,10 @@ class RadialRegressor:
         the held-out MSE of every degree tried (also in ``val_curve_``, index = degree).
         With "sh" there are no epochs: ``epochs_run_`` is 0 and ``loss_curve_`` holds the
         one training MSE (scaled units).
+    spline_ : spline.SplineFit (``network="spline"`` only): the interpolant, its number of
+        support points and the band that chose them (None: every point). No epochs and no
+        restarts; ``train_mse_`` is over the points of the band (thinned away or not):
+        outside it the spline means nothing.
     """
 
     def __init__(self, config: CompletionConfig | None = None, **overrides: Any) -> None:
@@ -223,7 +227,7 @@ class RadialRegressor:
         if self.config.network == "auto":
             raise ConfigError("RadialRegressor fits one model: network='auto' chooses among "
                               "them inside a completion (o3d_cpun.complete); name one of "
-                              "'cpun', 'nn', 'nn-l', 'sh'")
+                              "'cpun', 'nn', 'nn-l', 'sh', 'spline'")
 
     @property
     def validation_mode(self) -> str:
@@ -237,7 +241,8 @@ class RadialRegressor:
     # ------------------------------------------------------------------ fitting
     def fit(self, theta: Any, phi: Any, r: Any,
             progress: Callable[[int, int, float], None] | None = None,
-            frames: np.ndarray | None = None) -> "RadialRegressor":
+            frames: np.ndarray | None = None,
+            support: np.ndarray | None = None) -> "RadialRegressor":
         """Fit r(theta, phi) on observed samples; returns ``self``.
 
         Parameters
@@ -249,6 +254,10 @@ class RadialRegressor:
             The frame each restart sees (fast engine, several restarts, not ``"sh"``),
             instead of those ``restart_frames`` gives; the first should be the identity.
             The pipeline passes :func:`clear_frames` with ``restart_frames="clear"``.
+        support : (k, 3) unit directions, optional
+            ``network="spline"`` only: the directions to be filled (the pipeline passes
+            the missing cells' centres); the points within ``spline_band`` of them
+            support the spline. None: every point does (thinned to ``spline_points``).
         """
         cfg = self.config
         theta, phi, r = _check_angles(theta, phi, r)
@@ -258,6 +267,8 @@ class RadialRegressor:
                 f"{n} point(s) to fit, fewer than min_points={cfg.min_points}")
         if np.any(r <= 0):
             raise InputError(f"{int((r <= 0).sum())} radius value(s) are <= 0")
+        if cfg.network == "spline":
+            return self._fit_spline(theta, phi, r, support)
         rng = np.random.default_rng(cfg.seed)
         fit_idx = np.arange(n)
         is_sh = cfg.network == "sh"
@@ -374,6 +385,45 @@ class RadialRegressor:
         self.train_mse_ = float(np.mean((self.predict(th, ph) - rr) ** 2))
         return self
 
+    def _fit_spline(self, theta, phi, r, support) -> "RadialRegressor":
+        """network="spline": a thin-plate spline on the directions (:mod:`.spline`)."""
+        import time
+        cfg = self.config
+        t = time.perf_counter()
+        if support is not None:
+            support = np.asarray(support, dtype=np.float64).reshape(-1, 3)
+            if not np.isfinite(support).all():
+                raise InputError("support directions must be finite")
+        self.r_scale_ = float(np.median(r))
+        self.r_max_ = float(r.max())
+        self.frames_ = None
+        self.input_scale_ = 1.0
+        self.inputs_ = "directions"
+        self.validation_kind_ = "none"
+        try:
+            self.spline_ = spline.fit_spline(theta, phi, r / self.r_scale_, support,
+                                             cfg.spline_band, cfg.spline_points,
+                                             cfg.spline_smoothing)
+        except np.linalg.LinAlgError as exc:
+            raise TrainingDivergedError(
+                f"the spline's system is singular ({exc}); try spline_smoothing > 0") from exc
+        self.n_fit_ = self.spline_.n_support
+        self.dtype_ = torch.float64
+        self.params_ = {}
+        self.best_restart_ = 0
+        self.retries_ = 0
+        self.epochs_run_ = 0
+        self.n_capped_ = 0
+        self.n_implausible_ = 0
+        self.val_curve_ = np.empty(0)
+        self.restart_scores_ = np.zeros(1)      # one model, nothing to choose between
+        self.training_seconds_ = time.perf_counter() - t
+        band = self.spline_.band_index              # where the spline claims to fit
+        pred = self.predict(theta[band], phi[band])
+        self.train_mse_ = float(np.mean((pred - r[band]) ** 2))
+        self.loss_curve_ = np.array([self.train_mse_ / self.r_scale_ ** 2])
+        return self
+
     def _train_with_retries(self, xt, yt, xv, yv, dtype, progress) -> tuple[TrainResult, int]:
         cfg = self.config
         h1, h2 = cfg.hidden_layers
@@ -417,6 +467,12 @@ class RadialRegressor:
             for s in range(0, theta.shape[0], chunk):
                 out[0, s:s + chunk] = self.sh_.predict(theta[s:s + chunk], phi[s:s + chunk])
             return out * self.r_scale_
+        if self.config.network == "spline":
+            out = np.empty((1, theta.shape[0]))
+            for s in range(0, theta.shape[0], chunk):
+                out[0, s:s + chunk] = self.spline_.predict(theta[s:s + chunk], phi[s:s + chunk])
+            with np.errstate(invalid="ignore", over="ignore"):
+                return out * self.r_scale_
         out = np.empty((self.params_[next(iter(self.params_))].shape[0], theta.shape[0]))
         with torch.no_grad():
             for s in range(0, theta.shape[0], chunk):

@@ -1,0 +1,139 @@
+"""A thin-plate spline on the sphere of directions: the classical hole filler.
+
+Filling a hole in a scanned surface with a polyharmonic radial basis function, the
+surface of least bending that passes through the points around the hole, is the
+classical method of scan repair (Carr et al., "Reconstruction and representation of 3D
+objects with radial basis functions", SIGGRAPH 2001). Here it is a model of r(theta, phi)
+like the others: the radius is interpolated over the unit directions (points of R^3 on
+the sphere) with the kernel ``d^2 log d`` of the chord ``d`` and a linear polynomial
+(scipy's ``RBFInterpolator``). Where a missing region bulges, a surface of least bending
+continues the curvature of its rim, where a global model of the whole surface tends to
+cut the chord (docs/BENCHMARKS.md, "A thin-plate spline").
+
+Only the observed points near the holes support it (``spline_band``): far from a hole
+they say nothing about it, and they would cost a dense solve. The support is thinned on
+a grid of directions to at most ``spline_points`` points, one per cell (the one of
+median radius, so that two surfaces seen along nearly the same direction do not force
+the interpolant through both). Far outside its support the spline's value is
+meaningless; the regressor clips it like any prediction.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .spherical import unit_directions
+
+__all__ = ["SplineFit", "fit_spline", "support_mask", "thin_directions", "MIN_SUPPORT"]
+
+#: A spline needs at least this many support points; a thinner band is widened.
+MIN_SUPPORT = 32
+#: Widenings of the band (doubling each time) before all points are used.
+MAX_WIDENINGS = 6
+
+
+@dataclass(frozen=True)
+class SplineFit:
+    """A fitted spline: ``predict(theta, phi)``; ``n_support`` points carry it, thinned
+    from the samples ``band_index`` (indices into the fitted arrays), those within
+    ``band_deg`` degrees of the directions it was asked to fill (None: every sample)."""
+
+    interpolant: object
+    n_support: int
+    band_deg: float | None
+    band_index: np.ndarray
+
+    def predict(self, theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
+        """(k,) float64 radii (in the units of the fitted values)."""
+        if theta.shape[0] == 0:
+            return np.zeros(0)
+        return np.asarray(self.interpolant(unit_directions(theta, phi)), dtype=np.float64)
+
+
+def support_mask(u: np.ndarray, targets: np.ndarray, band_deg: float) -> np.ndarray:
+    """(n,) bool: the unit directions ``u`` (n, 3) within ``band_deg`` degrees of the
+    nearest of ``targets`` (k, 3)."""
+    from scipy.spatial import cKDTree
+    if targets.shape[0] == 0 or u.shape[0] == 0:
+        return np.zeros(u.shape[0], dtype=bool)
+    chord, _ = cKDTree(targets).query(u, distance_upper_bound=2.0 * math.sin(
+        math.radians(min(band_deg, 180.0)) / 2.0) + 1e-12)
+    return np.isfinite(chord)
+
+
+def thin_directions(u: np.ndarray, y: np.ndarray, max_points: int) -> np.ndarray:
+    """Indices (sorted) of at most ``max_points`` (>= 8) of the directions ``u`` (n, 3):
+    one per cell of a cubic grid on R^3, the smallest cell (found by bisection) with few
+    enough occupied, keeping the point whose ``y`` is the median of its cell (the lower
+    middle for an even count). Deterministic; all of them when ``n <= max_points`` and
+    no two coincide."""
+    n = u.shape[0]
+    if n == 0:
+        return np.zeros(0, dtype=np.int64)
+
+    def cells(h: float) -> tuple[np.ndarray, int]:
+        _, c = np.unique(np.floor(u / h).astype(np.int64), axis=0, return_inverse=True)
+        c = c.reshape(-1)
+        return c, int(c.max()) + 1
+
+    cell, count = cells(1e-9)                     # only exact duplicates share a cell
+    if count > max_points:
+        lo, hi = 1e-9, 4.0                        # a cell of 4 holds the sphere in <= 8
+        for _ in range(40):
+            mid = math.sqrt(lo * hi)
+            if cells(mid)[1] > max_points:
+                lo = mid
+            else:
+                hi = mid
+            if hi / lo < 1.01:
+                break
+        cell, count = cells(hi)
+    order = np.lexsort((y, cell))                 # by cell, then by value
+    c_sorted = cell[order]
+    starts = np.flatnonzero(np.r_[True, c_sorted[1:] != c_sorted[:-1]])
+    counts = np.diff(np.r_[starts, c_sorted.shape[0]])
+    return np.sort(order[starts + (counts - 1) // 2])
+
+
+def fit_spline(theta: np.ndarray, phi: np.ndarray, y: np.ndarray,
+               targets: np.ndarray | None, band_deg: float, max_points: int,
+               smoothing: float) -> SplineFit:
+    """Fit the spline on the samples ``(theta, phi) -> y``.
+
+    Parameters
+    ----------
+    theta, phi, y : (n,) float64
+    targets : (k, 3) unit directions or None
+        The directions to be filled (the missing cells' centres): only samples within
+        ``band_deg`` degrees of one of them support the spline; the band is doubled until
+        it holds ``MIN_SUPPORT`` samples. None or empty: every sample.
+    band_deg : float
+    max_points : int
+        The support is thinned to at most this many (:func:`thin_directions`); the solve
+        is dense, O(max_points^3).
+    smoothing : float
+        0 interpolates; larger values trade closeness for smoothness (scipy's
+        ``smoothing``, in the units of ``y`` squared per point).
+    """
+    from scipy.interpolate import RBFInterpolator
+    u = unit_directions(theta, phi)
+    band: float | None = None
+    idx = np.arange(u.shape[0])
+    if targets is not None and targets.shape[0] > 0:
+        band = float(band_deg)
+        for _ in range(MAX_WIDENINGS):
+            mask = support_mask(u, targets, band)
+            if mask.sum() >= MIN_SUPPORT:
+                idx = np.flatnonzero(mask)
+                break
+            band *= 2.0
+        else:
+            band = None
+    keep = idx[thin_directions(u[idx], y[idx], max_points)]
+    interp = RBFInterpolator(u[keep], y[keep], kernel="thin_plate_spline",
+                             smoothing=float(smoothing), degree=1)
+    return SplineFit(interpolant=interp, n_support=int(keep.shape[0]), band_deg=band,
+                     band_index=idx)

@@ -1,0 +1,101 @@
+import numpy as np
+import pytest
+
+from o3d_cpun import CompletionConfig, RadialRegressor, complete_points
+from o3d_cpun.core import shapes
+from o3d_cpun.core.metrics import completion_metrics
+from o3d_cpun.core.spline import MIN_SUPPORT, support_mask, thin_directions
+from o3d_cpun.errors import ConfigError, InputError
+
+from .conftest import FAST
+
+
+def _dirs(n, seed=0):
+    v = np.random.default_rng(seed).normal(size=(n, 3))
+    v /= np.linalg.norm(v, axis=1, keepdims=True)
+    return np.arccos(v[:, 2]), np.arctan2(v[:, 1], v[:, 0]), v
+
+
+def test_thinning_keeps_at_most_the_cap_one_median_point_per_cell():
+    _, _, u = _dirs(5000, seed=1)
+    y = np.random.default_rng(2).normal(size=5000)
+    keep = thin_directions(u, y, 700)
+    assert 0.8 * 700 <= keep.size <= 700          # the bisection fills the cap closely
+    assert np.array_equal(keep, np.sort(keep)) and np.unique(keep).size == keep.size
+    assert np.array_equal(keep, thin_directions(u, y, 700))      # deterministic
+    # few enough points: all of them, but exact duplicates collapse to one
+    uu = np.vstack([u[:50], u[:10]])
+    assert thin_directions(uu, np.arange(60.0), 700).size == 50
+
+
+def test_thinning_keeps_the_median_of_points_sharing_a_direction():
+    u = np.tile([[0.0, 0.0, 1.0]], (5, 1))
+    y = np.array([5.0, 1.0, 3.0, 100.0, 2.0])
+    assert thin_directions(u, y, 8).tolist() == [2]              # y = 3, the median
+
+
+def test_support_is_the_points_within_the_band():
+    _, _, u = _dirs(3000, seed=3)
+    targets = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+    ang = np.degrees(np.arccos(np.clip(u @ targets.T, -1, 1))).min(axis=1)
+    mask = support_mask(u, targets, 20.0)
+    assert np.array_equal(mask[np.abs(ang - 20.0) > 1e-6], (ang < 20.0)[np.abs(ang - 20.0) > 1e-6])
+    assert not support_mask(u, np.zeros((0, 3)), 20.0).any()
+
+
+def test_spline_reproduces_a_linear_radius_and_fills_a_cap():
+    th, ph, u = _dirs(4000, seed=4)
+    r = 2.0 + 0.3 * u[:, 0] - 0.2 * u[:, 2]       # the spline's own polynomial part
+    hole = u[:, 0] > np.cos(np.radians(30))
+    m = RadialRegressor(network="spline").fit(th[~hole], ph[~hole], r[~hole],
+                                              support=u[hole][:200])
+    assert m.epochs_run_ == 0 and m.predict_restarts(th[:3], ph[:3]).shape == (1, 3)
+    assert MIN_SUPPORT <= m.n_fit_ <= 4000 and m.spline_.band_deg == 8.0
+    np.testing.assert_allclose(m.predict(th[hole], ph[hole]), r[hole], rtol=1e-6)
+    r_hat, spread = m.predict_with_spread(th[hole], ph[hole])
+    assert np.array_equal(spread, np.zeros(hole.sum()))
+
+
+def test_spline_without_support_uses_every_point_thinned():
+    th, ph, u = _dirs(3000, seed=5)
+    r = 1.0 + 0.1 * u[:, 1] ** 2
+    m = RadialRegressor(network="spline", spline_points=500).fit(th, ph, r)
+    assert m.n_fit_ <= 500 and m.spline_.band_deg is None
+    assert np.abs(m.predict(th, ph) - r).max() < 0.01
+
+
+def test_a_narrow_band_is_widened_until_it_holds_enough_points():
+    th, ph, u = _dirs(2000, seed=6)
+    far = np.array([[0.0, 0.0, 1.0]])
+    keep = u[:, 2] < np.cos(np.radians(40))       # nothing within 40 degrees of the target
+    m = RadialRegressor(network="spline", spline_band=2.0).fit(
+        th[keep], ph[keep], np.ones(keep.sum()), support=far)
+    assert m.spline_.band_deg == 64.0 and m.n_fit_ >= MIN_SUPPORT
+    with pytest.raises(InputError, match="finite"):
+        RadialRegressor(network="spline").fit(th, ph, np.ones(2000),
+                                              support=np.full((1, 3), np.nan))
+
+
+def test_spline_config_is_validated():
+    with pytest.raises(ConfigError, match="spline_points"):
+        CompletionConfig(spline_points=4)
+    with pytest.raises(ConfigError, match="spline_band"):
+        CompletionConfig(spline_band=0.0)
+    with pytest.raises(ConfigError, match="spline_smoothing"):
+        CompletionConfig(spline_smoothing=-1.0)
+
+
+def test_spline_completes_an_ellipsoid_cap():
+    p, _ = shapes.sample_shape("ellipsoid", 8000, 0)
+    cut = shapes.cut_cap(p, [1, 0, 0], np.radians(35))
+    obs = p[~cut]
+    diag = float(np.linalg.norm(p.max(0) - p.min(0)))
+    res = complete_points(obs, CompletionConfig(**{**FAST, "network": "spline"}))
+    assert res.n_completed > 0 and res.report["fit"]["network"] == "spline"
+    assert res.report["fit"]["spline_support"] >= MIN_SUPPORT
+    assert res.points[:obs.shape[0]].tobytes() == obs.tobytes()
+    assert np.isfinite(res.points).all() and np.isfinite(res.confidence).all()
+    m = completion_metrics(res.completed_points, p[cut], diag)
+    # a 70-degree cap over the ellipsoid's sharpest end: the surface of least bending
+    # flattens it (1.5 % here, the harmonics 0.7 %; docs/BENCHMARKS.md)
+    assert m["accuracy_rel"] < 0.02, m
