@@ -23,13 +23,15 @@ from ..config import CompletionConfig
 from .detect import Detection
 from .regressor import RadialRegressor
 from .rim import corrected_radius, rim_correction, rim_neighbours
-from .spherical import SphericalSamples
+from .pose import missing_directions
+from .spherical import SphericalSamples, unit_directions
 
 __all__ = ["CANDIDATES", "pseudo_hole", "hidden_prediction", "select_network"]
 
 #: The models ``network="auto"`` chooses among (the CPUN is itself a median ensemble of
-#: its restarts).
-CANDIDATES = ("cpun", "nn", "nn-l", "sh")
+#: its restarts). The spline is supported by the points around the hole it is asked to
+#: fill: the pseudo-hole's while scoring, the detected holes' when refitted.
+CANDIDATES = ("cpun", "nn", "nn-l", "sh", "spline")
 #: A pseudo-hole must hide at least this share of the observed points to be scored on.
 MIN_HIDDEN = 0.02
 
@@ -124,8 +126,10 @@ def select_network(theta: np.ndarray, phi: np.ndarray, r: np.ndarray, det: Detec
         for name in CANDIDATES:
             t = time.perf_counter()
             try:
+                support = (unit_directions(theta[hidden], phi[hidden]) if name == "spline"
+                           else None)
                 m = RadialRegressor(cfg.replace(network=name, layers=None)).fit(
-                    theta[~hidden], phi[~hidden], r[~hidden])
+                    theta[~hidden], phi[~hidden], r[~hidden], support=support)
                 pred = hidden_prediction(m, theta, phi, r, hidden, cfg.rim_correction)
                 err = float(np.mean((pred - r[hidden]) ** 2))
                 scores[name] = err if math.isfinite(err) else None
@@ -136,7 +140,8 @@ def select_network(theta: np.ndarray, phi: np.ndarray, r: np.ndarray, det: Detec
     valid = {k: v for k, v in scores.items() if v is not None}
     choice = min(valid, key=valid.get) if valid else "cpun"
     model = RadialRegressor(cfg.replace(network=choice, layers=None)).fit(
-        theta, phi, r, progress=progress)
+        theta, phi, r, progress=progress,
+        support=missing_directions(det) if choice == "spline" else None)
     return model, {"choice": choice, "scores": scores, "hidden_points": int(hidden.sum()),
                    "pseudo_hole": how, "rim_correction": cfg.rim_correction,
                    "seconds": secs, "errors": errors}
