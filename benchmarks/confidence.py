@@ -11,6 +11,7 @@ Target of the confidence issue: rho <= -0.5.
     python benchmarks/confidence.py [--cases bottle:0 bunny:1 cone ellipsoid] [--epochs N]
         [--modes estimate agreement extrapolation] [--seeds 0 1] [--figure out/confidence.png]
         [--json out/confidence.json] [--terms] [--points out/confidence_points.npz]
+        [--set network=spline]      # CompletionConfig overrides for every completion
 
 Each case and seed is completed once, with the first of ``--modes``; the other modes score
 the same completed points (their confidence recomputed from the result, as a completion with
@@ -43,8 +44,10 @@ from o3d_cpun.core.pipeline import (ESTIMATE_TERMS, error_terms, frame_angles,
                                     recompute_confidence)
 
 try:
+    from benchmarks.protocol import parse_set
     from benchmarks.scans import incomplete_scan
 except ImportError:
+    from protocol import parse_set
     from scans import incomplete_scan
 
 
@@ -207,9 +210,14 @@ def main() -> None:
                     help="also score each term of the default estimate alone")
     ap.add_argument("--points", default=None, metavar="NPZ",
                     help="save each run's per-point true error, confidence and terms")
+    ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
+                    help="CompletionConfig overrides (not confidence: see --modes)")
     args = ap.parse_args()
     kw = {"epochs": args.epochs} if args.epochs else {}
-    out: dict = {"cases": {}, "pooled": {}}
+    kw.update(parse_set(args.set))
+    if "confidence" in kw or "seed" in kw:
+        ap.error("--set may not change confidence (use --modes) or seed (use --seeds)")
+    out: dict = {"cases": {}, "pooled": {}, "overrides": kw}
     arrays: dict = {}
     saved: dict = {}
     for c in args.cases:

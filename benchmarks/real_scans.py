@@ -52,10 +52,10 @@ try:
 except ImportError:  # run as a script from benchmarks/
     from scans import BOXES, SCANS, FILES, incomplete_scan, load_mesh
 
-RADIAL = ("cpun", "nn", "nn-l", "sh", "auto")
+RADIAL = ("cpun", "nn", "nn-l", "sh", "spline", "auto")
 PEERS = ("o3d-poisson-8", "o3d-poisson-9", "o3d-poisson-9-untrimmed", "meshlab-poisson")
 #: Run by default (NN, the paper's same-size ReLU network, on request: ``--methods nn``).
-METHODS = ("cpun", "nn-l", "sh", "auto") + PEERS
+METHODS = ("cpun", "nn-l", "sh", "spline", "auto") + PEERS
 TRIM_QUANTILE = 0.01
 
 

@@ -6,6 +6,7 @@ of the completed points against the removed surface, per case and averaged.
     python benchmarks/scan_recipe.py --variants "" "validation=random" "checkpoint=last" \\
         [--network cpun] [--objects bottle bunny] [--boxes 0 1] [--seeds 0]
         [--json out/scan_recipe.json]
+        [--held-out]    # the held-out boxes of benchmarks/scans.py (h0, h1) instead
 """
 
 from __future__ import annotations
@@ -21,11 +22,11 @@ from o3d_cpun.atomic import write_text
 try:
     from benchmarks.real_scans import RADIAL, run_case
     from benchmarks.recipe import parse
-    from benchmarks.scans import BOXES
+    from benchmarks.scans import BOXES, HELD_OUT_BOXES
 except ImportError:  # run as a script from benchmarks/
     from real_scans import RADIAL, run_case
     from recipe import parse
-    from scans import BOXES
+    from scans import BOXES, HELD_OUT_BOXES
 
 KEYS = ("accuracy_rel", "completeness_rel", "coverage_2pct", "fscore", "found", "seconds")
 
@@ -40,10 +41,18 @@ def main() -> None:
                     help="box indices (default: every box of each object)")
     ap.add_argument("--seeds", nargs="+", type=int, default=[0])
     ap.add_argument("--json", default=None)
+    ap.add_argument("--held-out", action="store_true",
+                    help="the boxes no method was tuned on (h0, h1 of each object)")
     args = ap.parse_args()
-    cases = [(o, b, s) for o in args.objects
-             for b in (args.boxes if args.boxes is not None else range(len(BOXES[o])))
-             if b < len(BOXES[o]) for s in args.seeds]
+    if args.held_out:
+        if args.boxes is not None:
+            ap.error("--held-out takes every held-out box; leave out --boxes")
+        cases = [(o, f"h{b}", s) for o in args.objects
+                 for b in range(len(HELD_OUT_BOXES[o])) for s in args.seeds]
+    else:
+        cases = [(o, b, s) for o in args.objects
+                 for b in (args.boxes if args.boxes is not None else range(len(BOXES[o])))
+                 if b < len(BOXES[o]) for s in args.seeds]
     out: dict = {"machine": platform.platform(), "network": args.network, "variants": {}}
     for variant in args.variants:
         rows = []

@@ -13,6 +13,7 @@ and writes JSON {"results": {shape: {network: {"interp", "extrap", "total", "sec
     python benchmarks/table1.py --frames rotated   # each restart in its own frame (not the
                                                    # protocol; every network alike)
     python benchmarks/table1.py --paper-training   # section 2.4's training, see PAPER_TRAINING
+    python benchmarks/table1.py --networks sh spline   # the classical models, as extra rows
 """
 
 from __future__ import annotations
@@ -34,6 +35,9 @@ except ImportError:
     from protocol import NN_LR, PAPER, losses, parse_set, split_case
 
 NETWORKS = ("cpun", "nn", "nn-l")
+#: Rows beyond the paper's: the spherical harmonics and the thin-plate spline (on every
+#: training point, thinned: the protocol names no hole for it to be supported around).
+CLASSICAL = ("sh", "spline")
 
 #: ``--paper-training``: train as the paper's section 2.4 describes it, on the fast engine:
 #: one run per seed, full batch on every training point, no hold-out (so no early stopping;
@@ -75,7 +79,10 @@ def run_one(shape: str, network: str, seed: int, split: str, epochs: int, engine
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--shapes", nargs="+", default=list(PAPER))
-    ap.add_argument("--networks", nargs="+", default=list(NETWORKS))
+    ap.add_argument("--networks", nargs="+", default=list(NETWORKS),
+                    choices=list(NETWORKS) + list(CLASSICAL),
+                    help="the paper's three by default; 'sh' and 'spline' add the classical "
+                         "models as rows (no paper values)")
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--epochs", type=int, default=2500)
     ap.add_argument("--split", choices=("azimuth", "polar"), default="azimuth")
@@ -152,7 +159,7 @@ def main() -> None:
     print("| --- | --- | --- | --- | --- | --- |")
     for shape, per in results.items():
         for net, a in per.items():
-            pi, pe, pt = PAPER[shape][net]
+            pi, pe, pt = PAPER[shape].get(net, ("-", "-", "-"))
             s = a["spread"]
             print(f"| {shape} | {net} | {1e4 * a['interp']:.3f} ({1e4 * s['interp']:.3f}) [{pi}] "
                   f"| {1e4 * a['extrap']:.3f} ({1e4 * s['extrap']:.3f}) [{pe}] "
