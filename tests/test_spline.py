@@ -99,3 +99,22 @@ def test_spline_completes_an_ellipsoid_cap():
     # a 70-degree cap over the ellipsoid's sharpest end: the surface of least bending
     # flattens it (1.5 % here, the harmonics 0.7 %; docs/BENCHMARKS.md)
     assert m["accuracy_rel"] < 0.02, m
+
+
+def test_rim_residuals_of_a_spline_are_those_of_its_neighbours_only():
+    from o3d_cpun.core.rim import rim_neighbours
+    from o3d_cpun.core.spherical import SphericalSamples
+    th, ph, u = _dirs(3000, seed=7)
+    r = 1.0 + 0.2 * u[:, 0] ** 2
+    hole = u[:, 2] > np.cos(np.radians(25))
+    m = RadialRegressor(network="spline").fit(th[~hole], ph[~hole], r[~hole],
+                                              support=u[hole])
+    seen = np.flatnonzero(~hole)
+    sph = SphericalSamples(th[seen], ph[seen], r[seen], seen, np.zeros(0, dtype=np.int64),
+                           np.zeros(3))
+    resid, angle = rim_neighbours(m, sph, th[hole], ph[hole])
+    full = sph.r - m.predict(sph.theta, sph.phi)       # every observed point, as before
+    from scipy.spatial import cKDTree
+    _, j = cKDTree(u[seen]).query(u[hole], k=resid.shape[1])
+    np.testing.assert_allclose(resid, full[j], atol=1e-9)
+    assert resid.shape == angle.shape == (hole.sum(), 20) and (np.diff(angle, axis=1) >= 0).all()

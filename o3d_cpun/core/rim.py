@@ -29,11 +29,17 @@ def rim_neighbours(model: RadialRegressor, sph, theta: np.ndarray, phi: np.ndarr
     m = theta.shape[0]
     if m == 0 or len(sph) == 0:
         return np.zeros((m, 0)), np.zeros((m, 0))
-    resid = sph.r - model.predict(sph.theta, sph.phi)
     k = min(k, len(sph))
     chord, j = cKDTree(unit_directions(sph.theta, sph.phi)).query(
         unit_directions(theta, phi), k=k)
     chord, j = chord.reshape(m, k), j.reshape(m, k)
+    if model.config.network == "spline":
+        # a spline's evaluation costs its support size per point: only the neighbours
+        # (the networks predict every point, in the batches their results were measured in)
+        used, inv = np.unique(j, return_inverse=True)
+        resid = (sph.r[used] - model.predict(sph.theta[used], sph.phi[used]))[inv]
+        return resid.reshape(m, k), 2.0 * np.arcsin(np.clip(chord / 2.0, 0.0, 1.0))
+    resid = sph.r - model.predict(sph.theta, sph.phi)
     return resid[j], 2.0 * np.arcsin(np.clip(chord / 2.0, 0.0, 1.0))
 
 
