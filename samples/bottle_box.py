@@ -27,7 +27,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--box", type=int, default=0)
     ap.add_argument("--epochs", type=int, default=o3d_cpun.CompletionConfig().epochs)
-    ap.add_argument("--network", default="cpun", choices=["cpun", "nn", "nn-l"])
+    ap.add_argument("--network", default="cpun", choices=list(o3d_cpun.config.NETWORKS))
     ap.add_argument("--out", type=Path, default=Path("out/bottle"))
     args = ap.parse_args()
     from benchmarks.scans import incomplete_scan
