@@ -9,6 +9,7 @@ diagonal) per mode, the unrotated case for both, and the ratio of the spreads.
 
     python benchmarks/rotation.py [--box 0] [--rotations 20] [--epochs N] [--json out.json]
         [--baseline-seeds 5]     # with --rotations 0: only the seed spread, unrotated
+        [--set network=spline]   # CompletionConfig overrides (not pose or seed)
 """
 
 from __future__ import annotations
@@ -25,8 +26,10 @@ from o3d_cpun.core.metrics import completion_metrics, detection_metrics
 from o3d_cpun.core.spherical import random_rotation
 
 try:
+    from benchmarks.protocol import parse_set
     from benchmarks.scans import incomplete_scan
 except ImportError:
+    from protocol import parse_set
     from scans import incomplete_scan
 
 
@@ -54,13 +57,18 @@ def main() -> None:
                     help="also complete the unrotated cloud with seeds 0..N-1 in both modes "
                          "(the seed-to-seed spread of one orientation)")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
+                    help="CompletionConfig overrides for every completion")
     args = ap.parse_args()
     kw = {"epochs": args.epochs} if args.epochs else {}
+    kw.update(parse_set(args.set))
+    if "pose" in kw or "seed" in kw:
+        ap.error("--set may not change pose (both are run) or seed (use --seed)")
     case = incomplete_scan(args.object, box=args.box, seed=args.seed)
     rng = np.random.default_rng(12345)
     rotations = [np.eye(3)] + [random_rotation(rng) for _ in range(args.rotations)]
     out = {"object": args.object, "box": args.box, "removed_fraction": case["fraction"],
-           "runs": {"none": [], "auto": []}}
+           "overrides": kw, "runs": {"none": [], "auto": []}}
     for k, R in enumerate(rotations):
         for pose in ("none", "auto"):
             row = run_one(case, R, pose, args.seed, **kw)
