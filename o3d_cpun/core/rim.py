@@ -33,7 +33,7 @@ def rim_neighbours(model: RadialRegressor, sph, theta: np.ndarray, phi: np.ndarr
     chord, j = cKDTree(unit_directions(sph.theta, sph.phi)).query(
         unit_directions(theta, phi), k=k)
     chord, j = chord.reshape(m, k), j.reshape(m, k)
-    if model.config.network == "spline":
+    if isinstance(model, RadialRegressor) and model.config.network == "spline":
         # a spline's evaluation costs its support size per point: only the neighbours
         # (the networks predict every point, in the batches their results were measured in)
         used, inv = np.unique(j, return_inverse=True)
