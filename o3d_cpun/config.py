@@ -63,8 +63,11 @@ class CompletionConfig:
                             "is dense: its time grows as the cube (about 2 s at 4000), its "
                             "memory as the square (3.2 GB at the most, 20000)",
                             lo=8, hi=20000)
-    spline_smoothing: float = _f(0.0, "network='spline': 0 interpolates the support points; "
-                                 "larger values smooth (scipy RBFInterpolator's smoothing)",
+    spline_smoothing: float = _f(1e-4, "network='spline': 0 interpolates the support "
+                                 "points, which two surfaces seen along nearly one direction "
+                                 "make oscillate wildly; larger values smooth (scipy "
+                                 "RBFInterpolator's smoothing, on radii divided by their "
+                                 "median). 1e-4 costs the real scans nothing measurable",
                                  lo=0.0, hi=1e6)
     engine: str = _f("fast", "training engine: 'fast' (real arithmetic, subsampled, restarts, "
                      "early stopping) or 'reference' (the paper's full-batch complex training)",
