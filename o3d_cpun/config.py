@@ -56,8 +56,9 @@ class CompletionConfig:
     sh_max_degree: int = _f(16, "network='sh': the highest degree tried; the degree is chosen "
                             "on the held-out points", lo=0, hi=60)
     spline_band: float = _f(8.0, "network='spline': observed points within this angle "
-                            "(degrees) of a missing cell support the spline (widened until "
-                            "it holds 32)", lo=0.0, hi=180.0, lo_open=True)
+                            "(degrees) of a missing cell support the spline (doubled, up "
+                            "to six times, until it holds 32; else every point)",
+                            lo=0.0, hi=180.0, lo_open=True)
     spline_points: int = _f(4000, "network='spline': the support is thinned to at most this "
                             "many points (one per cell of a grid of directions); the solve "
                             "is dense: its time grows as the cube (about 2 s at 4000), its "

@@ -93,6 +93,7 @@ def test_spline_completes_an_ellipsoid_cap():
     res = complete_points(obs, CompletionConfig(**{**FAST, "network": "spline"}))
     assert res.n_completed > 0 and res.report["fit"]["network"] == "spline"
     assert res.report["fit"]["spline_support"] >= MIN_SUPPORT
+    assert res.report["fit"]["spline_band_deg"] == 8.0          # supported around the hole
     assert res.points[:obs.shape[0]].tobytes() == obs.tobytes()
     assert np.isfinite(res.points).all() and np.isfinite(res.confidence).all()
     m = completion_metrics(res.completed_points, p[cut], diag)
@@ -142,3 +143,35 @@ def test_two_surfaces_along_nearly_one_direction_do_not_make_the_spline_explode(
     assert m["accuracy_rel"] < 0.015, m
     raw = complete_points(np.vstack([obs, extra]), cfg.replace(spline_smoothing=0.0))
     assert completion_metrics(raw.completed_points, p[cut], diag)["accuracy_rel"] > 0.05
+
+
+def test_a_support_of_too_few_distinct_directions_is_a_clear_error():
+    from o3d_cpun.errors import TrainingDivergedError
+    th = np.repeat([0.5, 1.0, 2.0], 20)                 # 60 points on 3 directions
+    ph = np.repeat([0.0, 1.0, -1.0], 20)
+    with pytest.raises(TrainingDivergedError, match="too few distinct directions"):
+        RadialRegressor(network="spline").fit(th, ph, np.ones(60))
+
+
+def test_missing_cell_samples_cover_each_cell_to_its_edges():
+    from o3d_cpun.core.detect import detect_missing, make_grid
+    from o3d_cpun.core.pose import missing_cell_samples, missing_directions
+    from o3d_cpun.core.spherical import to_spherical
+    p, _ = shapes.sample_shape("sphere", 6000, 0)
+    cut = shapes.cut_cap(p, [0, 1, 0], np.radians(30))
+    s = to_spherical(p[~cut])
+    det = detect_missing(s.theta, s.phi, make_grid(len(s)), 0.35, 2)
+    centres, samples = missing_directions(det), missing_cell_samples(det)
+    assert samples.shape == (9 * centres.shape[0], 3)
+    np.testing.assert_allclose(np.linalg.norm(samples, axis=1), 1.0)
+    np.testing.assert_allclose(samples[4::9], centres, atol=1e-12)   # the middle sample
+    # the first and last samples of a cell are its corners
+    i, j = np.nonzero(det.missing)
+    g = det.grid
+    z = samples[:, 2].reshape(-1, 9)
+    az = np.arctan2(samples[:, 1], samples[:, 0]).reshape(-1, 9)
+    np.testing.assert_allclose(z[:, 0], g.cos_edges[i], atol=1e-12)
+    np.testing.assert_allclose(z[:, 8], g.cos_edges[i + 1], atol=1e-12)
+    inner = (j > 0) & (j < g.n_phi - 1)                 # away from the +-pi wrap
+    np.testing.assert_allclose(az[inner, 0], g.phi_edges[j[inner]], atol=1e-9)
+    np.testing.assert_allclose(az[inner, 8], g.phi_edges[j[inner] + 1], atol=1e-9)

@@ -594,9 +594,10 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
         else:
             frames = None
             if (cfg.restart_frames == "clear" and cfg.engine == "fast" and cfg.restarts > 1
-                    and cfg.network != "sh"):
+                    and cfg.network not in ("sh", "spline")):
                 frames = clear_frames(cfg.restarts, pose_mod.missing_directions(det))
-            support = (pose_mod.missing_directions(det) if cfg.network == "spline" else None)
+            support = (pose_mod.missing_cell_samples(det) if cfg.network == "spline"
+                       else None)
             model = RadialRegressor(cfg).fit(sph.theta, sph.phi, sph.r, progress=progress,
                                              frames=frames, support=support)
         seconds["fit"] = time.perf_counter() - t

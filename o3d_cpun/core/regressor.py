@@ -256,8 +256,9 @@ class RadialRegressor:
             The pipeline passes :func:`clear_frames` with ``restart_frames="clear"``.
         support : (k, 3) unit directions, optional
             ``network="spline"`` only: the directions to be filled (the pipeline passes
-            the missing cells' centres); the points within ``spline_band`` of them
-            support the spline. None: every point does (thinned to ``spline_points``).
+            a 3 x 3 grid over each missing cell, edges included); the points within
+            ``spline_band`` of them support the spline. None: every point does
+            (thinned to ``spline_points``).
         """
         cfg = self.config
         theta, phi, r = _check_angles(theta, phi, r)
@@ -404,9 +405,13 @@ class RadialRegressor:
             self.spline_ = spline.fit_spline(theta, phi, r / self.r_scale_, support,
                                              cfg.spline_band, cfg.spline_points,
                                              cfg.spline_smoothing)
-        except np.linalg.LinAlgError as exc:
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            # too few distinct support directions, or all of them on one plane through
+            # the centre (a great circle), leave the linear part undetermined
             raise TrainingDivergedError(
-                f"the spline's system is singular ({exc}); try spline_smoothing > 0") from exc
+                f"the spline cannot be fitted on its support ({exc}): too few distinct "
+                "directions, or all on one great circle; "
+                "widen spline_band or use another network") from exc
         self.n_fit_ = self.spline_.n_support
         self.dtype_ = torch.float64
         self.params_ = {}

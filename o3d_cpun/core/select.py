@@ -23,7 +23,7 @@ from ..config import CompletionConfig
 from .detect import Detection
 from .regressor import RadialRegressor
 from .rim import corrected_radius, rim_correction, rim_neighbours
-from .pose import missing_directions
+from .pose import missing_cell_samples
 from .spherical import SphericalSamples, unit_directions
 
 __all__ = ["CANDIDATES", "pseudo_hole", "hidden_prediction", "select_network"]
@@ -141,7 +141,7 @@ def select_network(theta: np.ndarray, phi: np.ndarray, r: np.ndarray, det: Detec
     choice = min(valid, key=valid.get) if valid else "cpun"
     model = RadialRegressor(cfg.replace(network=choice, layers=None)).fit(
         theta, phi, r, progress=progress,
-        support=missing_directions(det) if choice == "spline" else None)
+        support=missing_cell_samples(det) if choice == "spline" else None)
     return model, {"choice": choice, "scores": scores, "hidden_points": int(hidden.sum()),
                    "pseudo_hole": how, "rim_correction": cfg.rim_correction,
                    "seconds": secs, "errors": errors}

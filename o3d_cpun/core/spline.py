@@ -66,7 +66,7 @@ def support_mask(u: np.ndarray, targets: np.ndarray, band_deg: float) -> np.ndar
 
 def thin_directions(u: np.ndarray, y: np.ndarray, max_points: int) -> np.ndarray:
     """Indices (sorted) of at most ``max_points`` (>= 8) of the directions ``u`` (n, 3):
-    one per cell of a cubic grid on R^3, the smallest cell (found by bisection) with few
+    one per cell of a cubic grid on R^3, a cell size found by bisection (to 1 %) with few
     enough occupied, keeping the point whose ``y`` is the median of its cell (the lower
     middle for an even count). Deterministic; all of them when ``n <= max_points`` and
     no two coincide."""
@@ -108,15 +108,16 @@ def fit_spline(theta: np.ndarray, phi: np.ndarray, y: np.ndarray,
     theta, phi, y : (n,) float64
     targets : (k, 3) unit directions or None
         The directions to be filled (the missing cells' centres): only samples within
-        ``band_deg`` degrees of one of them support the spline; the band is doubled until
-        it holds ``MIN_SUPPORT`` samples. None or empty: every sample.
+        ``band_deg`` degrees of one of them support the spline; the band is doubled (up
+        to ``MAX_WIDENINGS`` times, at most to 180 degrees) until it holds
+        ``MIN_SUPPORT`` samples, else every sample is used. None or empty: every sample.
     band_deg : float
     max_points : int
         The support is thinned to at most this many (:func:`thin_directions`); the solve
         is dense, O(max_points^3).
     smoothing : float
         0 interpolates; larger values trade closeness for smoothness (scipy's
-        ``smoothing``, in the units of ``y`` squared per point).
+        ``smoothing``, added to the diagonal of the kernel matrix).
     """
     from scipy.interpolate import RBFInterpolator
     u = unit_directions(theta, phi)
@@ -129,9 +130,13 @@ def fit_spline(theta: np.ndarray, phi: np.ndarray, y: np.ndarray,
             if mask.sum() >= MIN_SUPPORT:
                 idx = np.flatnonzero(mask)
                 break
-            band *= 2.0
+            if band >= 180.0:
+                break
+            band = min(2.0 * band, 180.0)
         else:
             band = None
+        if band is not None and band >= 180.0:
+            band = None                             # the whole sphere: every sample
     keep = idx[thin_directions(u[idx], y[idx], max_points)]
     interp = RBFInterpolator(u[keep], y[keep], kernel="thin_plate_spline",
                              smoothing=float(smoothing), degree=1)
