@@ -68,6 +68,18 @@ class Grid:
     def phi_bounds(self, j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return self.phi_edges[j], self.phi_edges[np.asarray(j) + 1]
 
+    def sample_cells(self, i: np.ndarray, j: np.ndarray,
+                     f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Directions on a ``len(f)`` x ``len(f)`` grid over each cell ``(i[c], j[c])``:
+        theta and phi, each (k * len(f)^2,), cell by cell, at the fractions ``f`` of the
+        cell's range in cos theta (outer) and in phi (inner)."""
+        c0, c1 = self.cos_edges[i], self.cos_edges[np.asarray(i) + 1]
+        p0, p1 = self.phi_edges[j], self.phi_edges[np.asarray(j) + 1]
+        cu = c0[:, None, None] + (c1 - c0)[:, None, None] * f[None, :, None]
+        pu = p0[:, None, None] + (p1 - p0)[:, None, None] * f[None, None, :]
+        cu, pu = np.broadcast_arrays(cu, pu)
+        return np.arccos(np.clip(cu.ravel(), -1.0, 1.0)), pu.ravel()
+
 
 def make_grid(n_points: int, n_theta: int = 0, points_per_cell: float = 30.0) -> Grid:
     """An equal-area grid; with ``n_theta = 0`` its size follows from the point count.

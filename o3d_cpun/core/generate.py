@@ -73,14 +73,8 @@ def cell_areas(predict: Predict, det: Detection, cells: np.ndarray, sub: int = 3
     g = det.grid
     if cells.shape[0] == 0:
         return np.zeros(0)
-    f = (np.arange(sub) + 0.5) / sub
-    ci, cj = cells[:, 0], cells[:, 1]
-    c0, c1 = g.cos_edges[ci], g.cos_edges[ci + 1]
-    p0, p1 = g.phi_edges[cj], g.phi_edges[cj + 1]
-    cu = c0[:, None, None] + (c1 - c0)[:, None, None] * f[None, :, None]
-    pu = p0[:, None, None] + (p1 - p0)[:, None, None] * f[None, None, :]
-    cu, pu = np.broadcast_arrays(cu, pu)
-    _, af, _ = surface_frame(predict, np.arccos(cu.ravel()), pu.ravel())
+    th, ph = g.sample_cells(cells[:, 0], cells[:, 1], (np.arange(sub) + 0.5) / sub)
+    _, af, _ = surface_frame(predict, th, ph)
     return af.reshape(cells.shape[0], sub * sub).mean(1) * g.cell_solid_angle
 
 

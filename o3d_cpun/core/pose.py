@@ -103,14 +103,7 @@ def missing_cell_samples(det: Detection, sub: int = 3) -> np.ndarray:
     one of them, so an angle measured from these is an angle from the cells, not from
     their centres (``network="spline"``'s band)."""
     i, j = np.nonzero(det.missing)
-    g = det.grid
-    f = np.linspace(0.0, 1.0, sub)
-    c0, c1 = g.cos_edges[i], g.cos_edges[i + 1]
-    p0, p1 = g.phi_edges[j], g.phi_edges[j + 1]
-    cu = c0[:, None, None] + (c1 - c0)[:, None, None] * f[None, :, None]
-    pu = p0[:, None, None] + (p1 - p0)[:, None, None] * f[None, None, :]
-    cu, pu = np.broadcast_arrays(cu, pu)
-    return unit_directions(np.arccos(np.clip(cu.ravel(), -1.0, 1.0)), pu.ravel())
+    return unit_directions(*det.grid.sample_cells(i, j, np.linspace(0.0, 1.0, sub)))
 
 
 def probe_directions(detect) -> np.ndarray:

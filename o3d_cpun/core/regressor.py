@@ -467,17 +467,12 @@ class RadialRegressor:
         self._check_fitted()
         theta, phi = _check_angles(theta, phi)
         chunk = self.config.prediction_chunk
-        if self.config.network == "sh":
+        if self.config.network in ("sh", "spline"):      # one model, no restarts
+            fit = self.sh_ if self.config.network == "sh" else self.spline_
             out = np.empty((1, theta.shape[0]))
             for s in range(0, theta.shape[0], chunk):
-                out[0, s:s + chunk] = self.sh_.predict(theta[s:s + chunk], phi[s:s + chunk])
+                out[0, s:s + chunk] = fit.predict(theta[s:s + chunk], phi[s:s + chunk])
             return out * self.r_scale_
-        if self.config.network == "spline":
-            out = np.empty((1, theta.shape[0]))
-            for s in range(0, theta.shape[0], chunk):
-                out[0, s:s + chunk] = self.spline_.predict(theta[s:s + chunk], phi[s:s + chunk])
-            with np.errstate(invalid="ignore", over="ignore"):
-                return out * self.r_scale_
         out = np.empty((self.params_[next(iter(self.params_))].shape[0], theta.shape[0]))
         with torch.no_grad():
             for s in range(0, theta.shape[0], chunk):

@@ -127,15 +127,12 @@ def fit_spline(theta: np.ndarray, phi: np.ndarray, y: np.ndarray,
         band = float(band_deg)
         for _ in range(MAX_WIDENINGS):
             mask = support_mask(u, targets, band)
-            if mask.sum() >= MIN_SUPPORT:
-                idx = np.flatnonzero(mask)
-                break
-            if band >= 180.0:
+            if mask.sum() >= MIN_SUPPORT or band >= 180.0:
                 break
             band = min(2.0 * band, 180.0)
+        if mask.sum() >= MIN_SUPPORT and band < 180.0:
+            idx = np.flatnonzero(mask)
         else:
-            band = None
-        if band is not None and band >= 180.0:
             band = None                             # the whole sphere: every sample
     keep = idx[thin_directions(u[idx], y[idx], max_points)]
     interp = RBFInterpolator(u[keep], y[keep], kernel="thin_plate_spline",
