@@ -124,7 +124,8 @@ def test_rim_residuals_of_a_spline_are_those_of_its_neighbours_only():
 def test_two_surfaces_along_nearly_one_direction_do_not_make_the_spline_explode():
     # a scanner's double wall: 40 points beside observed ones (1e-4 rad apart) at 5 %
     # more radius, on the rim of the hole. An interpolant through both oscillates wildly
-    # (21 % of the diagonal with spline_smoothing=0); the default smoothing absorbs it.
+    # (17.6 % of the diagonal with spline_smoothing=0, benchmarks/spline_cases.py); the
+    # default smoothing absorbs it.
     p, _ = shapes.sample_shape("ellipsoid", 8000, 0)
     diag = float(np.linalg.norm(p.max(0) - p.min(0)))
     cut = shapes.cut_cap(p, [0, 0, 1], np.radians(30))
