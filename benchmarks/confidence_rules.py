@@ -51,6 +51,9 @@ def combinations(run: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         "arc counted twice": total + t["arc"],
         "arc counted half": total - 0.5 * t["arc"],
         "without the arc": total - t["arc"],
+        # rim_model="spline" removes the model's misfit at the rim from the completion
+        "without the local residual": total - t["local_residual"],
+        "without the local residual, arc twice": total - t["local_residual"] + t["arc"],
     }
 
 

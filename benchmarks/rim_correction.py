@@ -15,7 +15,10 @@ stepped surface shows:
   observed surface makes it large).
 
     python benchmarks/rim_correction.py [--cases bottle:0 bunny:1 cone] [--decays 0 10 25 90]
-        [--seeds 0] [--json out/rim_correction.json]
+        [--models nearest spline] [--seeds 0] [--json out/rim_correction.json]
+
+``--models`` are the ``rim_model`` values tried at each decay (default: the library's);
+the first setting (first model, first decay) is the one the others are compared with.
 """
 
 from __future__ import annotations
@@ -81,10 +84,15 @@ def main() -> None:
     ap.add_argument("--cases", nargs="+", default=CASES)
     ap.add_argument("--decays", nargs="+", type=float, default=[0.0, 10.0, 25.0, 90.0],
                     help="rim_correction values (degrees; 0 = off)")
+    ap.add_argument("--models", nargs="+", default=[o3d_cpun.CompletionConfig().rim_model],
+                    choices=["nearest", "spline"], help="rim_model values")
     ap.add_argument("--seeds", nargs="+", type=int, default=[0])
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
-    out: dict = {"decays": args.decays, "rows": []}
+    settings = [(model, d) for model in args.models for d in args.decays]
+    label = {st: f"{st[1]:g} deg" if len(args.models) == 1 else f"{st[0]} {st[1]:g} deg"
+             for st in settings}
+    out: dict = {"decays": args.decays, "models": args.models, "rows": []}
     for name in args.cases:
         try:
             case = load(name)
@@ -93,10 +101,10 @@ def main() -> None:
             continue
         obs, diag = case["observed"], case["diag"]
         for seed in args.seeds:
-            for decay in args.decays:
-                res = o3d_cpun.complete(obs, seed=seed, rim_correction=decay)
+            for model, decay in settings:
+                res = o3d_cpun.complete(obs, seed=seed, rim_correction=decay, rim_model=model)
                 m = completion_metrics(res.completed_points, case["truth"], diag)
-                row = {"case": name, "seed": seed, "decay": decay,
+                row = {"case": name, "seed": seed, "decay": decay, "model": model,
                        "points": res.n_completed,
                        "accuracy": 100 * m["accuracy_rel"],
                        "coverage": 100 * m["coverage_2pct"], "fscore": m["fscore"],
@@ -106,32 +114,34 @@ def main() -> None:
                 out["rows"].append(row)
                 print(json.dumps(row), flush=True)
     rows = out["rows"]
-    print("\n| case | seed | " + " | ".join(f"{d:g} deg" for d in args.decays) + " |")
-    print("| --- | --- |" + " --- |" * len(args.decays))
+    print("\n| case | seed | " + " | ".join(label[st] for st in settings) + " |")
+    print("| --- | --- |" + " --- |" * len(settings))
     for name in dict.fromkeys(r["case"] for r in rows):
         for seed in args.seeds:
             cells = []
-            for d in args.decays:
+            for model, d in settings:
                 r = [x for x in rows if x["case"] == name and x["seed"] == seed
-                     and x["decay"] == d]
+                     and x["decay"] == d and x["model"] == model]
                 cells.append(f"{r[0]['accuracy']:.2f} / {r[0]['coverage']:.0f} %" if r else "-")
             print(f"| {name} | {seed} | " + " | ".join(cells) + " |")
     print("\naccuracy [% diag] / coverage within 2 % per case; means over the cases:\n")
-    print("| rim_correction | accuracy | coverage 2 % | F | roughness | rim gap | better "
-          "accuracy than off |\n| --- | --- | --- | --- | --- | --- | --- |")
-    off = {(r["case"], r["seed"]): r["accuracy"] for r in rows if r["decay"] == args.decays[0]}
+    print("| setting | accuracy | coverage 2 % | F | roughness | rim gap | better "
+          "accuracy than the first |\n| --- | --- | --- | --- | --- | --- | --- |")
+    first = settings[0]
+    off = {(r["case"], r["seed"]): r["accuracy"] for r in rows
+           if (r["model"], r["decay"]) == first}
     summary = {}
-    for d in args.decays:
-        sel = [r for r in rows if r["decay"] == d]
+    for st in settings:
+        sel = [r for r in rows if (r["model"], r["decay"]) == st]
         if not sel:
             continue
         wins = sum(r["accuracy"] < off[(r["case"], r["seed"])] for r in sel)
-        summary[str(d)] = s = {k: float(np.nanmean([r[k] for r in sel]))
+        summary[label[st]] = s = {k: float(np.nanmean([r[k] for r in sel]))
                                for k in ("accuracy", "coverage", "fscore", "roughness",
                                          "rim_gap")}
         s["better_than_first"] = int(wins)
         s["runs"] = len(sel)
-        print(f"| {d:g} | {s['accuracy']:.2f} | {s['coverage']:.1f} % | {s['fscore']:.3f} | "
+        print(f"| {label[st]} | {s['accuracy']:.2f} | {s['coverage']:.1f} % | {s['fscore']:.3f} | "
               f"{s['roughness']:.3f} | {s['rim_gap']:.3f} | {wins} of {len(sel)} |")
     out["summary"] = summary
     if args.json:

@@ -55,21 +55,21 @@ class CompletionConfig:
         kind="layers")
     sh_max_degree: int = _f(16, "network='sh': the highest degree tried; the degree is chosen "
                             "on the held-out points", lo=0, hi=60)
-    spline_band: float = _f(8.0, "network='spline': observed points within this angle "
-                            "(degrees) of a missing cell support the spline (doubled, up "
-                            "to six times, until it holds 32; else every point)",
-                            lo=0.0, hi=180.0, lo_open=True)
-    spline_points: int = _f(4000, "network='spline': the support is thinned to at most this "
-                            "many points (one per cell of a grid of directions); the solve "
-                            "is dense: its time grows as the cube (about 2 s at 4000), its "
-                            "memory as the square (3.2 GB at the most, 20000)",
-                            lo=8, hi=20000)
-    spline_smoothing: float = _f(1e-4, "network='spline': 0 interpolates the support "
-                                 "points, which two surfaces seen along nearly one direction "
-                                 "make oscillate wildly; larger values smooth (scipy "
-                                 "RBFInterpolator's smoothing, on radii divided by their "
-                                 "median). 1e-4 costs the real scans nothing measurable",
-                                 lo=0.0, hi=1e6)
+    spline_band: float = _f(8.0, "network='spline' and rim_model='spline': observed "
+                            "points within this angle (degrees) of a missing cell support "
+                            "the spline (doubled, up to six times, until it holds 32; else "
+                            "every point)", lo=0.0, hi=180.0, lo_open=True)
+    spline_points: int = _f(4000, "network='spline' and rim_model='spline': the support is "
+                            "thinned to at most this many points (one per cell of a grid of "
+                            "directions); the solve is dense: its time grows as the cube "
+                            "(about 2 s at 4000), its memory as the square (3.2 GB at the "
+                            "most, 20000)", lo=8, hi=20000)
+    spline_smoothing: float = _f(1e-4, "network='spline' and rim_model='spline': 0 "
+                                 "interpolates the support points, which two surfaces seen "
+                                 "along nearly one direction make oscillate wildly; larger "
+                                 "values smooth (scipy RBFInterpolator's smoothing, on radii "
+                                 "divided by their median). 1e-4 costs the real scans "
+                                 "nothing measurable", lo=0.0, hi=1e6)
     engine: str = _f("fast", "training engine: 'fast' (real arithmetic, subsampled, restarts, "
                      "early stopping) or 'reference' (the paper's full-batch complex training)",
                      choices=ENGINES)
@@ -203,12 +203,20 @@ class CompletionConfig:
                          choices=("estimate", "agreement", "extrapolation"))
 
     # --- generation ---
-    rim_correction: float = _f(25.0, "continue the model's misfit at the rim into each hole: "
-                               "a completed point's radius moves by the signed fit residual "
-                               "of the 20 observed points nearest its direction, fading with "
-                               "the angle from them over this many degrees (0 = off: the "
-                               "network's prediction alone, the paper's; "
+    rim_correction: float = _f(180.0, "continue the model's misfit at the rim into each "
+                               "hole (see rim_model), fading with the angle from the nearest "
+                               "observed direction over this many degrees (exp(-angle / "
+                               "rim_correction); 0 = off: the network's prediction alone, the "
+                               "paper's; 25 measured best with rim_model='nearest'; "
                                "benchmarks/rim_correction.py)", lo=0.0, hi=180.0)
+    rim_model: str = _f("spline", "how rim_correction carries the misfit into a hole: "
+                        "'spline' (a thin-plate spline through the signed residuals of the "
+                        "observed points within spline_band of the holes, thinned and "
+                        "smoothed as network='spline' is: the model gives the shape, the "
+                        "spline its departure from it around the hole) or 'nearest' (the "
+                        "inverse-angle mean of the 20 nearest observed points' residuals, "
+                        "the default before 2026-12-14; docs/BENCHMARKS.md, 'The model "
+                        "plus a spline of its residuals')", choices=("nearest", "spline"))
     density_scale: float = _f(1.0, "completed points per unit area, relative to the observed "
                               "surface density", lo=0.0, hi=100.0, lo_open=True)
     max_new_points: int = _f(2_000_000, "upper bound on the number of completed points",

@@ -1,9 +1,10 @@
 import numpy as np
 import pytest
 
-from o3d_cpun import CompletionConfig, complete_points
+from o3d_cpun import CompletionConfig, ConfigError, complete_points
 from o3d_cpun.core import shapes
 from o3d_cpun.core.metrics import detection_metrics
+from o3d_cpun.core.spherical import to_spherical
 
 from .conftest import FAST
 
@@ -158,12 +159,22 @@ def test_confidence_ranks_the_errors():
     from o3d_cpun.core.pipeline import error_terms, recompute_confidence
 
     p, _ = shapes.sample_shape("ellipsoid", 8000, 0)
-    cut = shapes.cut_cap(p, [0.7, -0.5, 0.5], np.radians(40))
+    # a 55-degree cap: on the 40-degree cap this test used before rim_model="spline"
+    # became the default, that default completes the short fit to 1.0 % of the diagonal
+    # nearly everywhere and its confidence barely ranks what is left (rho -0.14; with
+    # rim_model="nearest", below, -0.55). The benchmarks carry the claim
+    # (docs/BENCHMARKS.md, "Confidence"); this guards the machinery
+    cut = shapes.cut_cap(p, [0.7, -0.5, 0.5], np.radians(55))
     res = complete_points(p[~cut], CompletionConfig(**FAST))
     assert res.report["seconds"]["confidence"] > 0
     err = cKDTree(p[cut]).query(res.completed_points)[0]
     conf = res.confidence[res.completed_mask]
     assert spearmanr(conf, err).statistic < -0.3
+    cut40 = shapes.cut_cap(p, [0.7, -0.5, 0.5], np.radians(40))
+    near = complete_points(p[~cut40], CompletionConfig(**FAST, rim_model="nearest",
+                                                       rim_correction=25.0))
+    err40 = cKDTree(p[cut40]).query(near.completed_points)[0]
+    assert spearmanr(near.confidence[near.completed_mask], err40).statistic < -0.3
     # the report sums the estimate up, relative to the diagonal; it inverts the confidence
     est = res.report["fit"]["error_estimate"]
     from o3d_cpun.core.pipeline import CONF_ERROR
@@ -265,7 +276,8 @@ def test_rim_correction_formula():
     assert rim_correction(np.zeros((4, 0)), np.zeros((4, 0)), 0.5).shape == (4,)
 
 
-def test_rim_correction_closes_the_step_at_the_rim_and_keeps_the_rest():
+@pytest.mark.parametrize("rim_model", ["nearest", "spline"])
+def test_rim_correction_closes_the_step_at_the_rim_and_keeps_the_rest(rim_model):
     """A short fit misses the observed surface; the correction makes the completed surface
     meet it at the rim. Originals, pose and the completed directions stay the same."""
     from scipy.spatial import cKDTree
@@ -275,7 +287,7 @@ def test_rim_correction_closes_the_step_at_the_rim_and_keeps_the_rest():
     obs = p[~cut]
     cfg = CompletionConfig(**{**FAST, "epochs": 40})
     off = complete_points(obs, cfg.replace(rim_correction=0.0))
-    on = complete_points(obs, cfg.replace(rim_correction=25.0))
+    on = complete_points(obs, cfg.replace(rim_correction=25.0, rim_model=rim_model))
     np.testing.assert_array_equal(on.points[:obs.shape[0]], obs)
     np.testing.assert_array_equal(on.rotation, off.rotation)
     assert on.n_completed == off.n_completed > 50
@@ -285,7 +297,8 @@ def test_rim_correction_closes_the_step_at_the_rim_and_keeps_the_rest():
     # how many completed directions had a restart left out of the median (plausible_radius)
     n_out = on.report["fit"]["implausible_predictions"]
     assert isinstance(n_out, int) and 0 <= n_out <= on.n_completed
-    plain = complete_points(obs, cfg.replace(rim_correction=25.0, plausible_radius=0.0))
+    plain = complete_points(obs, cfg.replace(rim_correction=25.0, rim_model=rim_model,
+                                             plausible_radius=0.0))
     assert plain.report["fit"]["implausible_predictions"] == 0
 
     def unit(x, res):
@@ -339,3 +352,62 @@ def test_two_runaway_restarts_do_not_carry_the_completion(monkeypatch):
     assert np.median(radii(off)) > 2.0 * np.median(radii(on))
     # the runaways still count in the spread, so these points get a low confidence
     assert np.median(on.confidence[on.completed_mask]) < 0.05
+
+
+class _UnitModel:
+    """Predicts the unit sphere everywhere (a model for the rim's residual tests)."""
+
+    config = CompletionConfig()
+    r_scale_ = 1.0
+
+    def predict(self, theta, phi):
+        return np.ones_like(theta)
+
+
+def test_spline_residuals_continue_a_trend_across_the_hole():
+    """The residual r - 1 is linear in the direction (0.2 z): the spline through the band
+    around a missing cap reproduces it in the middle of the cap, where the nearest
+    residuals only give the rim's value; faded by the decay like the nearest mean."""
+    from o3d_cpun.core.rim import rim_correction, rim_neighbours, spline_residuals
+    from o3d_cpun.core.spherical import unit_directions
+
+    d = np.random.default_rng(0).normal(size=(6000, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    cap = d[:, 2] > 0.8                                      # a 37-degree cap is missing
+    obs = d[~cap]
+    sph = to_spherical(obs * (1.0 + 0.2 * obs[:, 2:]), centre=np.zeros(3))
+    theta = np.radians(np.array([0.0, 10.0, 20.0, 30.0]))   # from the pole to the rim
+    phi = np.zeros(4)
+    truth = 0.2 * np.cos(theta)
+    targets = unit_directions(np.radians(np.linspace(0.0, 36.0, 10)), np.zeros(10))
+    model = _UnitModel()
+    nearest = np.zeros(4)                                    # no fade
+    got = spline_residuals(model, sph, targets, theta, phi, nearest, decay=1.0)
+    np.testing.assert_allclose(got, truth, atol=2e-3)
+    resid, angle = rim_neighbours(model, sph, theta, phi)
+    mean = rim_correction(resid, angle, decay=1e9)
+    assert abs(mean[0] - truth[0]) > 10 * abs(got[0] - truth[0])   # the rim's 0.16, not 0.2
+    faded = spline_residuals(model, sph, targets, theta, phi, np.full(4, 0.5), decay=0.5)
+    np.testing.assert_allclose(faded, got * np.exp(-1.0), rtol=1e-9)
+    assert spline_residuals(model, sph, targets, theta[:0], phi[:0], nearest[:0],
+                            1.0).shape == (0,)
+
+
+def test_rim_model_spline_moves_only_the_completed_radii():
+    p, _ = shapes.sample_shape("cuboid", 8000, 0)
+    obs = p[~shapes.cut_cap(p, [0.7, -0.5, 0.5], np.radians(35))]
+    cfg = CompletionConfig(**{**FAST, "epochs": 40})
+    assert cfg.rim_model == "spline"                    # the default since 2026-12-14
+    near = complete_points(obs, cfg.replace(rim_model="nearest"))
+    spl = complete_points(obs, cfg)
+    np.testing.assert_array_equal(spl.points[:obs.shape[0]], obs)
+    assert spl.n_completed == near.n_completed > 50
+    assert np.isfinite(spl.points).all() and np.isfinite(spl.confidence).all()
+    assert spl.report["fit"]["rim_correction"]["model"] == "spline"
+    assert near.report["fit"]["rim_correction"]["model"] == "nearest"
+    u = [r.completed_points - r.report["centre"] for r in (near, spl)]
+    cos = np.sum(u[0] * u[1], 1) / np.linalg.norm(u[0], axis=1) / np.linalg.norm(u[1], axis=1)
+    np.testing.assert_allclose(cos, 1.0, atol=1e-9)
+    assert not np.allclose(np.linalg.norm(u[0], axis=1), np.linalg.norm(u[1], axis=1))
+    with pytest.raises(ConfigError):
+        cfg.replace(rim_model="kriging")

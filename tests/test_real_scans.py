@@ -1,11 +1,12 @@
 """The mustard bottle with a box removed (the completion issue's acceptance case).
 
-Skips without ../shared/data/scans. Detection and bit-identity are asserted at the issue's
-targets; accuracy and coverage at regression bounds a little looser than the issue's 1 %
-and 90 %: benchmarks/bottle_completion.py measures 0.99 % and 89.0 % at the default seed
-(with rim_correction=25; 0.95 % and 94.3 % without), close enough to the targets that
-float32 training on another CPU could cross them, and seeds 0-4 give 0.95-1.39 %
-(docs/BENCHMARKS.md).
+Skips without ../shared/data/scans. Every target of the issue is asserted at the default
+settings: detection finds >= 90 % of the removed area and flags < 5 % of the observed
+surface, the completed points lie within 1 % of the diagonal of the truth on average and
+cover >= 90 % of it within 2 %, the originals come back bit-identical.
+benchmarks/bottle_completion.py measures 0.57 % and 99.7 % at the default seed
+(rim_model="spline", the default since session 14; seeds 0-4: 0.57-0.91 %, coverage
+89.5-99.7 %, docs/BENCHMARKS.md), so float32 training on another CPU has room.
 """
 
 import numpy as np
@@ -40,5 +41,5 @@ def test_bottle_originals_bit_identical_and_completion_near_the_truth(bottle):
     m = completion_metrics(res.completed_points, case["truth"], case["diag"])
     # measured: 6,114 completed points for 7,059 sampled in the box (87 %)
     assert res.n_completed > 0.8 * case["removed"].shape[0]
-    assert m["accuracy_rel"] < 0.0125 and m["coverage_2pct"] > 0.85, m
+    assert m["accuracy_rel"] <= 0.01 and m["coverage_2pct"] >= 0.90, m
     assert np.isfinite(res.points).all()

@@ -19,7 +19,7 @@ from . import pose as pose_mod
 from .detect import Detection, detect_missing, make_grid
 from .generate import generate_directions, nearest_angle_to, surface_frame
 from .regressor import RadialRegressor, clear_frames
-from .rim import NEIGHBOURS, corrected_radius, rim_correction, rim_neighbours
+from .rim import NEIGHBOURS, corrected_radius, rim_correction, rim_neighbours, spline_residuals
 from .select import select_network
 from .spherical import to_spherical, unit_directions
 from .star import non_star_share
@@ -213,12 +213,14 @@ def _estimate_summary(error: np.ndarray, diagonal: float) -> dict[str, Any]:
 
 def _completed_confidence(mode: str, model: RadialRegressor, sph, theta: np.ndarray,
                           phi: np.ndarray, nearest: np.ndarray, r_fit: np.ndarray,
-                          spread: np.ndarray, neighbours, diagonal: float,
+                          r_out: np.ndarray, spread: np.ndarray, neighbours, diagonal: float,
                           cfg: CompletionConfig) -> tuple[np.ndarray, dict[str, Any] | None]:
     """The confidence (m,) of completed directions ``(theta, phi)`` under ``mode`` (a
     ``CompletionConfig.confidence`` choice), and with ``"estimate"`` its report summary.
     ``r_fit``, ``spread``: the model's combined radius and restart spread there (before the
-    rim correction); ``nearest``: the angle to the nearest observed direction;
+    rim correction); ``r_out``: the completed radius (after it), which the second
+    opinion's disagreement is measured from (``"estimate"``, ``"agreement"``);
+    ``nearest``: the angle to the nearest observed direction;
     ``neighbours``: :func:`rim_neighbours` of the directions or (None, None);
     ``diagonal``: the working frame's bounding-box diagonal, in the units of r."""
     if mode == "extrapolation":
@@ -228,17 +230,17 @@ def _completed_confidence(mode: str, model: RadialRegressor, sph, theta: np.ndar
     r_second = _second_opinion(model, sph, cfg).predict(theta, phi)
     e_local = local_residual(model, sph, theta, phi, neighbours=neighbours)
     if mode == "estimate":
-        err = error_estimate(r_fit, r_second, spread, nearest, e_local)
+        err = error_estimate(r_out, r_second, spread, nearest, e_local)
         return estimate_confidence(err, diagonal), _estimate_summary(err, diagonal)
-    return agreement_confidence(r_fit, r_second, spread, e_local), None
+    return agreement_confidence(r_out, r_second, spread, e_local), None
 
 
 def _recovered(result: CompletionResult):
     """What :func:`recompute_confidence` and :func:`error_terms` need, recovered from
     ``result``: the observed points' spherical coordinates in the working frame, the
-    completed directions, the angle of each to the nearest observed direction, the model's
-    combined radius and restart spread there, and the frame's diagonal (None when nothing
-    was completed)."""
+    completed directions (their ``r``: the completed radius), the angle of each to the
+    nearest observed direction, the model's combined radius and restart spread there, and
+    the frame's diagonal (None when nothing was completed)."""
     mask = result.completed_mask
     if not mask.any() or result.model is None:
         return None
@@ -271,7 +273,7 @@ def recompute_confidence(result: CompletionResult, mode: str) -> np.ndarray:
         return np.zeros(0)
     sph, new, nearest, r_fit, spread, diagonal = got
     conf, _ = _completed_confidence(mode, result.model, sph, new.theta, new.phi, nearest,
-                                    r_fit, spread, (None, None), diagonal, cfg)
+                                    r_fit, new.r, spread, (None, None), diagonal, cfg)
     return conf
 
 
@@ -279,7 +281,7 @@ def error_terms(result: CompletionResult) -> dict[str, np.ndarray]:
     """The four terms of :func:`error_estimate` for the completed points of ``result``,
     each (m,) and relative to the bounding-box diagonal of the observed points in the
     working frame (the diagonal the confidence is scaled by):
-    ``"disagreement"`` (``|r - r_second|``), ``"spread"`` (of the restarts),
+    ``"disagreement"`` (``|r - r_second|``, r the completed radius), ``"spread"``,
     ``"local_residual"`` and ``"arc"`` (``CONF_SLOPE * r * angle``). Their sum is the
     estimate behind ``confidence="estimate"`` (inf where a prediction was capped). For
     studying which symptom ranks the error where (``benchmarks/confidence.py --terms``);
@@ -294,7 +296,7 @@ def error_terms(result: CompletionResult) -> dict[str, np.ndarray]:
     r_second = _second_opinion(model, sph, cfg).predict(new.theta, new.phi)
     e_local = local_residual(model, sph, new.theta, new.phi)
     d = max(diagonal, 1e-300)
-    terms = _estimate_terms(r_fit, r_second, spread, nearest, e_local)
+    terms = _estimate_terms(new.r, r_second, spread, nearest, e_local)
     return {k: t / d for k, t in terms.items()}
 
 
@@ -617,12 +619,18 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
                 nb_resid, nb_angle = rim_neighbours(model, sph, gen.theta, gen.phi)
             r_fit = r_new
             if cfg.rim_correction > 0:
-                corr = rim_correction(nb_resid, nb_angle, math.radians(cfg.rim_correction))
+                decay = math.radians(cfg.rim_correction)
+                if cfg.rim_model == "spline":
+                    corr = spline_residuals(model, sph, pose_mod.missing_cell_samples(det),
+                                            gen.theta, gen.phi, nb_angle[:, 0], decay)
+                else:
+                    corr = rim_correction(nb_resid, nb_angle, decay)
                 r_new = corrected_radius(r_fit, corr, spread)
                 rim_report = {"mean_abs": float(np.mean(np.abs(r_new - r_fit))
                                                 / max(model.r_scale_, 1e-300)),
                               "max_abs": float(np.max(np.abs(r_new - r_fit))
                                                / max(model.r_scale_, 1e-300)),
+                              "model": cfg.rim_model,
                               "units": "relative to the median observed radius"}
             new_q = c_q + unit_directions(gen.theta, gen.phi) * r_new[:, None]
             if not with_confidence:
@@ -634,7 +642,7 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
                 diagonal = float(np.linalg.norm(q.max(axis=0) - q.min(axis=0)))
                 conf_new, estimate_report = _completed_confidence(
                     cfg.confidence, model, sph, gen.theta, gen.phi, gen.nearest_observed,
-                    r_fit, spread, (nb_resid, nb_angle), diagonal, cfg)
+                    r_fit, r_new, spread, (nb_resid, nb_angle), diagonal, cfg)
                 if second_model:        # "extrapolation" costs no more than generating
                     seconds["confidence"] = time.perf_counter() - t2
         seconds["generate"] = time.perf_counter() - t - seconds.get("confidence", 0.0)

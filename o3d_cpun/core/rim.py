@@ -3,8 +3,10 @@
 A completion starts where the observed surface stops. :func:`rim_neighbours` finds, for
 each completed direction, the observed points whose directions are nearest and how badly
 the model fits them; :func:`rim_correction` carries that misfit into the hole
-(``CompletionConfig.rim_correction``). Used by the pipeline and by ``network="auto"``,
-which scores its candidates on what the completion will produce.
+(``CompletionConfig.rim_correction``), either as the weighted mean of the nearest
+residuals or (``rim_model="spline"``) as a thin-plate spline through the residuals of the
+band around each hole, :func:`spline_residuals`. Used by the pipeline and by
+``network="auto"``, which scores its candidates on what the completion will produce.
 """
 
 from __future__ import annotations
@@ -14,7 +16,8 @@ import numpy as np
 from .regressor import RadialRegressor
 from .spherical import unit_directions
 
-__all__ = ["rim_neighbours", "rim_correction", "corrected_radius", "NEIGHBOURS"]
+__all__ = ["rim_neighbours", "rim_correction", "spline_residuals", "corrected_radius",
+           "NEIGHBOURS"]
 
 #: Observed neighbours of each completed direction (the rim correction and the confidence).
 NEIGHBOURS = 20
@@ -56,6 +59,36 @@ def rim_correction(resid: np.ndarray, angle: np.ndarray, decay: float) -> np.nda
     w = 1.0 / np.maximum(angle, 1e-9)
     corr = (resid * w).sum(axis=1) / w.sum(axis=1)
     return corr * np.exp(-angle[:, 0] / decay)
+
+
+def spline_residuals(model: RadialRegressor, sph, targets: np.ndarray, theta: np.ndarray,
+                     phi: np.ndarray, nearest: np.ndarray, decay: float) -> np.ndarray:
+    """``rim_model="spline"``: the radial correction (m,) of the completed directions
+    ``(theta, phi)`` from a thin-plate spline through the signed residuals ``r - r_model``
+    of the observed points around the holes (the band, thinning and smoothing of
+    ``network="spline"``: ``spline_band``, ``spline_points``, ``spline_smoothing``;
+    ``targets``: the missing cells' sample directions, ``pose.missing_cell_samples``).
+
+    Where the nearest-residual mean (:func:`rim_correction`) carries the misfit only a
+    few degrees into a hole, the spline continues its trend across the hole with least
+    bending: the model gives the shape, the spline the local departure from it. Faded
+    by ``exp(-nearest / decay)`` like the other (``nearest``: the angle in radians from
+    each direction to the nearest observed one)."""
+    from . import spline
+    if theta.shape[0] == 0 or len(sph) == 0:
+        return np.zeros(theta.shape[0])
+    cfg = model.config
+    scale = max(float(model.r_scale_), 1e-300)
+    u = unit_directions(sph.theta, sph.phi)
+    band = spline.support_mask(u, targets, cfg.spline_band) if targets.shape[0] else None
+    if band is not None and band.sum() >= spline.MIN_SUPPORT:
+        idx = np.flatnonzero(band)       # fit_spline keeps this band: predict only there
+    else:
+        idx = np.arange(len(sph))        # fit_spline widens the band over every point
+    resid = (sph.r[idx] - model.predict(sph.theta[idx], sph.phi[idx])) / scale
+    fit = spline.fit_spline(sph.theta[idx], sph.phi[idx], resid, targets, cfg.spline_band,
+                            cfg.spline_points, cfg.spline_smoothing)
+    return fit.predict(theta, phi) * scale * np.exp(-nearest / decay)
 
 
 def corrected_radius(r_model: np.ndarray, correction: np.ndarray,

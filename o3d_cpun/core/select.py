@@ -22,7 +22,7 @@ import numpy as np
 from ..config import CompletionConfig
 from .detect import Detection
 from .regressor import RadialRegressor
-from .rim import corrected_radius, rim_correction, rim_neighbours
+from .rim import corrected_radius, rim_correction, rim_neighbours, spline_residuals
 from .pose import missing_cell_samples
 from .spherical import SphericalSamples, unit_directions
 
@@ -89,11 +89,13 @@ def pseudo_hole(det: Detection, theta: np.ndarray, phi: np.ndarray,
 
 
 def hidden_prediction(model: RadialRegressor, theta: np.ndarray, phi: np.ndarray,
-                      r: np.ndarray, hidden: np.ndarray, rim_decay: float) -> np.ndarray:
+                      r: np.ndarray, hidden: np.ndarray, rim_decay: float,
+                      rim_model: str = "nearest") -> np.ndarray:
     """What a completion with ``model`` would put at the hidden directions: the model's
-    radius, moved by the rim correction (``rim_decay`` in degrees, 0 = off) computed from
-    the visible points only, capped predictions left at their cap, as
-    :func:`o3d_cpun.core.pipeline.complete_points` does for a real hole."""
+    radius, moved by the rim correction (``rim_decay`` in degrees, 0 = off; ``rim_model``
+    as ``CompletionConfig.rim_model``, the spline supported by the band around the
+    hidden directions) computed from the visible points only, capped predictions left at
+    their cap, as :func:`o3d_cpun.core.pipeline.complete_points` does for a real hole."""
     pred, spread = model.predict_with_spread(theta[hidden], phi[hidden])
     if rim_decay <= 0:
         return pred
@@ -101,7 +103,12 @@ def hidden_prediction(model: RadialRegressor, theta: np.ndarray, phi: np.ndarray
     visible = SphericalSamples(theta[seen], phi[seen], r[seen], np.flatnonzero(seen),
                                np.zeros(0, dtype=np.int64), np.zeros(3))
     resid, angle = rim_neighbours(model, visible, theta[hidden], phi[hidden])
-    corr = rim_correction(resid, angle, math.radians(rim_decay))
+    if rim_model == "spline":
+        corr = spline_residuals(model, visible, unit_directions(theta[hidden], phi[hidden]),
+                                theta[hidden], phi[hidden], angle[:, 0],
+                                math.radians(rim_decay))
+    else:
+        corr = rim_correction(resid, angle, math.radians(rim_decay))
     return corrected_radius(pred, corr, spread)
 
 
@@ -130,7 +137,8 @@ def select_network(theta: np.ndarray, phi: np.ndarray, r: np.ndarray, det: Detec
                            else None)
                 m = RadialRegressor(cfg.replace(network=name, layers=None)).fit(
                     theta[~hidden], phi[~hidden], r[~hidden], support=support)
-                pred = hidden_prediction(m, theta, phi, r, hidden, cfg.rim_correction)
+                pred = hidden_prediction(m, theta, phi, r, hidden, cfg.rim_correction,
+                                         cfg.rim_model)
                 err = float(np.mean((pred - r[hidden]) ** 2))
                 scores[name] = err if math.isfinite(err) else None
             except Exception as exc:  # a candidate that cannot fit is not chosen
@@ -144,4 +152,5 @@ def select_network(theta: np.ndarray, phi: np.ndarray, r: np.ndarray, det: Detec
         support=missing_cell_samples(det) if choice == "spline" else None)
     return model, {"choice": choice, "scores": scores, "hidden_points": int(hidden.sum()),
                    "pseudo_hole": how, "rim_correction": cfg.rim_correction,
+                   "rim_model": cfg.rim_model,
                    "seconds": secs, "errors": errors}
