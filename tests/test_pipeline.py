@@ -354,43 +354,78 @@ def test_two_runaway_restarts_do_not_carry_the_completion(monkeypatch):
     assert np.median(on.confidence[on.completed_mask]) < 0.05
 
 
-class _UnitModel:
-    """Predicts the unit sphere everywhere (a model for the rim's residual tests)."""
+class _SphereModel:
+    """Predicts a sphere of radius 2 everywhere (a model for the rim's residual tests);
+    its r_scale_ is 2, so a residual spline that lost the units would be off by 2x."""
 
     config = CompletionConfig()
-    r_scale_ = 1.0
+    r_scale_ = 2.0
 
     def predict(self, theta, phi):
-        return np.ones_like(theta)
+        return np.full_like(theta, 2.0)
+
+    def predict_with_spread(self, theta, phi):
+        return self.predict(theta, phi), np.zeros_like(theta)
 
 
 def test_spline_residuals_continue_a_trend_across_the_hole():
-    """The residual r - 1 is linear in the direction (0.2 z): the spline through the band
-    around a missing cap reproduces it in the middle of the cap, where the nearest
-    residuals only give the rim's value; faded by the decay like the nearest mean."""
+    """The residual r - 2 is 0.4 z + 0.2 x^2 (curved, and larger in the cap than anywhere
+    on its rim): the spline through the band around the missing cap follows it into the
+    middle, where the nearest residuals only give the rim's values; faded like those."""
     from o3d_cpun.core.rim import rim_correction, rim_neighbours, spline_residuals
     from o3d_cpun.core.spherical import unit_directions
+    from o3d_cpun.core.spline import MIN_SUPPORT, support_mask
 
     d = np.random.default_rng(0).normal(size=(6000, 3))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
-    cap = d[:, 2] > 0.8                                      # a 37-degree cap is missing
-    obs = d[~cap]
-    sph = to_spherical(obs * (1.0 + 0.2 * obs[:, 2:]), centre=np.zeros(3))
-    theta = np.radians(np.array([0.0, 10.0, 20.0, 30.0]))   # from the pole to the rim
-    phi = np.zeros(4)
-    truth = 0.2 * np.cos(theta)
-    targets = unit_directions(np.radians(np.linspace(0.0, 36.0, 10)), np.zeros(10))
-    model = _UnitModel()
-    nearest = np.zeros(4)                                    # no fade
-    got = spline_residuals(model, sph, targets, theta, phi, nearest, decay=1.0)
-    np.testing.assert_allclose(got, truth, atol=2e-3)
-    resid, angle = rim_neighbours(model, sph, theta, phi)
-    mean = rim_correction(resid, angle, decay=1e9)
-    assert abs(mean[0] - truth[0]) > 10 * abs(got[0] - truth[0])   # the rim's 0.16, not 0.2
-    faded = spline_residuals(model, sph, targets, theta, phi, np.full(4, 0.5), decay=0.5)
+    obs = d[d[:, 2] <= 0.8]                                  # a 37-degree cap is missing
+
+    def resid(u):
+        return 0.4 * u[:, 2] + 0.2 * u[:, 0] ** 2
+
+    sph = to_spherical(obs * (2.0 + resid(obs))[:, None], centre=np.zeros(3))
+    tg, pg = np.meshgrid(np.radians(np.arange(0.0, 37.0, 4.0)),
+                         np.radians(np.arange(-180.0, 180.0, 20.0)))
+    targets = unit_directions(tg.ravel(), pg.ravel())        # over the cap, as the cells'
+    band = support_mask(unit_directions(sph.theta, sph.phi), targets, 8.0).sum()
+    assert MIN_SUPPORT <= band < len(sph) // 10               # the band, not every point
+    theta = np.radians(np.array([0.0, 10.0, 20.0, 30.0, 20.0]))  # pole to rim, two phis
+    phi = np.radians(np.array([0.0, 0.0, 0.0, 0.0, 90.0]))
+    truth = resid(unit_directions(theta, phi))
+    model = _SphereModel()
+    got = spline_residuals(model, sph, targets, theta, phi, np.zeros(5), decay=1.0)
+    r, a = rim_neighbours(model, sph, theta, phi)
+    mean = rim_correction(r, a, decay=1e9)
+    assert np.abs(got - truth).max() < 0.015
+    assert abs(got[0] - truth[0]) < 0.25 * abs(mean[0] - truth[0])   # the pole
+    faded = spline_residuals(model, sph, targets, theta, phi, np.full(5, 0.5), decay=0.5)
     np.testing.assert_allclose(faded, got * np.exp(-1.0), rtol=1e-9)
-    assert spline_residuals(model, sph, targets, theta[:0], phi[:0], nearest[:0],
+    assert spline_residuals(model, sph, targets, theta[:0], phi[:0], np.zeros(0),
                             1.0).shape == (0,)
+
+
+def test_a_residual_spline_that_cannot_be_fitted_falls_back_to_the_nearest(monkeypatch):
+    from o3d_cpun.core import spline
+
+    def fail(*args, **kwargs):
+        raise np.linalg.LinAlgError("Singular matrix")
+
+    p, _ = shapes.sample_shape("cuboid", 4000, 0)
+    obs = p[~shapes.cut_cap(p, [0.7, -0.5, 0.5], np.radians(35))]
+    cfg = CompletionConfig(**{**FAST, "epochs": 20})
+    monkeypatch.setattr(spline, "fit_spline", fail)
+    res = complete_points(obs, cfg)
+    rep = res.report["fit"]["rim_correction"]
+    assert rep["model"] == "nearest" and "Singular matrix" in rep["spline_error"]
+    near = complete_points(obs, cfg.replace(rim_model="nearest"))
+    np.testing.assert_array_equal(res.points, near.points)
+
+
+def test_corrected_radius_keeps_the_model_cap():
+    from o3d_cpun.core.rim import corrected_radius
+    r = corrected_radius(np.array([1.0, 1.0, 1.0, 3.0]), np.array([5.0, -0.9, 0.2, 1.0]),
+                         np.array([0.0, 0.0, 0.0, np.inf]), r_cap=4.0)
+    np.testing.assert_allclose(r, [4.0, 0.5, 1.2, 3.0])
 
 
 def test_rim_model_spline_moves_only_the_completed_radii():

@@ -33,6 +33,8 @@ def test_candidates_are_scored_on_the_rim_corrected_prediction():
     """The pseudo-hole scores what the completion would produce: the model's radius moved
     by the rim correction from the points that stay visible, strongest next to them."""
     class Flat:                                       # fits r = 1 where the truth is 1.1
+        r_max_ = 1.1                                  # the largest observed radius
+
         def predict(self, theta, phi):
             return np.ones(np.shape(theta))
 

@@ -18,8 +18,9 @@ from ..errors import CompletionError, NotStarShapedError
 from . import pose as pose_mod
 from .detect import Detection, detect_missing, make_grid
 from .generate import generate_directions, nearest_angle_to, surface_frame
-from .regressor import RadialRegressor, clear_frames
-from .rim import NEIGHBOURS, corrected_radius, rim_correction, rim_neighbours, spline_residuals
+from .regressor import R_CAP_FACTOR, RadialRegressor, clear_frames
+from .rim import (NEIGHBOURS, SplineFitError, corrected_radius, rim_correction, rim_neighbours,
+                  spline_residuals)
 from .select import select_network
 from .spherical import to_spherical, unit_directions
 from .star import non_star_share
@@ -620,17 +621,21 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
             r_fit = r_new
             if cfg.rim_correction > 0:
                 decay = math.radians(cfg.rim_correction)
+                rim_used, rim_failed = cfg.rim_model, None
                 if cfg.rim_model == "spline":
-                    corr = spline_residuals(model, sph, pose_mod.missing_cell_samples(det),
-                                            gen.theta, gen.phi, nb_angle[:, 0], decay)
-                else:
+                    try:
+                        corr = spline_residuals(model, sph, pose_mod.missing_cell_samples(det),
+                                                gen.theta, gen.phi, nb_angle[:, 0], decay)
+                    except SplineFitError as exc:
+                        rim_used, rim_failed = "nearest", str(exc)
+                if rim_used == "nearest":
                     corr = rim_correction(nb_resid, nb_angle, decay)
-                r_new = corrected_radius(r_fit, corr, spread)
+                r_new = corrected_radius(r_fit, corr, spread, R_CAP_FACTOR * model.r_max_)
                 rim_report = {"mean_abs": float(np.mean(np.abs(r_new - r_fit))
                                                 / max(model.r_scale_, 1e-300)),
                               "max_abs": float(np.max(np.abs(r_new - r_fit))
                                                / max(model.r_scale_, 1e-300)),
-                              "model": cfg.rim_model,
+                              "model": rim_used, "spline_error": rim_failed,
                               "units": "relative to the median observed radius"}
             new_q = c_q + unit_directions(gen.theta, gen.phi) * r_new[:, None]
             if not with_confidence:

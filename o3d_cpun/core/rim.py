@@ -17,7 +17,7 @@ from .regressor import RadialRegressor
 from .spherical import unit_directions
 
 __all__ = ["rim_neighbours", "rim_correction", "spline_residuals", "corrected_radius",
-           "NEIGHBOURS"]
+           "SplineFitError", "NEIGHBOURS"]
 
 #: Observed neighbours of each completed direction (the rim correction and the confidence).
 NEIGHBOURS = 20
@@ -73,7 +73,13 @@ def spline_residuals(model: RadialRegressor, sph, targets: np.ndarray, theta: np
     few degrees into a hole, the spline continues its trend across the hole with least
     bending: the model gives the shape, the spline the local departure from it. Faded
     by ``exp(-nearest / decay)`` like the other (``nearest``: the angle in radians from
-    each direction to the nearest observed one)."""
+    each direction to the nearest observed one). Unlike the nearest mean it can leave
+    the range of the residuals it was fitted on: that is how it continues a trend
+    (:func:`corrected_radius` keeps the result within the model's cap). Observed points
+    whose prediction was capped are left out. Raises
+    :class:`SplineFitError` when the spline cannot be fitted (too few or coplanar
+    support directions).
+    """
     from . import spline
     if theta.shape[0] == 0 or len(sph) == 0:
         return np.zeros(theta.shape[0])
@@ -85,17 +91,31 @@ def spline_residuals(model: RadialRegressor, sph, targets: np.ndarray, theta: np
         idx = np.flatnonzero(band)       # fit_spline keeps this band: predict only there
     else:
         idx = np.arange(len(sph))        # fit_spline widens the band over every point
-    resid = (sph.r[idx] - model.predict(sph.theta[idx], sph.phi[idx])) / scale
-    fit = spline.fit_spline(sph.theta[idx], sph.phi[idx], resid, targets, cfg.spline_band,
-                            cfg.spline_points, cfg.spline_smoothing)
+    pred, spread = model.predict_with_spread(sph.theta[idx], sph.phi[idx])
+    ok = np.isfinite(spread)
+    idx, resid = idx[ok], (sph.r[idx] - pred)[ok] / scale
+    if idx.shape[0] == 0:
+        raise SplineFitError("every observed prediction near the holes was capped")
+    try:
+        fit = spline.fit_spline(sph.theta[idx], sph.phi[idx], resid, targets,
+                                cfg.spline_band, cfg.spline_points, cfg.spline_smoothing)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise SplineFitError(f"{type(exc).__name__}: {exc}") from exc
     return fit.predict(theta, phi) * scale * np.exp(-nearest / decay)
 
 
+class SplineFitError(RuntimeError):
+    """The residual spline of ``rim_model="spline"`` could not be fitted; the pipeline
+    falls back to the nearest residuals and says so in ``report["fit"]["rim_correction"]``."""
+
+
 def corrected_radius(r_model: np.ndarray, correction: np.ndarray,
-                     spread: np.ndarray) -> np.ndarray:
+                     spread: np.ndarray, r_cap: float = np.inf) -> np.ndarray:
     """The completed radius: the model's plus the rim correction, bounded below by half the
-    model's so that a wild residual cannot fold the surface through the centre; a capped
+    model's so that a wild residual cannot fold the surface through the centre, and above
+    by ``r_cap`` (the model's own cap, ``R_CAP_FACTOR`` times the largest observed radius,
+    which a residual spline's trend could otherwise pass across a large hole); a capped
     prediction (``spread`` inf, see ``RadialRegressor.predict_with_spread``) keeps its
     cap."""
-    return np.where(np.isfinite(spread), np.maximum(r_model + correction, 0.5 * r_model),
-                    r_model)
+    r = np.minimum(np.maximum(r_model + correction, 0.5 * r_model), r_cap)
+    return np.where(np.isfinite(spread), r, r_model)

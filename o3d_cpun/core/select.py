@@ -21,8 +21,9 @@ import numpy as np
 
 from ..config import CompletionConfig
 from .detect import Detection
-from .regressor import RadialRegressor
-from .rim import corrected_radius, rim_correction, rim_neighbours, spline_residuals
+from .regressor import R_CAP_FACTOR, RadialRegressor
+from .rim import (SplineFitError, corrected_radius, rim_correction, rim_neighbours,
+                  spline_residuals)
 from .pose import missing_cell_samples
 from .spherical import SphericalSamples, unit_directions
 
@@ -103,13 +104,17 @@ def hidden_prediction(model: RadialRegressor, theta: np.ndarray, phi: np.ndarray
     visible = SphericalSamples(theta[seen], phi[seen], r[seen], np.flatnonzero(seen),
                                np.zeros(0, dtype=np.int64), np.zeros(3))
     resid, angle = rim_neighbours(model, visible, theta[hidden], phi[hidden])
+    corr = None
     if rim_model == "spline":
-        corr = spline_residuals(model, visible, unit_directions(theta[hidden], phi[hidden]),
-                                theta[hidden], phi[hidden], angle[:, 0],
-                                math.radians(rim_decay))
-    else:
+        try:
+            corr = spline_residuals(model, visible, unit_directions(theta[hidden], phi[hidden]),
+                                    theta[hidden], phi[hidden], angle[:, 0],
+                                    math.radians(rim_decay))
+        except SplineFitError:             # as the completion: the nearest residuals
+            corr = None
+    if corr is None:
         corr = rim_correction(resid, angle, math.radians(rim_decay))
-    return corrected_radius(pred, corr, spread)
+    return corrected_radius(pred, corr, spread, R_CAP_FACTOR * model.r_max_)
 
 
 def select_network(theta: np.ndarray, phi: np.ndarray, r: np.ndarray, det: Detection,
