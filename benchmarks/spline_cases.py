@@ -22,19 +22,6 @@ from o3d_cpun.core import shapes
 from o3d_cpun.core.metrics import completion_metrics
 
 
-def double_wall(p: np.ndarray, cut: np.ndarray) -> np.ndarray:
-    """The observed points of ``p`` (outside ``cut``) with 40 doubled ones on the rim."""
-    obs = p[~cut]
-    c = obs.mean(0)
-    u = obs - c
-    rad = np.linalg.norm(u, axis=1)
-    u /= rad[:, None]
-    rng = np.random.default_rng(0)
-    pick = rng.choice(np.flatnonzero(u[:, 2] > np.cos(np.radians(40))), 40, replace=False)
-    extra = c + (u[pick] + rng.normal(scale=1e-4, size=(40, 3))) * (1.05 * rad[pick])[:, None]
-    return np.vstack([obs, extra])
-
-
 def score(cloud: np.ndarray, truth: np.ndarray, diag: float, **kw) -> str:
     res = complete_points(cloud, CompletionConfig(**kw))
     m = completion_metrics(res.completed_points, truth, diag)
@@ -45,7 +32,7 @@ def main() -> None:
     p, _ = shapes.sample_shape("ellipsoid", 8000, 0)
     diag = float(np.linalg.norm(p.max(0) - p.min(0)))
     cut = shapes.cut_cap(p, [0, 0, 1], np.radians(30))
-    clean, doubled = p[~cut], double_wall(p, cut)
+    clean, doubled = p[~cut], shapes.double_wall(p, cut)
     print("| spline_smoothing | clean: accuracy / coverage | double wall |")
     print("| --- | --- | --- |")
     for sm in (0.0, 1e-4, 1e-3):

@@ -160,10 +160,10 @@ def test_confidence_ranks_the_errors():
 
     p, _ = shapes.sample_shape("ellipsoid", 8000, 0)
     # a 55-degree cap: on the 40-degree cap this test used before rim_model="spline"
-    # became the default, that default completes the short fit to 1.0 % of the diagonal
-    # nearly everywhere and its confidence barely ranks what is left (rho -0.14; with
-    # rim_model="nearest", below, -0.55). The benchmarks carry the claim
-    # (docs/BENCHMARKS.md, "Confidence"); this guards the machinery
+    # became the default, that default completes the short fit to 0.67 % of the diagonal
+    # on average and its confidence barely ranks what is left (rho -0.14; with
+    # rim_model="nearest", below, -0.55; benchmarks/confidence_cap.py). The benchmarks
+    # carry the claim (docs/BENCHMARKS.md, "Confidence"); this guards the machinery
     cut = shapes.cut_cap(p, [0.7, -0.5, 0.5], np.radians(55))
     res = complete_points(p[~cut], CompletionConfig(**FAST))
     assert res.report["seconds"]["confidence"] > 0

@@ -129,20 +129,13 @@ def test_two_surfaces_along_nearly_one_direction_do_not_make_the_spline_explode(
     p, _ = shapes.sample_shape("ellipsoid", 8000, 0)
     diag = float(np.linalg.norm(p.max(0) - p.min(0)))
     cut = shapes.cut_cap(p, [0, 0, 1], np.radians(30))
-    obs = p[~cut]
-    c = obs.mean(0)
-    u = obs - c
-    rad = np.linalg.norm(u, axis=1)
-    u /= rad[:, None]
-    rng = np.random.default_rng(0)
-    pick = rng.choice(np.flatnonzero(u[:, 2] > np.cos(np.radians(40))), 40, replace=False)
-    extra = c + (u[pick] + rng.normal(scale=1e-4, size=(40, 3))) * (1.05 * rad[pick])[:, None]
+    doubled = shapes.double_wall(p, cut)
     cfg = CompletionConfig(**{**FAST, "network": "spline"})
     assert cfg.spline_smoothing > 0
-    res = complete_points(np.vstack([obs, extra]), cfg)
+    res = complete_points(doubled, cfg)
     m = completion_metrics(res.completed_points, p[cut], diag)
     assert m["accuracy_rel"] < 0.015, m
-    raw = complete_points(np.vstack([obs, extra]), cfg.replace(spline_smoothing=0.0))
+    raw = complete_points(doubled, cfg.replace(spline_smoothing=0.0))
     assert completion_metrics(raw.completed_points, p[cut], diag)["accuracy_rel"] > 0.05
 
 

@@ -88,16 +88,16 @@ def spline_residuals(model: RadialRegressor, sph, targets: np.ndarray, theta: np
     u = unit_directions(sph.theta, sph.phi)
     band = spline.support_mask(u, targets, cfg.spline_band) if targets.shape[0] else None
     if band is not None and band.sum() >= spline.MIN_SUPPORT:
-        idx = np.flatnonzero(band)       # fit_spline keeps this band: predict only there
+        idx, widen = np.flatnonzero(band), None   # the band found: predict only there
     else:
-        idx = np.arange(len(sph))        # fit_spline widens the band over every point
+        idx, widen = np.arange(len(sph)), targets  # fit_spline widens it over every point
     pred, spread = model.predict_with_spread(sph.theta[idx], sph.phi[idx])
     ok = np.isfinite(spread)
     idx, resid = idx[ok], (sph.r[idx] - pred)[ok] / scale
     if idx.shape[0] == 0:
         raise SplineFitError("every observed prediction near the holes was capped")
     try:
-        fit = spline.fit_spline(sph.theta[idx], sph.phi[idx], resid, targets,
+        fit = spline.fit_spline(sph.theta[idx], sph.phi[idx], resid, widen,
                                 cfg.spline_band, cfg.spline_points, cfg.spline_smoothing)
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise SplineFitError(f"{type(exc).__name__}: {exc}") from exc

@@ -12,7 +12,7 @@ from typing import Callable
 import numpy as np
 
 __all__ = ["cone", "cylinder", "ellipsoid", "cuboid", "sphere", "SHAPES", "sample_shape",
-           "cut_box", "cut_cap", "sample_mesh"]
+           "cut_box", "cut_cap", "double_wall", "sample_mesh"]
 
 
 def _rng(seed: int | np.random.Generator) -> np.random.Generator:
@@ -139,6 +139,24 @@ def cut_cap(points: np.ndarray, direction, angle: float) -> np.ndarray:
     u = np.asarray(direction, dtype=np.float64)
     u = u / np.linalg.norm(u)
     return d @ u >= np.cos(angle)
+
+
+def double_wall(points: np.ndarray, cut: np.ndarray, n: int = 40, seed: int = 0,
+                rim_deg: float = 40.0) -> np.ndarray:
+    """The points outside ``cut``, followed by ``n`` more beside observed ones whose
+    direction from the observed centroid lies within ``rim_deg`` degrees of +z (the rim
+    of a cap cut around +z), each 1e-4 rad off and at 5 % more radius: a scanner's badly
+    registered second view, two surfaces seen along nearly one direction."""
+    obs = points[~cut]
+    c = obs.mean(0)
+    u = obs - c
+    rad = np.linalg.norm(u, axis=1)
+    u /= rad[:, None]
+    rng = np.random.default_rng(seed)
+    pick = rng.choice(np.flatnonzero(u[:, 2] > np.cos(np.radians(rim_deg))), n,
+                      replace=False)
+    extra = c + (u[pick] + rng.normal(scale=1e-4, size=(n, 3))) * (1.05 * rad[pick])[:, None]
+    return np.vstack([obs, extra])
 
 
 def sample_mesh(vertices: np.ndarray, triangles: np.ndarray, n: int,
