@@ -12,6 +12,7 @@ Target of the confidence issue: rho <= -0.5.
         [--modes estimate agreement extrapolation] [--seeds 0 1] [--figure out/confidence.png]
         [--json out/confidence.json] [--terms] [--points out/confidence_points.npz]
         [--set network=spline]      # CompletionConfig overrides for every completion
+        [--error-to surface]        # the true error measured to the whole true surface
 
 Each case and seed is completed once, with the first of ``--modes``; the other modes score
 the same completed points (their confidence recomputed from the result, as a completion with
@@ -59,7 +60,7 @@ def generated_case(name: str, seed: int = 0):
     d = dense - pts.mean(0)
     u = np.array([0.7, -0.5, 0.5]) / np.linalg.norm([0.7, -0.5, 0.5])
     keep = (d / np.linalg.norm(d, axis=1, keepdims=True)) @ u >= np.cos(np.radians(40))
-    return {"observed": pts[~cut], "truth": dense[keep]}
+    return {"observed": pts[~cut], "truth": dense[keep], "surface": dense}
 
 
 def load_case(spec: str) -> dict:
@@ -72,6 +73,31 @@ def load_case(spec: str) -> dict:
 
 
 TERMS = ESTIMATE_TERMS
+#: ``--error-to``: what a completed point's true error is the distance to.
+ERROR_TO = ("removed", "surface")
+
+
+def true_error(case: dict, points: np.ndarray, error_to: str = "removed") -> np.ndarray:
+    """Each point's (n,) distance to the removed part of the true surface (``"removed"``,
+    a dense sample of it: the accuracy metric's truth) or to the whole true surface
+    (``"surface"``: the scan's mesh, exactly, or the generated shape's dense sample). They
+    differ for a completed point that lies on the observed surface, outside the removed
+    part (a flagged cell that was not missing, or a direction that also sees another
+    sheet of the surface): "removed" counts its distance to the hole, "surface" counts it
+    as on the surface."""
+    if error_to == "removed":
+        return cKDTree(case["truth"]).query(points)[0]
+    if error_to != "surface":
+        raise ValueError(f"error_to must be one of {ERROR_TO}, not {error_to!r}")
+    if "mesh" not in case:
+        return cKDTree(case["surface"]).query(points)[0]
+    import open3d as o3d
+    v, t = case["mesh"]
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(o3d.core.Tensor(np.asarray(v, dtype=np.float32)),
+                        o3d.core.Tensor(np.asarray(t, dtype=np.uint32)))
+    return scene.compute_distance(o3d.core.Tensor(points.astype(np.float32))).numpy().astype(
+        np.float64)
 
 
 def term_spearman(terms: dict[str, np.ndarray], err: np.ndarray) -> dict[str, float]:
@@ -87,19 +113,22 @@ def term_spearman(terms: dict[str, np.ndarray], err: np.ndarray) -> dict[str, fl
 
 def measure(case: dict, modes: list[str], arrays: dict | None = None,
             terms: dict | None = None, points: dict | None = None,
-            **overrides) -> dict[str, dict]:
+            error_to: str = "removed", **overrides) -> dict[str, dict]:
     """Complete ``case`` once (with ``confidence=modes[0]``) and score each mode's
     confidence of the same completed points (the others recomputed from the result,
     ``pipeline.recompute_confidence``). With ``arrays`` (mode -> dict), also store each
     mode's per-point error, confidence and angles there (for pooling and the figure). With
     ``terms`` (a dict), fill it with :func:`term_spearman` of the completion. With ``points``
     (a dict), fill it with the completed points' true error and first mode's confidence
-    and each :func:`~o3d_cpun.core.pipeline.error_terms` term, per point (``--points``)."""
+    and each :func:`~o3d_cpun.core.pipeline.error_terms` term, per point (``--points``).
+    ``error_to``: the true error's reference, :func:`true_error`."""
     res = o3d_cpun.complete(case["observed"], confidence=modes[0], **overrides)
     new = res.completed_points
     if new.shape[0] < 3:
         return {mode: {"points": int(new.shape[0]), "spearman": None} for mode in modes}
-    err = cKDTree(case["truth"]).query(new)[0]
+    err = true_error(case, new, error_to)
+    # beside another reference, the default's rho of the same points, for comparison
+    err_removed = true_error(case, new) if error_to != "removed" else None
     obs = case["observed"]
     diag = float(np.linalg.norm(obs.max(0) - obs.min(0)))
     s_new, s_obs = frame_angles(res, new), frame_angles(res, obs)
@@ -133,6 +162,9 @@ def measure(case: dict, modes: list[str], arrays: dict | None = None,
             "share_within_1pct": float(np.mean(err < 0.01 * diag)),
             "error_upper_half_rel": float(err[upper].mean() / diag),
             "error_lower_half_rel": float(err[~upper].mean() / diag), **secs}
+        if err_removed is not None:
+            out[mode].update(spearman_removed=float(spearmanr(conf, err_removed).statistic),
+                             mean_error_removed_rel=float(err_removed.mean() / diag))
     return out
 
 
@@ -212,12 +244,15 @@ def main() -> None:
                     help="save each run's per-point true error, confidence and terms")
     ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
                     help="CompletionConfig overrides (not confidence: see --modes)")
+    ap.add_argument("--error-to", default="removed", choices=ERROR_TO,
+                    help="the true error is the distance to the removed part of the surface "
+                         "(the default, the accuracy metric's) or to the whole surface")
     args = ap.parse_args()
     kw = {"epochs": args.epochs} if args.epochs else {}
     kw.update(parse_set(args.set))
     if "confidence" in kw or "seed" in kw:
         ap.error("--set may not change confidence (use --modes) or seed (use --seeds)")
-    out: dict = {"cases": {}, "pooled": {}, "overrides": kw}
+    out: dict = {"cases": {}, "pooled": {}, "overrides": kw, "error_to": args.error_to}
     arrays: dict = {}
     saved: dict = {}
     for c in args.cases:
@@ -232,7 +267,7 @@ def main() -> None:
             terms = {} if args.terms else None
             pts = {} if args.points else None
             for mode, m in measure(case, args.modes, arrays=a, terms=terms, points=pts,
-                                   seed=seed, **kw).items():
+                                   error_to=args.error_to, seed=seed, **kw).items():
                 out["cases"].setdefault(c, {}).setdefault(mode, {})[str(seed)] = m
                 print(c, mode, seed, json.dumps(m), flush=True)
             if pts:
@@ -248,7 +283,10 @@ def main() -> None:
             for seed, m in seeds.items():
                 if m.get("spearman") is None:
                     continue
-                print(f"| {c} | {mode} | {seed} | {m['points']} | {m['spearman']:+.2f} | "
+                rho = f"{m['spearman']:+.2f}"
+                if "spearman_removed" in m:     # --error-to surface: beside the default's
+                    rho += f" (removed part: {m['spearman_removed']:+.2f})"
+                print(f"| {c} | {mode} | {seed} | {m['points']} | {rho} | "
                       f"{m['mean_confidence']:.2f} | {m['share_within_1pct']:.2f} | "
                       f"{100 * m['error_upper_half_rel']:.2f} / "
                       f"{100 * m['error_lower_half_rel']:.2f} |")

@@ -42,7 +42,8 @@ def incomplete_scan(name: str, box: int | str = 0, n: int = 50000, seed: int = 0
     """Sample ``n`` points, remove box ``box`` (an index into :data:`BOXES`, or ``"hK"``
     for :data:`HELD_OUT_BOXES`); returns a dict with ``observed``,
     ``removed`` (the sampled points in the box), ``truth`` (a dense sample of the removed
-    surface), ``diag`` (bounding-box diagonal), ``fraction`` (removed share of the area)."""
+    surface), ``diag`` (bounding-box diagonal), ``fraction`` (removed share of the area),
+    ``box`` (its corners) and ``mesh`` (the scan's vertices and triangles)."""
     v, t = load_mesh(name)
     pts = shapes.sample_mesh(v, t, n, seed)
     lo, hi = pts.min(0), pts.max(0)
@@ -56,4 +57,4 @@ def incomplete_scan(name: str, box: int | str = 0, n: int = 50000, seed: int = 0
     return {"observed": pts[~cut], "removed": pts[cut],
             "truth": dense[shapes.cut_box(dense, b0, b1)],
             "diag": float(np.linalg.norm(hi - lo)), "fraction": float(cut.mean()),
-            "box": (b0, b1)}
+            "box": (b0, b1), "mesh": (v, t)}

@@ -1,0 +1,22 @@
+"""The benchmarks' own measures (benchmarks/ is not installed; the tests import it from
+the repository root, as the scripts are run)."""
+
+import numpy as np
+import pytest
+
+from benchmarks.confidence import generated_case, true_error
+
+
+def test_true_error_to_the_removed_part_or_the_whole_surface():
+    case = generated_case("sphere")
+    # a point of the observed surface, far from the removed cap: on the surface, but as
+    # far from the hole as the sphere allows
+    far = case["observed"][np.argmin(case["observed"] @ np.array([0.7, -0.5, 0.5]))]
+    near = case["truth"][:5] * 1.01            # just outside the removed cap
+    pts = np.vstack([far[None], near])
+    removed, whole = true_error(case, pts), true_error(case, pts, "surface")
+    assert removed[0] > 0.5 and whole[0] < 0.02
+    assert np.all(whole <= removed + 1e-12)
+    np.testing.assert_allclose(removed[1:], whole[1:], atol=2e-3)
+    with pytest.raises(ValueError, match="error_to"):
+        true_error(case, pts, "mesh")
