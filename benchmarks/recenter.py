@@ -10,6 +10,7 @@ Three settings per case: no re-centring (``recenter_rounds=0``), re-centring for
 when the detected regions cover at least ``recenter_min_missing`` of the directions).
 
     python benchmarks/recenter.py [--rounds 2] [--seeds 0 1] [--json out/recenter.json]
+        [--settings off forced]   # leave "default" out while it equals "off"
     python benchmarks/recenter.py --shares    # detected missing share of every case, fast
 
 ``--shares`` prints, for these cases and every real-scan box of benchmarks/scans.py, the
@@ -75,6 +76,10 @@ def shares(seeds) -> None:
             print(f"| {obj} box {b} | 0 | {100 * missing_share_of(obs):.1f} % |", flush=True)
 
 
+#: The settings of the table: no re-centring, re-centring forced, the library's defaults.
+SETTINGS = ("off", "forced", "default")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rounds", type=int, default=2)
@@ -82,13 +87,16 @@ def main() -> None:
     ap.add_argument("--json", default=None)
     ap.add_argument("--shares", action="store_true",
                     help="only print each case's detected missing share (no fit)")
+    ap.add_argument("--settings", nargs="+", default=list(SETTINGS), choices=list(SETTINGS),
+                    help="which of the three settings to run (default: all)")
     args = ap.parse_args()
     if args.shares:
         shares(args.seeds)
         return
-    settings = {"off": {"recenter_rounds": 0},
-                "forced": {"recenter_rounds": args.rounds, "recenter_min_missing": 0.0},
-                "default": {}}
+    every = {"off": {"recenter_rounds": 0},
+             "forced": {"recenter_rounds": args.rounds, "recenter_min_missing": 0.0},
+             "default": {}}
+    settings = {k: every[k] for k in args.settings}
     rows = []
     print("| case | seed | setting | missing share | rounds run | centre shift / diag | "
           "accuracy [% diag] | coverage 2 % | seconds |")
