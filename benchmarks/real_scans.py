@@ -129,6 +129,8 @@ def run_case(name: str, box: int, methods, seed: int = 0, **overrides) -> dict:
             if method == "auto":
                 sel = res.report["fit"].get("selection", {})
                 extra["choice"], extra["scores"] = sel.get("choice"), sel.get("scores")
+                extra["selection"] = {k: sel.get(k) for k in
+                                      ("margins_se", "pseudo_hole", "hidden_points")}
         elif method in PEERS:
             if method.startswith("o3d-poisson"):
                 mv, mt = open3d_poisson(obs, int(method.split("-")[2]),

@@ -48,8 +48,16 @@ class CompletionConfig:
                       "thin-plate spline on the directions around the holes ('spline', the "
                       "classical hole filler; it completes the real scans best: "
                       "docs/BENCHMARKS.md), or 'auto': the one that best predicts a "
-                      "pseudo-hole of observed points",
+                      "pseudo-hole of observed points (see auto_margin)",
                       choices=NETWORKS)
+    auto_margin: float = _f(0.0, "network='auto': a candidate replaces the CPUN only when its "
+                            "squared error on the pseudo-hole is lower by more than this many "
+                            "standard errors of the paired difference, taken over the "
+                            "pseudo-hole's grid cells (a hole's points are not independent); "
+                            "0 = the lowest score wins. 2 fixes a choice made by noise on one "
+                            "real-scan box and loses one held-out box; over the 11 boxes the "
+                            "two tie (docs/BENCHMARKS.md, 'auto_margin')",
+                            lo=0.0, hi=100.0)
     layers: tuple[int, int] | None = _f(
         None, "hidden layer sizes (first, second); None = the paper's for the network",
         kind="layers")

@@ -4,7 +4,8 @@ import pytest
 from o3d_cpun import CompletionConfig, RadialRegressor, complete_points
 from o3d_cpun.core import shapes
 from o3d_cpun.core.detect import detect_missing, make_grid
-from o3d_cpun.core.select import CANDIDATES, hidden_prediction, pseudo_hole
+from o3d_cpun.core.select import (CANDIDATES, REFERENCE, choose, hidden_prediction,
+                                  paired_margin, pseudo_hole)
 from o3d_cpun.core.spherical import to_spherical
 from o3d_cpun.errors import ConfigError
 
@@ -76,7 +77,7 @@ def test_pseudo_hole_falls_back_to_the_rim_for_a_band_all_around():
 
 def test_auto_scores_every_candidate_and_keeps_the_best():
     obs, _ = _capped_sphere(4000, seed=2)
-    res = complete_points(obs, CompletionConfig(**FAST, network="auto"))
+    res = complete_points(obs, CompletionConfig(**FAST, network="auto", auto_margin=0.0))
     sel = res.report["fit"]["selection"]
     assert set(sel["scores"]) == set(CANDIDATES) and sel["hidden_points"] > 0
     valid = {k: v for k, v in sel["scores"].items() if v is not None}
@@ -89,3 +90,47 @@ def test_auto_scores_every_candidate_and_keeps_the_best():
 def test_regressor_refuses_auto():
     with pytest.raises(ConfigError, match="network='auto'"):
         RadialRegressor(network="auto")
+
+
+def test_auto_keeps_the_cpun_unless_another_is_clearly_better():
+    """With a margin of 2 the report's margins explain the choice: a candidate that
+    won must beat the CPUN by more than auto_margin standard errors, and be the best
+    scored of those that do; the CPUN kept means none did."""
+    obs, _ = _capped_sphere(4000, seed=2)
+    cfg = CompletionConfig(**FAST, network="auto", auto_margin=2.0)
+    sel = complete_points(obs, cfg).report["fit"]["selection"]
+    z = sel["margins_se"]
+    assert set(z) == set(CANDIDATES) - {REFERENCE} and sel["auto_margin"] == 2.0
+    clear = [k for k, v in z.items() if v is not None and v < -2.0]
+    if sel["choice"] == REFERENCE:
+        assert not clear
+    else:
+        assert sel["choice"] in clear
+        assert sel["scores"][sel["choice"]] == min(sel["scores"][k] for k in clear)
+
+
+def test_paired_margin_counts_cells_not_points():
+    """Two cells, one where the candidate is better by 2 and one where it is worse by 1,
+    with many points each: the standard error is a cell-to-cell one, not the tiny one of
+    2000 independent points."""
+    ref = np.zeros(2000)
+    err = np.r_[np.full(1000, -2.0), np.full(1000, 1.0)]
+    cells = np.r_[np.zeros(1000, int), np.ones(1000, int)]
+    mean, se = paired_margin(err, ref, cells)
+    assert mean == pytest.approx(-0.5)
+    # cells of 1000 with means -2 and 1 about -0.5: sqrt(2 * (1500^2 + 1500^2)) / 2000
+    assert se == pytest.approx(np.sqrt(2 * 2 * 1500.0 ** 2) / 2000)
+    assert abs(mean) / se < 1.0                     # not a clear difference
+    assert paired_margin(err, ref, np.zeros(2000, int)) == (pytest.approx(-0.5), 0.0)
+    assert paired_margin(np.zeros(0), np.zeros(0), np.zeros(0, int)) == (0.0, 0.0)
+
+
+def test_choose_needs_a_clear_margin_over_the_reference():
+    scores = {"cpun": 1.0, "nn": 0.9, "sh": 0.95, "spline": None}
+    margins = {"nn": (-0.1, 0.08), "sh": (-0.05, 0.01)}   # nn: 1.25 SE, sh: 5 SE
+    assert choose(scores, margins, 2.0) == "sh"            # the clear one, not the lowest
+    assert choose(scores, margins, 0.0) == "nn"            # the lowest score wins
+    assert choose(scores, margins, 6.0) == "cpun"          # none clear: the reference
+    assert choose(scores, {"nn": (-0.1, 0.0)}, 2.0) == "cpun"  # one cell: no evidence
+    assert choose({"cpun": None, "nn": 0.9, "sh": 0.8}, {}, 2.0) == "sh"
+    assert choose({"cpun": None}, {}, 2.0) == "cpun"       # nothing scored

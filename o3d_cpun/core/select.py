@@ -4,11 +4,14 @@ Which model completes best depends on the object. The choice is made on the obse
 points alone: a pseudo-hole the shape of each detected region is moved onto observed
 surface beside it (shifted in phi by the region's width, to the side where it covers
 the fewest missing cells), its points are hidden, every candidate is fitted on the rest,
-and the one with the lowest MSE of r on the hidden points wins (each candidate's
-prediction there carried through the same rim correction as the completion, from the
-observed points that stay visible). It is then refitted on every observed point. Where
-no shifted copy lands on observed surface (a polar cap or a band all around), the hidden
-points are the band of observed cells nearest the hole.
+and each is scored by the MSE of r on the hidden points (its prediction there carried
+through the same rim correction as the completion, from the observed points that stay
+visible). The CPUN is kept unless another candidate's score is lower by more than
+``auto_margin`` standard errors of the paired difference (:func:`paired_margin`, over the
+pseudo-hole's grid cells); of those that are, the lowest score wins. The choice is then
+refitted on every observed point. Where no shifted copy lands on observed surface (a
+polar cap or a band all around), the hidden points are the band of observed cells
+nearest the hole.
 """
 
 from __future__ import annotations
@@ -27,12 +30,16 @@ from .rim import (SplineFitError, corrected_radius, rim_correction, rim_neighbou
 from .pose import missing_cell_samples
 from .spherical import SphericalSamples, unit_directions
 
-__all__ = ["CANDIDATES", "pseudo_hole", "hidden_prediction", "select_network"]
+__all__ = ["CANDIDATES", "REFERENCE", "pseudo_hole", "hidden_prediction", "paired_margin",
+           "choose", "select_network"]
 
 #: The models ``network="auto"`` chooses among (the CPUN is itself a median ensemble of
 #: its restarts). The spline is supported by the points around the hole it is asked to
 #: fill: the pseudo-hole's while scoring, the detected holes' when refitted.
 CANDIDATES = ("cpun", "nn", "nn-l", "sh", "spline")
+#: The candidate ``network="auto"`` keeps unless another beats it clearly (``auto_margin``):
+#: the library's model.
+REFERENCE = "cpun"
 #: A pseudo-hole must hide at least this share of the observed points to be scored on.
 MIN_HIDDEN = 0.02
 
@@ -117,21 +124,63 @@ def hidden_prediction(model: RadialRegressor, theta: np.ndarray, phi: np.ndarray
     return corrected_radius(pred, corr, spread, R_CAP_FACTOR * model.r_max_)
 
 
+def paired_margin(sq_err: np.ndarray, sq_ref: np.ndarray,
+                  cells: np.ndarray) -> tuple[float, float]:
+    """The difference of two candidates' MSE on the same hidden points, ``mean(sq_err -
+    sq_ref)``, and its standard error with the points' grid cells (``cells``, (n,) ints)
+    as the independent blocks: neighbouring points of one hole err together, so a standard
+    error over points would call a difference that one corner of the pseudo-hole makes
+    significant. (0, 0) without points; the error is 0 with a single cell."""
+    if sq_err.shape[0] == 0:
+        return 0.0, 0.0
+    d = sq_err - sq_ref
+    _, inv = np.unique(cells, return_inverse=True)
+    n = np.bincount(inv).astype(float)
+    total = np.bincount(inv, weights=d)          # each cell's sum of differences
+    mean = float(d.mean())
+    # the ratio estimator's variance: cells as the sampling units, sizes as weights
+    k = n.shape[0]
+    se = (math.sqrt(k / max(k - 1, 1) * float(np.sum((total - n * mean) ** 2)))
+          / float(n.sum()) if k > 1 else 0.0)
+    return mean, se
+
+
+def choose(scores: dict[str, float | None], margins: dict[str, tuple[float, float]],
+           margin: float, reference: str = "cpun") -> str:
+    """The candidate ``network="auto"`` keeps: ``reference`` unless others beat it by more
+    than ``margin`` standard errors (``margins``: :func:`paired_margin` against it, per
+    candidate; a standard error of 0, one cell, never counts as clear), then the lowest
+    score among those; with ``margin`` 0, or without a usable reference score, the lowest
+    score. ``reference`` when nothing scored."""
+    valid = {k: v for k, v in scores.items() if v is not None}
+    if not valid:
+        return reference
+    if margin <= 0 or reference not in valid:
+        return min(valid, key=valid.get)
+    # a difference without a measurable spread (one cell) is not a clear one
+    better = {k: v for k, v in valid.items() if k != reference and k in margins
+              and margins[k][1] > 0 and margins[k][0] < -margin * margins[k][1]}
+    return min(better, key=better.get) if better else reference
+
+
 def select_network(theta: np.ndarray, phi: np.ndarray, r: np.ndarray, det: Detection,
                    cfg: CompletionConfig,
                    progress: Callable[[int, int, float], None] | None = None
                    ) -> tuple[RadialRegressor, dict[str, Any]]:
-    """Fit every candidate without the pseudo-hole, refit the best on all points.
+    """Fit every candidate without the pseudo-hole, refit the chosen one on all points.
 
     Returns the fitted model and a report: ``scores`` (MSE of r on the hidden points per
     candidate, after the rim correction of :func:`hidden_prediction`; None where it
-    failed), ``choice``, ``hidden_points``, ``pseudo_hole`` ("shifted" or "rim"),
+    failed), ``margins_se`` (each candidate's score minus the CPUN's, in standard errors
+    of :func:`paired_margin`; negative: better), ``choice`` (:func:`choose` with
+    ``cfg.auto_margin``), ``hidden_points``, ``pseudo_hole`` ("shifted" or "rim"),
     ``rim_correction`` (the decay the scores used), ``seconds`` per candidate and
     ``errors`` (why a candidate failed). With no usable pseudo-hole, the CPUN is fitted
     and ``scores`` is empty.
     """
     hidden, how = pseudo_hole(det, theta, phi, cfg.validation_fraction or 0.1)
     scores: dict[str, float | None] = {}
+    sq: dict[str, np.ndarray] = {}
     secs: dict[str, float] = {}
     errors: dict[str, str] = {}
     if hidden.any() and (~hidden).sum() >= cfg.min_points:
@@ -144,18 +193,27 @@ def select_network(theta: np.ndarray, phi: np.ndarray, r: np.ndarray, det: Detec
                     theta[~hidden], phi[~hidden], r[~hidden], support=support)
                 pred = hidden_prediction(m, theta, phi, r, hidden, cfg.rim_correction,
                                          cfg.rim_model)
-                err = float(np.mean((pred - r[hidden]) ** 2))
+                sq[name] = (pred - r[hidden]) ** 2
+                err = float(np.mean(sq[name]))
                 scores[name] = err if math.isfinite(err) else None
             except Exception as exc:  # a candidate that cannot fit is not chosen
                 scores[name] = None
                 errors[name] = f"{type(exc).__name__}: {exc}"
             secs[name] = time.perf_counter() - t
-    valid = {k: v for k, v in scores.items() if v is not None}
-    choice = min(valid, key=valid.get) if valid else "cpun"
+    margins: dict[str, tuple[float, float]] = {}
+    if scores.get(REFERENCE) is not None:
+        i, j = det.grid.cell_of(theta[hidden], phi[hidden])
+        cells = i * det.grid.n_phi + j
+        margins = {k: paired_margin(sq[k], sq[REFERENCE], cells)
+                   for k, v in scores.items() if v is not None and k != REFERENCE}
+    choice = choose(scores, margins, cfg.auto_margin, REFERENCE)
     model = RadialRegressor(cfg.replace(network=choice, layers=None)).fit(
         theta, phi, r, progress=progress,
         support=missing_cell_samples(det) if choice == "spline" else None)
     return model, {"choice": choice, "scores": scores, "hidden_points": int(hidden.sum()),
                    "pseudo_hole": how, "rim_correction": cfg.rim_correction,
-                   "rim_model": cfg.rim_model,
+                   "rim_model": cfg.rim_model, "auto_margin": cfg.auto_margin,
+                   # each candidate's MSE minus the CPUN's, in standard errors
+                   "margins_se": {k: (d / se if se > 0 else None)
+                                  for k, (d, se) in margins.items()},
                    "seconds": secs, "errors": errors}
