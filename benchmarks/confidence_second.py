@@ -8,7 +8,9 @@ completes each case once with the defaults and scores, on the same completed poi
 the estimate with other second opinions:
 
 - ``current``: the default, ``|r_out - r_sh|``;
-- ``sh+spline``: the harmonics carried through the same residual spline as the completion;
+- ``sh+spline``: the harmonics carried through a residual spline as the completion's (its
+  band around the completed directions instead of the missing cells' samples, without
+  the cap of ``corrected_radius``; the harmonics alone where it cannot be fitted);
 - ``spline``: the thin-plate spline network (``network="spline"``), supported around the
   completed directions;
 - ``both``: the mean of the last two;
@@ -39,7 +41,7 @@ from o3d_cpun.atomic import write_text
 from o3d_cpun.config import CompletionConfig
 from o3d_cpun.core.pipeline import _recovered, _second_opinion, error_terms
 from o3d_cpun.core.regressor import RadialRegressor
-from o3d_cpun.core.rim import spline_residuals
+from o3d_cpun.core.rim import SplineFitError, spline_residuals
 from o3d_cpun.core.spherical import unit_directions
 
 try:
@@ -61,8 +63,12 @@ def opinions(res) -> dict[str, np.ndarray]:
     sh = _second_opinion(res.model, sph, cfg)
     # the completed directions stand in for the missing cells' samples the completion used
     targets = unit_directions(new.theta, new.phi)[::3]
-    r_shc = sh.predict(new.theta, new.phi) + spline_residuals(
-        sh, sph, targets, new.theta, new.phi, nearest, math.radians(cfg.rim_correction))
+    r_sh = sh.predict(new.theta, new.phi)
+    try:
+        r_shc = r_sh + spline_residuals(sh, sph, targets, new.theta, new.phi, nearest,
+                                        math.radians(cfg.rim_correction))
+    except SplineFitError:
+        r_shc = r_sh
     spl = RadialRegressor(cfg.replace(network="spline")).fit(sph.theta, sph.phi, sph.r,
                                                               support=targets)
     out = {f"term_{k}": v for k, v in error_terms(res).items()}

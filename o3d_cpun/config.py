@@ -55,8 +55,8 @@ class CompletionConfig:
                             "standard errors of the paired difference, taken over the "
                             "pseudo-hole's grid cells (a hole's points are not independent); "
                             "0 = the lowest score wins. 2 fixes a choice made by noise on one "
-                            "real-scan box and loses one held-out box; over the 11 boxes the "
-                            "two tie (docs/BENCHMARKS.md, 'auto_margin')",
+                            "real-scan box and loses three others; over 11 boxes the two "
+                            "tie (docs/BENCHMARKS.md, 'auto_margin')",
                             lo=0.0, hi=100.0)
     layers: tuple[int, int] | None = _f(
         None, "hidden layer sizes (first, second); None = the paper's for the network",

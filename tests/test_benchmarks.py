@@ -20,3 +20,15 @@ def test_true_error_to_the_removed_part_or_the_whole_surface():
     np.testing.assert_allclose(removed[1:], whole[1:], atol=2e-3)
     with pytest.raises(ValueError, match="error_to"):
         true_error(case, pts, "mesh")
+
+
+def test_true_error_to_a_mesh_is_the_exact_distance():
+    """With a mesh the whole-surface error is the point-to-triangle distance (Open3D's
+    raycasting scene), not a distance to samples."""
+    pytest.importorskip("open3d")
+    v = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    case = {"mesh": (v, np.array([[0, 1, 2]])), "truth": v}
+    pts = np.array([[0.2, 0.2, 0.3], [2.0, 0.0, 0.0], [0.25, 0.25, 0.0]])
+    np.testing.assert_allclose(true_error(case, pts, "surface"), [0.3, 1.0, 0.0], atol=1e-6)
+    # the samples' distance is larger away from the vertices
+    assert true_error(case, pts)[0] > 0.3

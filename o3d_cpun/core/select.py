@@ -130,7 +130,9 @@ def paired_margin(sq_err: np.ndarray, sq_ref: np.ndarray,
     sq_ref)``, and its standard error with the points' grid cells (``cells``, (n,) ints)
     as the independent blocks: neighbouring points of one hole err together, so a standard
     error over points would call a difference that one corner of the pseudo-hole makes
-    significant. (0, 0) without points; the error is 0 with a single cell."""
+    significant. (0, 0) without points; the error is 0 with a single cell; non-finite
+    squared errors give a non-finite pair, which :func:`choose` never counts as clear
+    (``select_network`` scores such a candidate None and leaves it out)."""
     if sq_err.shape[0] == 0:
         return 0.0, 0.0
     d = sq_err - sq_ref
@@ -146,7 +148,7 @@ def paired_margin(sq_err: np.ndarray, sq_ref: np.ndarray,
 
 
 def choose(scores: dict[str, float | None], margins: dict[str, tuple[float, float]],
-           margin: float, reference: str = "cpun") -> str:
+           margin: float, reference: str = REFERENCE) -> str:
     """The candidate ``network="auto"`` keeps: ``reference`` unless others beat it by more
     than ``margin`` standard errors (``margins``: :func:`paired_margin` against it, per
     candidate; a standard error of 0, one cell, never counts as clear), then the lowest
@@ -171,8 +173,9 @@ def select_network(theta: np.ndarray, phi: np.ndarray, r: np.ndarray, det: Detec
 
     Returns the fitted model and a report: ``scores`` (MSE of r on the hidden points per
     candidate, after the rim correction of :func:`hidden_prediction`; None where it
-    failed), ``margins_se`` (each candidate's score minus the CPUN's, in standard errors
-    of :func:`paired_margin`; negative: better), ``choice`` (:func:`choose` with
+    failed), ``margins_se`` (each scored candidate's score minus the CPUN's, in standard
+    errors of :func:`paired_margin`, negative: better; None where the error is 0; empty
+    when the CPUN itself was not scored), ``choice`` (:func:`choose` with
     ``cfg.auto_margin``), ``hidden_points``, ``pseudo_hole`` ("shifted" or "rim"),
     ``rim_correction`` (the decay the scores used), ``seconds`` per candidate and
     ``errors`` (why a candidate failed). With no usable pseudo-hole, the CPUN is fitted
