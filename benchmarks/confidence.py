@@ -63,6 +63,23 @@ def generated_case(name: str, seed: int = 0):
     return {"observed": pts[~cut], "truth": dense[keep], "surface": dense}
 
 
+#: The cases the confidence was developed on, and those held out from that (the docs'
+#: "held-out command").
+DEVELOPMENT_CASES = ["bottle:0", "bottle:1", "bottle:2", "cone", "ellipsoid", "cylinder"]
+HELD_OUT_CASES = ["bottle:3", "bunny:0", "bunny:1", "cuboid", "bottle:h0", "bottle:h1",
+                  "bunny:h0", "bunny:h1"]
+
+
+def loaded_cases(specs):
+    """``(spec, case)`` for each of ``specs`` (:func:`load_case`), printing and skipping
+    those whose scan is absent."""
+    for spec in specs:
+        try:
+            yield spec, load_case(spec)
+        except FileNotFoundError as e:
+            print(f"{spec}: skipped ({e})")
+
+
 def load_case(spec: str) -> dict:
     """``"bottle:0"``, ``"bunny:h1"`` (a real scan with a box removed, benchmarks/scans.py;
     FileNotFoundError without ../shared) or a generated shape's name (:func:`generated_case`)."""
@@ -228,8 +245,7 @@ def print_terms(terms: dict) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--cases", nargs="+", default=["bottle:0", "bottle:1", "bottle:2",
-                                                    "cone", "ellipsoid", "cylinder"])
+    ap.add_argument("--cases", nargs="+", default=DEVELOPMENT_CASES)
     modes = next(f for f in config_fields() if f.name == "confidence").metadata["choices"]
     ap.add_argument("--modes", nargs="+", default=list(modes), choices=list(modes),
                     help="CompletionConfig.confidence")
@@ -255,12 +271,7 @@ def main() -> None:
     out: dict = {"cases": {}, "pooled": {}, "overrides": kw, "error_to": args.error_to}
     arrays: dict = {}
     saved: dict = {}
-    for c in args.cases:
-        try:
-            case = load_case(c)
-        except FileNotFoundError as e:
-            print(f"{c}: skipped ({e})")
-            continue
+    for c, case in loaded_cases(args.cases):
         for seed in args.seeds:
             a = {mode: arrays.setdefault((mode, seed), {}).setdefault(c, {})
                  for mode in args.modes}

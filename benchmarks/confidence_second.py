@@ -23,7 +23,8 @@ the removed truth, as benchmarks/confidence.py); target of the confidence issue:
     python benchmarks/confidence_second.py [--cases bottle:0 cone ...] [--seed 0]
         [--json out/confidence_second.json]
 
-Uses the pipeline's internal helpers (``_recovered``, ``_second_opinion``): it studies the
+Uses the pipeline's internal helpers (``_recovered``, ``_second_opinion``,
+``_estimate_terms``): it studies the
 estimate's parts, it is not an interface.
 """
 
@@ -39,19 +40,20 @@ from scipy.stats import spearmanr
 import o3d_cpun
 from o3d_cpun.atomic import write_text
 from o3d_cpun.config import CompletionConfig
-from o3d_cpun.core.pipeline import _recovered, _second_opinion, error_terms
+from o3d_cpun.core.pipeline import (_estimate_terms, _recovered, _second_opinion,
+                                    local_residual)
 from o3d_cpun.core.regressor import RadialRegressor
 from o3d_cpun.core.rim import SplineFitError, spline_residuals
 from o3d_cpun.core.spherical import unit_directions
 
 try:
-    from benchmarks.confidence import load_case, true_error
+    from benchmarks.confidence import (DEVELOPMENT_CASES, HELD_OUT_CASES, loaded_cases,
+                                       true_error)
 except ImportError:
-    from confidence import load_case, true_error
+    from confidence import DEVELOPMENT_CASES, HELD_OUT_CASES, loaded_cases, true_error
 
 #: The development cases of benchmarks/confidence.py, then its held-out ones.
-CASES = ["bottle:0", "bottle:1", "bottle:2", "cone", "ellipsoid", "cylinder", "bottle:3",
-         "bunny:0", "bunny:1", "cuboid", "bottle:h0", "bottle:h1", "bunny:h0", "bunny:h1"]
+CASES = DEVELOPMENT_CASES + HELD_OUT_CASES
 
 
 def opinions(res) -> dict[str, np.ndarray]:
@@ -71,7 +73,10 @@ def opinions(res) -> dict[str, np.ndarray]:
         r_shc = r_sh
     spl = RadialRegressor(cfg.replace(network="spline")).fit(sph.theta, sph.phi, sph.r,
                                                               support=targets)
-    out = {f"term_{k}": v for k, v in error_terms(res).items()}
+    # error_terms(res) would refit the same harmonics; these are its terms from this fit
+    terms = _estimate_terms(new.r, r_sh, spread, nearest,
+                            local_residual(res.model, sph, new.theta, new.phi))
+    out = {f"term_{k}": v / d for k, v in terms.items()}
     out.update(dis_shc=np.abs(new.r - r_shc) / d,
                dis_spline=np.abs(new.r - spl.predict(new.theta, new.phi)) / d,
                correction=np.abs(new.r - r_fit) / d)
@@ -96,12 +101,7 @@ def main() -> None:
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     rho: dict[str, dict[str, float]] = {}
-    for c in args.cases:
-        try:
-            case = load_case(c)
-        except FileNotFoundError as e:
-            print(f"{c}: skipped ({e})")
-            continue
+    for c, case in loaded_cases(args.cases):
         res = o3d_cpun.complete(case["observed"], seed=args.seed)
         if res.n_completed < 3:
             print(f"{c}: fewer than 3 points completed")
