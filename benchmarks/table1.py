@@ -45,9 +45,10 @@ CLASSICAL = ("sh", "spline")
 #: (3.14159, as the other tables' commands write pi).
 #: In float64 this is the reference engine's run at the same input scale, to the digit
 #: (cylinder, seed 0: interp 0.168, extrap 44.279 [1e-4] both ways, 193 s); in float32,
-#: the engine's default, 34 s.
+#: the engine's default, 34 s. The paper adds no penalty to the loss, so ``bending``
+#: (session 16) is off whatever the library's default.
 PAPER_TRAINING = {"input_scale": 3.14159, "restarts": 1, "max_fit_points": 100_000_000,
-                  "validation_fraction": 0.0}
+                  "validation_fraction": 0.0, "bending": 0.0}
 
 
 def run_one(shape: str, network: str, seed: int, split: str, epochs: int, engine: str,

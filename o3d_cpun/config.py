@@ -139,6 +139,29 @@ class CompletionConfig:
                             "input_scale=pi is the best Table-1 recipe measured; on the real "
                             "scans it completes no better: docs/BENCHMARKS.md",
                             lo=0.0, hi=1.0)
+    bending: float = _f(0.0, "cpun, nn and nn-l: weight of a penalty on how much the "
+                        "predicted radius bends, the mean squared second derivative of "
+                        "r / r_scale along two tangent directions (per radian squared) at "
+                        "random directions (bending_region), added to the loss: where no "
+                        "point constrains the network it continues the surface with little "
+                        "bending instead of as its power laws run. 0: off (the paper). "
+                        "Measured with 1e-3: the real-scan boxes complete better (held out, "
+                        "seeds 0-2: 3.71 -> 3.07 % of the diagonal), but the network's own "
+                        "surface in the hole, which counts the new points and gives their "
+                        "normals, is worse (the residual spline makes up for it): "
+                        "docs/BENCHMARKS.md", lo=0.0, hi=1.0)
+    bending_region: str = _f("empty", "where bending is penalised: every direction of the "
+                             "sphere ('all') or only directions farther than bending_gap from "
+                             "every observed direction ('empty': the holes and what lies beyond "
+                             "the data)", choices=("all", "empty"))
+    bending_gap: float = _f(3.0, "bending_region='empty': the angular distance in degrees from "
+                            "the nearest observed direction beyond which a direction counts as "
+                            "empty", lo=0.0, hi=90.0, lo_open=True)
+    bending_points: int = _f(128, "bending: how many random directions the penalty is "
+                             "evaluated at (each with four neighbours bending_step away)",
+                             lo=8, hi=1_000_000)
+    bending_step: float = _f(3.0, "bending: the finite-difference step in degrees", lo=0.0,
+                             hi=30.0, lo_open=True)
     fit_sample: str = _f("shared", "fast engine, more observed points than max_fit_points: "
                          "every restart fits the one random subsample ('shared') or each "
                          "draws its own ('per_restart', a bagged ensemble; measured worse on "

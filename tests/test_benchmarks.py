@@ -32,3 +32,15 @@ def test_true_error_to_a_mesh_is_the_exact_distance():
     np.testing.assert_allclose(true_error(case, pts, "surface"), [0.3, 1.0, 0.0], atol=1e-6)
     # the samples' distance is larger away from the vertices
     assert true_error(case, pts)[0] > 0.3
+
+
+def test_mesh_normals_are_the_nearest_triangles_unit_normals():
+    """completed_surface.py scores completed normals against the nearest triangle's."""
+    pytest.importorskip("open3d")
+    from benchmarks.completed_surface import mesh_normals
+    v = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0],        # z = 0
+                  [3.0, 0.0, 0.0], [3.0, 1.0, 0.0], [3.0, 0.0, 1.0]])        # x = 3
+    t = np.array([[0, 1, 2], [3, 4, 5]])
+    pts = np.array([[0.2, 0.2, 0.4], [2.9, 0.2, 0.2], [0.1, 0.1, -0.3]])
+    n = mesh_normals((v, t), pts)
+    np.testing.assert_allclose(np.abs(n), [[0, 0, 1], [1, 0, 0], [0, 0, 1]], atol=1e-6)

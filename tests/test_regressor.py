@@ -210,9 +210,9 @@ def test_per_restart_subsamples_keep_restart_zero_and_change_the_others(monkeypa
     seen = []
     real = reg.RadialRegressor._train_with_retries
 
-    def spy(self, xt, yt, xv, yv, dtype, progress):
+    def spy(self, xt, yt, xv, yv, dtype, progress, bend=None):
         seen.append((xt.clone(), yt.clone(), xv.clone(), yv.clone()))
-        return real(self, xt, yt, xv, yv, dtype, progress)
+        return real(self, xt, yt, xv, yv, dtype, progress, bend)
 
     monkeypatch.setattr(reg.RadialRegressor, "_train_with_retries", spy)
     kw = dict(epochs=20, restarts=3, max_fit_points=200, precision="float64")
@@ -462,7 +462,8 @@ def test_table1_paper_training_is_the_reference_engine_on_the_fast_one(monkeypat
     from benchmarks import table1
     train, _ = table1.split_case("cone", 0, "azimuth", n=400)
     kw = dict(network="cpun", epochs=30, seed=3, lr=0.01,
-              input_scale=table1.PAPER_TRAINING["input_scale"])
+              input_scale=table1.PAPER_TRAINING["input_scale"],
+              bending=table1.PAPER_TRAINING["bending"])
     fast = RadialRegressor(engine="fast", precision="float64",
                            **{**table1.PAPER_TRAINING, **kw}).fit(
         train["theta"], train["phi"], train["r"])
@@ -498,3 +499,105 @@ def test_fig4_paper_training_refuses_other_recipes(monkeypatch, capsys):
         with pytest.raises(SystemExit) as e:
             figures.main()
         assert e.value.code == 2 and "fixes the training" in capsys.readouterr().err
+
+
+def _stencil_penalty(model, th, ph):
+    """The bending penalty of a fitted model at ``th, ph`` (five blocks, as the stencil)."""
+    r = model.predict(th, ph) / model.r_scale_
+    r5 = r.reshape(5, -1)
+    d1 = r5[1] + r5[2] - 2 * r5[0]
+    d2 = r5[3] + r5[4] - 2 * r5[0]
+    return float(np.mean(d1 * d1 + d2 * d2))
+
+
+@pytest.mark.parametrize("network", ["cpun", "nn"])
+def test_bending_gradient_is_autograds_and_the_same_in_both_engines(network):
+    """The CPUN's hand-derived gradient with the stencil riding along equals autograd's
+    of CMSE + weight * penalty, with shared and with per-restart inputs; the reference
+    engine trains the same objective as the fast one."""
+    import torch
+    from o3d_cpun.core import product_units as pu
+    from o3d_cpun.core.train import bending_penalty
+    g = torch.Generator().manual_seed(0)
+    R, N, M = 3, 40, 6
+    for per_restart in (False, True):
+        p = pu.init_params(g, R, 2, 10, 12)
+        x = torch.rand(R, N, 2, dtype=torch.float64) if per_restart else \
+            torch.rand(N, 2, dtype=torch.float64)
+        xb = torch.rand(5 * M, 2, dtype=torch.float64)
+        y = torch.rand(N, dtype=torch.float64) + 0.5
+        loss, grads = pu.loss_and_grad_pairs(p, x, y, (xb, 0.37))
+        q = {k: v.clone().requires_grad_(True) for k, v in p.items()}
+        o_r, o_i = pu.forward_pairs(q, x)
+        (pu.cmse(y, o_r, o_i) + 0.37 * bending_penalty("cpun", q, xb)).sum().backward()
+        assert torch.allclose(loss, pu.cmse(y, o_r, o_i).detach(), rtol=1e-12, atol=0)
+        for k in p:
+            assert torch.allclose(grads[k], q[k].grad, rtol=1e-10, atol=1e-13), k
+    th, ph, r = _data(200)
+    common = dict(network=network, epochs=40, seed=3, restarts=1, bending=1e-2,
+                  bending_region="all", bending_points=32)
+    ref = RadialRegressor(engine="reference", **common).fit(th, ph, r)
+    fast = RadialRegressor(engine="fast", precision="float64", validation_fraction=0.0,
+                           **common).fit(th, ph, r)
+    assert ref.bending_points_ == fast.bending_points_ == 32
+    assert np.allclose(ref.predict(th, ph), fast.predict(th, ph), rtol=1e-6)
+    plain = RadialRegressor(engine="fast", precision="float64", validation_fraction=0.0,
+                            **{**common, "bending": 0.0}).fit(th, ph, r)
+    assert plain.bending_points_ == 0
+    assert not np.allclose(plain.predict(th, ph), fast.predict(th, ph), rtol=1e-6)
+
+
+def test_bending_stencil_lies_in_the_empty_directions_and_steps_as_configured():
+    from o3d_cpun.core.regressor import bending_stencil
+    from o3d_cpun.core.spherical import unit_directions
+    rng = np.random.default_rng(1)
+    u = rng.standard_normal((20000, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    keep = u[:, 2] < np.cos(np.radians(40))                  # a 40-degree cap is empty
+    th = np.arccos(u[keep, 2])
+    ph = np.arctan2(u[keep, 1], u[keep, 0])
+    cfg = CompletionConfig(bending=1e-3, bending_points=200, bending_gap=3.0, bending_step=2.0)
+    st_th, st_ph = bending_stencil(th, ph, cfg)
+    v = unit_directions(st_th, st_ph).reshape(5, 200, 3)
+    centres = v[0]
+    # every centre is more than 3 degrees from every observed direction, so in the cap
+    nearest = np.degrees(np.arccos(np.clip((centres @ u[keep].T).max(axis=1), -1, 1)))
+    assert nearest.min() > 3.0 and np.degrees(np.arccos(centres[:, 2])).max() < 40.0
+    # the neighbours: 2 degrees away (atan of the step), in two perpendicular directions
+    for j in range(1, 5):
+        ang = np.degrees(np.arccos(np.clip(np.sum(v[j] * centres, axis=1), -1, 1)))
+        assert np.allclose(ang, np.degrees(np.arctan(np.radians(2.0))), atol=1e-6)
+    t1 = v[1] - v[2]
+    t2 = v[3] - v[4]
+    assert np.abs(np.sum(t1 * t2, axis=1)).max() < 1e-9
+    # the same seed draws the same directions; with nothing empty there is no stencil
+    assert np.array_equal(bending_stencil(th, ph, cfg)[0], st_th)
+    full_th = np.arccos(u[:, 2])
+    full_ph = np.arctan2(u[:, 1], u[:, 0])
+    assert bending_stencil(full_th, full_ph, cfg.replace(bending_gap=5.0)) is None
+    assert bending_stencil(full_th, full_ph, cfg.replace(bending_region="all"))[0].shape == (1000,)
+
+
+def test_bending_makes_the_network_bend_less_in_a_hole():
+    """A sphere with a bump, a 45-degree cap removed: with the penalty the CPUN's surface
+    over the cap bends less (measured on fresh directions in the cap) and still fits.
+
+    Measured (400 epochs): the penalty at the probe falls from 9.2e-4 to 6.7e-6, and the
+    training error rises from 0.23 to 0.56 of the variance of r: the network is global,
+    so a smooth continuation costs fit elsewhere (in the pipeline the residual spline
+    carries that misfit at the rim)."""
+    from o3d_cpun.core.regressor import bending_stencil
+    rng = np.random.default_rng(2)
+    u = rng.standard_normal((6000, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    u = u[u[:, 2] < np.cos(np.radians(45))]
+    th = np.arccos(u[:, 2])
+    ph = np.arctan2(u[:, 1], u[:, 0])
+    r = 1.0 + 0.15 * np.cos(th) ** 2 + 0.1 * np.sin(th) * np.cos(ph)
+    common = dict(epochs=400, restarts=2, seed=0, max_fit_points=800, bending_points=64)
+    plain = RadialRegressor(**common).fit(th, ph, r)
+    bent = RadialRegressor(bending=1e-3, **common).fit(th, ph, r)
+    assert bent.bending_points_ == 64
+    probe = bending_stencil(th, ph, CompletionConfig(seed=99, bending=1.0, bending_points=300))
+    assert _stencil_penalty(bent, *probe) < 0.05 * _stencil_penalty(plain, *probe)
+    assert plain.train_mse_ < bent.train_mse_ < 0.75 * np.var(r)

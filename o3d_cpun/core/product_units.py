@@ -124,9 +124,16 @@ def _pair_columns(ar: torch.Tensor, ai: torch.Tensor,
     return torch.cat([ar, -ai], dim=dim), torch.cat([ai, ar], dim=dim)
 
 
-def loss_and_grad_pairs(p: dict[str, torch.Tensor], x: torch.Tensor, y: torch.Tensor
+def loss_and_grad_pairs(p: dict[str, torch.Tensor], x: torch.Tensor, y: torch.Tensor,
+                        bend: tuple[torch.Tensor, float] | None = None
                         ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     """CMSE per restart (R,) and its gradient for every parameter, derived by hand.
+
+    ``bend = (x_stencil, weight)`` adds ``weight`` times the bending penalty of the
+    stencil inputs (:func:`.train.bending_penalty`) to the objective whose gradient is
+    returned; the stencil's points ride in the same forward and backward pass as the
+    data's, their cotangent that of the penalty through ``r = |o|``. The returned loss
+    is the CMSE alone.
 
     The same numbers as autograd through :func:`forward_pairs` and :func:`cmse` (a test
     checks it). Gradients are written in the pair convention ``g = dL/d re + i dL/d im``;
@@ -143,6 +150,13 @@ def loss_and_grad_pairs(p: dict[str, torch.Tensor], x: torch.Tensor, y: torch.Te
     loop.
     """
     N = x.shape[-2]          # x: (N, n_in), or (R, N, n_in) with inputs per restart
+    if bend is not None:
+        xb = bend[0]
+        if x.dim() != xb.dim():
+            R = p["W1r"].shape[0]
+            x = x.expand(R, -1, -1) if x.dim() == 2 else x
+            xb = xb.expand(R, -1, -1) if xb.dim() == 2 else xb
+        x = torch.cat([x, xb], dim=-2)
     h1 = p["W2r"].shape[2]
     W2r, W2i = p["W2r"], p["W2i"]
     W3r, W3i = p["W3r"][:, :, None], p["W3i"][:, :, None]       # (R, h2, 1)
@@ -170,10 +184,24 @@ def loss_and_grad_pairs(p: dict[str, torch.Tensor], x: torch.Tensor, y: torch.Te
                       torch.cat([-W3i, W3r], dim=2))            # (R, N, 2)
     o_r = out[..., 0] + p["b3r"][:, None]
     o_i = out[..., 1] + p["b3i"][:, None]
-    d_r = o_r - y
-    loss = (d_r * d_r + o_i * o_i).mean(dim=-1)
+    d_r = o_r[:, :N] - y
+    loss = (d_r * d_r + o_i[:, :N] * o_i[:, :N]).mean(dim=-1)
     g_or = d_r * (2.0 / N)                                      # (R, N)
-    g_oi = o_i * (2.0 / N)
+    g_oi = o_i[:, :N] * (2.0 / N)
+    if bend is not None:
+        # the penalty mean((r1 + r2 - 2 r0)^2 + (r3 + r4 - 2 r0)^2) over M centres, and
+        # its cotangent on o through r = |o|: dP/dr * o / r
+        sr_, si_ = o_r[:, N:], o_i[:, N:]
+        rb = torch.sqrt(sr_ * sr_ + si_ * si_ + 1e-12)
+        r5 = rb.reshape(rb.shape[0], 5, -1)
+        m = r5.shape[2]
+        d1 = r5[:, 1] + r5[:, 2] - 2.0 * r5[:, 0]
+        d2 = r5[:, 3] + r5[:, 4] - 2.0 * r5[:, 0]
+        c = 2.0 * bend[1] / m
+        g_r = torch.cat([-2.0 * c * (d1 + d2), c * d1, c * d1, c * d2, c * d2], dim=1)
+        g_r = g_r / rb
+        g_or = torch.cat([g_or, g_r * sr_], dim=1)
+        g_oi = torch.cat([g_oi, g_r * si_], dim=1)
     # output unit: g_W3 = conj(y^T conj(g_o))
     G = torch.stack([g_or, g_oi], dim=1)                        # (R, 2, N)
     GYr = torch.bmm(G, yr)                                      # [g_or.yr ; g_oi.yr]

@@ -94,6 +94,46 @@ def frame_inputs(theta: np.ndarray, phi: np.ndarray, frames: np.ndarray | None,
     return out
 
 
+#: Seed offset of the bending penalty's random directions (its own stream, so the
+#: fitting subsample and hold-out are those of a fit without it).
+BENDING_SEED = 0xBE4D
+
+
+def bending_stencil(theta: np.ndarray, phi: np.ndarray, cfg: CompletionConfig
+                    ) -> tuple[np.ndarray, np.ndarray] | None:
+    """The directions where ``config.bending`` is evaluated, as (theta, phi) of five blocks
+    of M (:func:`.train.bending_penalty`): M random centres (uniform on the sphere, in
+    ``bending_region``), then each moved ``bending_step`` along +e1, -e1, +e2, -e2 of a
+    random tangent frame. None when the region holds no direction (nothing is empty)."""
+    rng = np.random.default_rng([cfg.seed, BENDING_SEED])
+    m = cfg.bending_points
+    if cfg.bending_region == "all":
+        u = rng.standard_normal((m, 3))
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+    else:
+        from scipy.spatial import cKDTree
+        tree = cKDTree(unit_directions(theta, phi))
+        chord = 2.0 * math.sin(math.radians(cfg.bending_gap) / 2.0)
+        found, drawn = [], 0
+        while sum(len(f) for f in found) < m and drawn < 64 * m:
+            c = rng.standard_normal((4 * m, 3))
+            c /= np.linalg.norm(c, axis=1, keepdims=True)
+            drawn += c.shape[0]
+            d, _ = tree.query(c, k=1)
+            found.append(c[d > chord])
+        u = np.concatenate(found)[:m]
+        if u.shape[0] == 0:
+            return None
+    a = rng.standard_normal(u.shape)
+    e1 = a - np.sum(a * u, axis=1, keepdims=True) * u
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    e2 = np.cross(u, e1)
+    h = math.radians(cfg.bending_step)
+    blocks = [u, u + h * e1, u - h * e1, u + h * e2, u - h * e2]
+    v = np.concatenate([b / np.linalg.norm(b, axis=1, keepdims=True) for b in blocks])
+    return np.arccos(np.clip(v[:, 2], -1.0, 1.0)), np.arctan2(v[:, 1], v[:, 0])
+
+
 def _check_angles(theta: Any, phi: Any, r: Any | None = None) -> tuple[np.ndarray, ...]:
     arrs = [np.asarray(theta), np.asarray(phi)] + ([np.asarray(r)] if r is not None else [])
     names = ["theta", "phi", "r"]
@@ -342,11 +382,20 @@ class RadialRegressor:
             xv = torch.as_tensor(np.compress(val_mask, x, axis=-2), dtype=dtype)
             yv = torch.as_tensor(y[val_mask], dtype=dtype)
 
+        self.bending_points_ = 0
+        bend = None
+        if cfg.bending > 0 and cfg.network in ("cpun", "nn", "nn-l"):
+            st = bending_stencil(theta, phi, cfg)
+            if st is not None:
+                xb = frame_inputs(st[0], st[1], self.frames_, self.input_scale_, self.inputs_)
+                self.bending_points_ = st[0].shape[0] // 5
+                bend = (torch.as_tensor(xb, dtype=dtype),
+                        cfg.bending / math.radians(cfg.bending_step) ** 4)
         threads_before = torch.get_num_threads()
         if cfg.threads:
             torch.set_num_threads(cfg.threads)
         try:
-            res, retries = self._train_with_retries(xt, yt, xv, yv, dtype, progress)
+            res, retries = self._train_with_retries(xt, yt, xv, yv, dtype, progress, bend)
         finally:
             if cfg.threads:
                 torch.set_num_threads(threads_before)
@@ -429,7 +478,8 @@ class RadialRegressor:
         self.loss_curve_ = np.array([self.train_mse_ / self.r_scale_ ** 2])
         return self
 
-    def _train_with_retries(self, xt, yt, xv, yv, dtype, progress) -> tuple[TrainResult, int]:
+    def _train_with_retries(self, xt, yt, xv, yv, dtype, progress, bend=None
+                            ) -> tuple[TrainResult, int]:
         cfg = self.config
         h1, h2 = cfg.hidden_layers
         lr = cfg.initial_lr
@@ -441,14 +491,15 @@ class RadialRegressor:
             if cfg.engine == "reference":
                 res = train_reference(cfg.network, params, xt, yt, epochs=cfg.epochs, lr0=lr,
                                       lr_final_fraction=cfg.lr_final_fraction,
-                                      progress=progress, exponent_l1=cfg.exponent_l1)
+                                      progress=progress, exponent_l1=cfg.exponent_l1,
+                                      bend=bend)
             else:
                 res = train_fast(cfg.network, params, xt, yt, xv, yv, epochs=cfg.epochs,
                                  lr0=lr, lr_final_fraction=cfg.lr_final_fraction,
                                  patience=cfg.patience, progress=progress,
                                  checkpoint=cfg.checkpoint,
                                  checkpoint_after=cfg.checkpoint_after / 100.0,
-                                 exponent_l1=cfg.exponent_l1)
+                                 exponent_l1=cfg.exponent_l1, bend=bend)
             if np.isfinite(res.best_val).any():
                 return res, attempt
             lr *= 0.5

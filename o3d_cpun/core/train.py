@@ -25,7 +25,7 @@ import torch
 from . import baselines, product_units
 
 __all__ = ["FlatAdam", "TrainResult", "linear_lr", "train_fast", "train_reference", "forward_r",
-           "network_loss", "exponent_penalty"]
+           "network_loss", "exponent_penalty", "bending_penalty"]
 
 
 @dataclass
@@ -131,7 +131,8 @@ def train_fast(network: str, params: dict[str, torch.Tensor], x: torch.Tensor, y
                x_val: torch.Tensor | None, y_val: torch.Tensor | None, *, epochs: int,
                lr0: float, lr_final_fraction: float, patience: int,
                eval_every: int = 10, progress=None, checkpoint: str = "best",
-               checkpoint_after: float = 0.0, exponent_l1: float = 0.0) -> TrainResult:
+               checkpoint_after: float = 0.0, exponent_l1: float = 0.0,
+               bend: tuple[torch.Tensor, float] | None = None) -> TrainResult:
     """Batched Adam over restarts on real tensors.
 
     ``checkpoint="best"`` keeps each restart's weights at its best held-out loss (and stops
@@ -139,6 +140,9 @@ def train_fast(network: str, params: dict[str, torch.Tensor], x: torch.Tensor, y
     keeps the final weights, the held-out loss at the end ranking the restarts.
     ``exponent_l1`` (CPUN only) adds ``exponent_l1 * sum(|Re W2| + |Im W2|)`` to the
     objective (:func:`exponent_penalty`); the recorded losses exclude it.
+    ``bend = (x_stencil, weight)`` adds :func:`bending_penalty` of the stencil inputs
+    (``(5 M, d)`` or ``(R, 5 M, d)``: M centres, then their four neighbours, each block
+    of M) times ``weight`` to the objective; the recorded losses exclude it too.
     """
     t0 = time.perf_counter()
     names = list(params)
@@ -159,15 +163,17 @@ def train_fast(network: str, params: dict[str, torch.Tensor], x: torch.Tensor, y
             # hand-derived gradients (product_units.loss_and_grad_pairs): the backward
             # pass is three matrix products
             with torch.no_grad():
-                loss_r, grads = product_units.loss_and_grad_pairs(opt.views, x, y)
+                loss_r, grads = product_units.loss_and_grad_pairs(opt.views, x, y, bend)
                 if exponent_l1:
                     grads["W2r"] = grads["W2r"] + exponent_l1 * torch.sign(opt.views["W2r"])
                     grads["W2i"] = grads["W2i"] + exponent_l1 * torch.sign(opt.views["W2i"])
         else:
             p = {k: t.detach().requires_grad_(True) for k, t in opt.views.items()}
             loss_r = network_loss(network, p, x, y)
-            finite = torch.isfinite(loss_r)
-            torch.where(finite, loss_r, torch.zeros_like(loss_r)).sum().backward()
+            objective = loss_r if bend is None else \
+                loss_r + bend[1] * bending_penalty(network, p, bend[0])
+            finite = torch.isfinite(objective)
+            torch.where(finite, objective, torch.zeros_like(objective)).sum().backward()
             loss_r = loss_r.detach()
             grads = {k: t.grad for k, t in p.items()}
         grad = opt.flatten(grads)
@@ -220,6 +226,28 @@ def train_fast(network: str, params: dict[str, torch.Tensor], x: torch.Tensor, y
                        diverged=diverged, seconds=time.perf_counter() - t0, epochs_run=n)
 
 
+def bending_penalty(network: str, p: dict[str, torch.Tensor],
+                    x_stencil: torch.Tensor) -> torch.Tensor:
+    """Per restart (R,): the mean over M centres of the squared second differences of the
+    radius along two tangent directions, ``(r+ + r- - 2 r0)^2`` summed over the two; the
+    inputs are five blocks of M: the centres, then the neighbours +e1, -e1, +e2, -e2.
+    Divided by the step to the fourth power it is the mean squared second derivative."""
+    if network == "cpun":
+        o_r, o_i = product_units.forward_pairs(p, x_stencil)
+        r = torch.sqrt(o_r * o_r + o_i * o_i + 1e-12)
+    else:
+        r = baselines.forward(p, x_stencil)
+    return second_differences(r)
+
+
+def second_differences(r: torch.Tensor) -> torch.Tensor:
+    """:func:`bending_penalty` of the radii (R, 5 M) at the stencil's points."""
+    r = r.reshape(r.shape[0], 5, -1)
+    d1 = r[:, 1] + r[:, 2] - 2.0 * r[:, 0]
+    d2 = r[:, 3] + r[:, 4] - 2.0 * r[:, 0]
+    return (d1 * d1 + d2 * d2).mean(-1)
+
+
 def exponent_penalty(W2: torch.Tensor) -> torch.Tensor:
     """Per restart (R,): ``sum(|Re W2| + |Im W2|)`` over the product units' exponents, the
     L1 norm that ``config.exponent_l1`` weighs: it pulls exponents to exactly zero, so each
@@ -229,7 +257,8 @@ def exponent_penalty(W2: torch.Tensor) -> torch.Tensor:
 
 def train_reference(network: str, params: dict[str, torch.Tensor], x: torch.Tensor,
                     y: torch.Tensor, *, epochs: int, lr0: float, lr_final_fraction: float,
-                    progress=None, exponent_l1: float = 0.0) -> TrainResult:
+                    progress=None, exponent_l1: float = 0.0,
+                    bend: tuple[torch.Tensor, float] | None = None) -> TrainResult:
     """The straightforward implementation: full batch, every epoch, complex tensors for the
     CPUN; ``exponent_l1`` as in :func:`train_fast` (the recorded losses exclude it)."""
     t0 = time.perf_counter()
@@ -252,9 +281,14 @@ def train_reference(network: str, params: dict[str, torch.Tensor], x: torch.Tens
             loss_r = ((y - out) * (y - out).conj()).real.mean(dim=-1)   # eq. 6
             objective = loss_r + exponent_l1 * exponent_penalty(leaves["W2"]) \
                 if exponent_l1 else loss_r
+            if bend is not None:
+                ob = product_units.forward_complex(leaves, bend[0])
+                objective = objective + bend[1] * second_differences(
+                    torch.sqrt(ob.real ** 2 + ob.imag ** 2 + 1e-12))
         else:
             loss_r = baselines.mse(y, baselines.forward(leaves, x))     # eq. 7
-            objective = loss_r
+            objective = loss_r if bend is None else \
+                loss_r + bend[1] * bending_penalty(network, leaves, bend[0])
         objective.sum().backward()
         opt.step()
         sched.step()
