@@ -1,15 +1,18 @@
 """How many points a completion adds to each real-scan box, and how good their normals
 are, with and without the bending penalty (``bending``).
 
-Both come from the network's surface, not the completed one: the points are counted
-per missing cell from the area of ``model.predict``'s surface
-(``generate.generate_directions``) and their normals are that surface's
-(``generate.surface_frame``), before the residual spline moves the points. The count is
+By default (``fill_surface="model"``) both come from the network's surface, not the
+completed one: the points are counted per missing cell from the area of
+``model.predict``'s surface (``generate.generate_directions``) and their normals are
+that surface's (``generate.surface_frame``), before the residual spline moves the
+points. The count is
 set against the points sampled in the removed part; each normal against the scan
 mesh's at the nearest point of the mesh (the angle ignores the sign). The observed
 points are given the mesh's normals, so that the completion computes normals at all.
+``fill_surface="completed"`` counts and orients on the completed surface instead.
 
     python benchmarks/completed_surface.py --json out/completed_surface16.json
+    python benchmarks/completed_surface.py --set fill_surface=completed
 """
 
 from __future__ import annotations
@@ -26,8 +29,10 @@ from o3d_cpun.core.metrics import completion_metrics
 from o3d_cpun.core.pipeline import complete_points
 
 try:
+    from benchmarks.recipe import parse
     from benchmarks.scans import BOXES, incomplete_scan
 except ImportError:  # run as a script from benchmarks/
+    from recipe import parse
     from scans import BOXES, incomplete_scan
 
 
@@ -48,8 +53,11 @@ def main() -> None:
     ap.add_argument("--objects", nargs="+", default=["bottle", "bunny"])
     ap.add_argument("--bending", nargs="+", type=float, default=[0.0, 1e-3])
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--set", default="", help='other CompletionConfig fields for every run, '
+                    'e.g. "fill_surface=completed"')
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
+    extra = parse(args.set)
     rows = []
     for obj in args.objects:
         for box in range(len(BOXES[obj])):
@@ -57,8 +65,8 @@ def main() -> None:
             obs = case["observed"]
             removed = int(case["removed"].shape[0])
             for b in args.bending:
-                res = complete_points(obs, CompletionConfig(bending=b, seed=args.seed),
-                                      normals=mesh_normals(case["mesh"], obs))
+                cfg = CompletionConfig(**{**extra, "bending": b, "seed": args.seed})
+                res = complete_points(obs, cfg, normals=mesh_normals(case["mesh"], obs))
                 pts = res.completed_points
                 m = completion_metrics(pts, case["truth"], case["diag"])
                 nc = res.normals[res.completed_mask]
@@ -93,7 +101,7 @@ def main() -> None:
               f"30 deg {100 * np.mean([r['normal_within_30'] for r in rs]):.0f} %")
     if args.json:
         write_text(args.json, json.dumps({"machine": platform.platform(), "seed": args.seed,
-                                          "rows": rows}, indent=1))
+                                          "set": extra, "rows": rows}, indent=1))
 
 
 if __name__ == "__main__":

@@ -248,6 +248,13 @@ class CompletionConfig:
                         "inverse-angle mean of the 20 nearest observed points' residuals, "
                         "the default before 2026-12-14; docs/BENCHMARKS.md, 'The model "
                         "plus a spline of its residuals')", choices=("nearest", "spline"))
+    fill_surface: str = _f("model", "the surface on which the completed points are counted "
+                           "(per unit area, density_scale) and whose normals they take: "
+                           "'model' (the network's, before the rim correction moves the "
+                           "points; the behaviour until session 16) or 'completed' (the "
+                           "network plus the rim correction, where the points are put). "
+                           "Measured: docs/BENCHMARKS.md, section 'Least bending'",
+                           choices=("model", "completed"))
     density_scale: float = _f(1.0, "completed points per unit area, relative to the observed "
                               "surface density", lo=0.0, hi=100.0, lo_open=True)
     max_new_points: int = _f(2_000_000, "upper bound on the number of completed points",

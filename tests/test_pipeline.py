@@ -446,3 +446,41 @@ def test_rim_model_spline_moves_only_the_completed_radii():
     assert not np.allclose(np.linalg.norm(u[0], axis=1), np.linalg.norm(u[1], axis=1))
     with pytest.raises(ConfigError):
         cfg.replace(rim_model="kriging")
+
+
+@pytest.mark.parametrize("rim_model", ["spline", "nearest"])
+def test_fill_surface_completed_counts_and_orients_on_the_surface_the_points_lie_on(rim_model):
+    """fill_surface="completed": the new points lie on CompletedSurface (model + rim
+    correction) and take its normals; its correction is the pipeline's own (same
+    numbers as spline_residuals / rim_correction); directions and count may differ from
+    "model", the originals do not."""
+    from o3d_cpun.core import pose as pose_mod
+    from o3d_cpun.core.generate import surface_frame
+    from o3d_cpun.core.rim import (CompletedSurface, rim_correction, rim_neighbours,
+                                   spline_residuals)
+    from o3d_cpun.core.pipeline import frame_angles
+
+    p, _ = shapes.sample_shape("cuboid", 8000, 0)
+    cut = shapes.cut_cap(p, [0.7, -0.5, 0.5], np.radians(35))
+    obs = p[~cut]
+    cfg = CompletionConfig(**{**FAST, "epochs": 60}, rim_model=rim_model, pose="none")
+    normals = np.tile([0.0, 0.0, 1.0], (obs.shape[0], 1))
+    res = complete_points(obs, cfg.replace(fill_surface="completed"), normals=normals)
+    base = complete_points(obs, cfg, normals=normals)
+    np.testing.assert_array_equal(res.points[:obs.shape[0]], obs)
+    assert res.n_completed > 50 and np.isfinite(res.points).all()
+    assert res.report["fit"]["rim_correction"]["model"] == rim_model
+    sph = frame_angles(res, obs)         # the working frame (pose="none": no rotation)
+    surf = CompletedSurface(res.model, sph, pose_mod.missing_cell_samples(res.detection))
+    s = frame_angles(res, res.completed_points)
+    np.testing.assert_allclose(surf(s.theta, s.phi), s.r, rtol=1e-9, atol=1e-12)
+    _, _, nrm = surface_frame(surf, s.theta, s.phi)
+    np.testing.assert_allclose(res.normals[res.completed_mask], nrm, atol=1e-6)
+    # the correction is the pipeline's "model" path's formula at the same directions
+    nb_resid, nb_angle = rim_neighbours(res.model, sph, s.theta, s.phi)
+    decay = np.radians(cfg.rim_correction)
+    want = (spline_residuals(res.model, sph, pose_mod.missing_cell_samples(res.detection),
+                             s.theta, s.phi, nb_angle[:, 0], decay) if rim_model == "spline"
+            else rim_correction(nb_resid, nb_angle, decay))
+    np.testing.assert_allclose(surf.correction(s.theta, s.phi), want, rtol=1e-9, atol=1e-12)
+    assert base.n_completed > 50

@@ -99,12 +99,17 @@ class Generated:
 
 def generate_directions(predict: Predict, det: Detection, obs_theta: np.ndarray,
                         obs_phi: np.ndarray, rng: np.random.Generator, density_scale: float = 1.0,
-                        max_points: int = 2_000_000, ring: int = 2) -> Generated:
+                        max_points: int = 2_000_000, ring: int = 2,
+                        fill_predict: Predict | None = None) -> Generated:
     """Directions for new points in the missing regions of ``det``.
 
     The density of each region is the median of count / area over the occupied, not
-    missing cells within ``ring`` cells of it (the whole observed surface if none are).
+    missing cells within ``ring`` cells of it (the whole observed surface if none are),
+    the areas from ``predict``. The missing cells' areas, and the radius that sets the
+    spacing kept from observed directions, come from ``fill_predict`` (the surface the
+    new points will lie on; None: ``predict``).
     """
+    fill = predict if fill_predict is None else fill_predict
     g = det.grid
     empty = Generated(np.zeros(0), np.zeros(0), np.zeros(0, np.int64), {}, np.zeros(0))
     if not det.regions:
@@ -134,7 +139,7 @@ def generate_directions(predict: Predict, det: Detection, obs_theta: np.ndarray,
         dens[reg.label] = rho
         if rho <= 0 or budget <= 0:
             continue
-        areas = cell_areas(predict, det, reg.cells)
+        areas = cell_areas(fill, det, reg.cells)
         expect = rho * density_scale * areas
         # stochastic rounding keeps the expected count exact
         k = np.floor(expect).astype(np.int64) + (rng.random(expect.shape[0]) < expect % 1)
@@ -147,7 +152,7 @@ def generate_directions(predict: Predict, det: Detection, obs_theta: np.ndarray,
         cz = g.cos_edges[ci] + (g.cos_edges[ci + 1] - g.cos_edges[ci]) * rng.random(total)
         ph = g.phi_edges[cj] + (g.phi_edges[cj + 1] - g.phi_edges[cj]) * rng.random(total)
         th = np.arccos(np.clip(cz, -1.0, 1.0))
-        r_c = predict(th, ph)
+        r_c = fill(th, ph)
         # angular spacing of the observed points at this distance: 1 / (r sqrt(rho))
         spacing = 1.0 / (np.maximum(r_c, 1e-12) * math.sqrt(rho * density_scale))
         dist, _ = tree.query(unit_directions(th, ph), k=1)

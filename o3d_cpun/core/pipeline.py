@@ -19,8 +19,8 @@ from . import pose as pose_mod
 from .detect import Detection, detect_missing, make_grid
 from .generate import generate_directions, nearest_angle_to, surface_frame
 from .regressor import R_CAP_FACTOR, RadialRegressor, clear_frames
-from .rim import (NEIGHBOURS, SplineFitError, corrected_radius, rim_correction, rim_neighbours,
-                  spline_residuals)
+from .rim import (NEIGHBOURS, CompletedSurface, SplineFitError, corrected_radius,
+                  rim_correction, rim_neighbours, spline_residuals)
 from .select import select_network
 from .spherical import to_spherical, unit_directions
 from .star import non_star_share
@@ -605,15 +605,21 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
                                              frames=frames, support=support)
         seconds["fit"] = time.perf_counter() - t
         t = time.perf_counter()
+        # fill_surface="completed": the points are counted on, and take the normals of, the
+        # surface they are put on (the model plus the rim correction)
+        fill = (CompletedSurface(model, sph, pose_mod.missing_cell_samples(det))
+                if cfg.fill_surface == "completed" and cfg.rim_correction > 0 else None)
         gen = generate_directions(model.predict, det, sph.theta, sph.phi, rng,
-                                  density_scale=cfg.density_scale, max_points=cfg.max_new_points)
+                                  density_scale=cfg.density_scale, max_points=cfg.max_new_points,
+                                  fill_predict=fill)
         capped = implausible = 0
         rim_report: dict[str, Any] | None = None
         estimate_report: dict[str, Any] | None = None
         if gen.theta.size:
             r_new, spread = model.predict_with_spread(gen.theta, gen.phi)
             capped, implausible = model.n_capped_, model.n_implausible_
-            _, _, new_n = surface_frame(model.predict, gen.theta, gen.phi)
+            _, _, new_n = surface_frame(model.predict if fill is None else fill,
+                                        gen.theta, gen.phi)
             second_model = with_confidence and cfg.confidence in ("agreement", "estimate")
             nb_resid = nb_angle = None
             if cfg.rim_correction > 0 or second_model:
@@ -622,13 +628,16 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
             if cfg.rim_correction > 0:
                 decay = math.radians(cfg.rim_correction)
                 rim_used, rim_failed = cfg.rim_model, None
-                if cfg.rim_model == "spline":
+                if fill is not None:        # the same correction, its spline fitted once
+                    rim_used, rim_failed = fill.used, fill.failed
+                    corr = fill.correction(gen.theta, gen.phi)
+                elif cfg.rim_model == "spline":
                     try:
                         corr = spline_residuals(model, sph, pose_mod.missing_cell_samples(det),
                                                 gen.theta, gen.phi, nb_angle[:, 0], decay)
                     except SplineFitError as exc:
                         rim_used, rim_failed = "nearest", str(exc)
-                if rim_used == "nearest":
+                if rim_used == "nearest" and fill is None:
                     corr = rim_correction(nb_resid, nb_angle, decay)
                 r_new = corrected_radius(r_fit, corr, spread, R_CAP_FACTOR * model.r_max_)
                 rim_report = {"mean_abs": float(np.mean(np.abs(r_new - r_fit))

@@ -11,13 +11,15 @@ band around each hole, :func:`spline_residuals`. Used by the pipeline and by
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from .regressor import RadialRegressor
+from .regressor import R_CAP_FACTOR, RadialRegressor
 from .spherical import unit_directions
 
 __all__ = ["rim_neighbours", "rim_correction", "spline_residuals", "corrected_radius",
-           "SplineFitError", "NEIGHBOURS"]
+           "fit_residual_spline", "CompletedSurface", "SplineFitError", "NEIGHBOURS"]
 
 #: Observed neighbours of each completed direction (the rim correction and the confidence).
 NEIGHBOURS = 20
@@ -80,9 +82,18 @@ def spline_residuals(model: RadialRegressor, sph, targets: np.ndarray, theta: np
     :class:`SplineFitError` when the spline cannot be fitted (too few or coplanar
     support directions).
     """
-    from . import spline
     if theta.shape[0] == 0 or len(sph) == 0:
         return np.zeros(theta.shape[0])
+    fit, scale = fit_residual_spline(model, sph, targets)
+    return fit.predict(theta, phi) * scale * np.exp(-nearest / decay)
+
+
+def fit_residual_spline(model: RadialRegressor, sph, targets: np.ndarray):
+    """The thin-plate spline of :func:`spline_residuals` through the observed residuals
+    around the holes, and the scale its values are in: ``(fit, scale)``, the correction
+    at a direction being ``fit.predict(theta, phi) * scale`` before the fade. Raises
+    :class:`SplineFitError` as :func:`spline_residuals` does."""
+    from . import spline
     cfg = model.config
     scale = max(float(model.r_scale_), 1e-300)
     u = unit_directions(sph.theta, sph.phi)
@@ -101,7 +112,7 @@ def spline_residuals(model: RadialRegressor, sph, targets: np.ndarray, theta: np
                                 cfg.spline_band, cfg.spline_points, cfg.spline_smoothing)
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise SplineFitError(f"{type(exc).__name__}: {exc}") from exc
-    return fit.predict(theta, phi) * scale * np.exp(-nearest / decay)
+    return fit, scale
 
 
 class SplineFitError(RuntimeError):
@@ -119,3 +130,49 @@ def corrected_radius(r_model: np.ndarray, correction: np.ndarray,
     cap."""
     r = np.minimum(np.maximum(r_model + correction, 0.5 * r_model), r_cap)
     return np.where(np.isfinite(spread), r, r_model)
+
+
+class CompletedSurface:
+    """The completed surface as a function of direction: the model's radius plus the rim
+    correction, ``corrected_radius`` of both, as the completed points get it
+    (``fill_surface="completed"``: the points are counted on its area and take its
+    normals). The residual spline (``rim_model="spline"``) is fitted once, here; where
+    it cannot be, the nearest residuals are used, as the pipeline does (``used``,
+    ``failed`` say so).
+
+    ``correction(theta, phi)`` is the rim correction alone, the same numbers as
+    :func:`spline_residuals` or :func:`rim_correction` with :func:`rim_neighbours`.
+    """
+
+    def __init__(self, model: RadialRegressor, sph, targets: np.ndarray) -> None:
+        from scipy.spatial import cKDTree
+        cfg = model.config
+        self.model = model
+        self.decay = math.radians(cfg.rim_correction)
+        self.cap = R_CAP_FACTOR * model.r_max_
+        self.tree = cKDTree(unit_directions(sph.theta, sph.phi))
+        self.n_observed = len(sph)
+        self.used, self.failed, self.fit, self.scale = cfg.rim_model, None, None, 1.0
+        if cfg.rim_model == "spline" and len(sph):
+            try:
+                self.fit, self.scale = fit_residual_spline(model, sph, targets)
+            except SplineFitError as exc:
+                self.used, self.failed = "nearest", str(exc)
+        self.resid = (sph.r - model.predict(sph.theta, sph.phi)) if self.used == "nearest" \
+            else None
+
+    def correction(self, theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
+        m = theta.shape[0]
+        if m == 0 or self.n_observed == 0:
+            return np.zeros(m)
+        k = 1 if self.fit is not None else min(NEIGHBOURS, self.n_observed)
+        chord, j = self.tree.query(unit_directions(theta, phi), k=k)
+        chord, j = chord.reshape(m, k), j.reshape(m, k)
+        angle = 2.0 * np.arcsin(np.clip(chord / 2.0, 0.0, 1.0))
+        if self.fit is not None:
+            return self.fit.predict(theta, phi) * self.scale * np.exp(-angle[:, 0] / self.decay)
+        return rim_correction(self.resid[j], angle, self.decay)
+
+    def __call__(self, theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
+        r, spread = self.model.predict_with_spread(theta, phi)
+        return corrected_radius(r, self.correction(theta, phi), spread, self.cap)
