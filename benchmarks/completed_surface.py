@@ -30,19 +30,16 @@ from o3d_cpun.core.pipeline import complete_points
 
 try:
     from benchmarks.recipe import parse
-    from benchmarks.scans import BOXES, incomplete_scan
+    from benchmarks.scans import BOXES, incomplete_scan, mesh_scene
 except ImportError:  # run as a script from benchmarks/
     from recipe import parse
-    from scans import BOXES, incomplete_scan
+    from scans import BOXES, incomplete_scan, mesh_scene
 
 
-def mesh_normals(mesh, points: np.ndarray) -> np.ndarray:
-    """(n, 3) unit normal of the mesh triangle nearest each point."""
+def mesh_normals(scene, points: np.ndarray) -> np.ndarray:
+    """(n, 3) unit normal of the triangle nearest each point, in a raycasting scene of
+    the mesh (``scans.mesh_scene``)."""
     import open3d as o3d
-    v, t = mesh
-    scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(o3d.core.Tensor(np.asarray(v, dtype=np.float32)),
-                        o3d.core.Tensor(np.asarray(t, dtype=np.uint32)))
     ans = scene.compute_closest_points(o3d.core.Tensor(points.astype(np.float32)))
     n = ans["primitive_normals"].numpy().astype(np.float64)
     return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
@@ -64,13 +61,15 @@ def main() -> None:
             case = incomplete_scan(obj, box=box, seed=args.seed)
             obs = case["observed"]
             removed = int(case["removed"].shape[0])
+            scene = mesh_scene(case["mesh"])
+            obs_normals = mesh_normals(scene, obs)
             for b in args.bending:
                 cfg = CompletionConfig(**{**extra, "bending": b, "seed": args.seed})
-                res = complete_points(obs, cfg, normals=mesh_normals(case["mesh"], obs))
+                res = complete_points(obs, cfg, normals=obs_normals)
                 pts = res.completed_points
                 m = completion_metrics(pts, case["truth"], case["diag"])
                 nc = res.normals[res.completed_mask]
-                cos = np.abs(np.sum(nc * mesh_normals(case["mesh"], pts), axis=1))
+                cos = np.abs(np.sum(nc * mesh_normals(scene, pts), axis=1))
                 ang = np.degrees(np.arccos(np.clip(cos, 0.0, 1.0)))
                 rows.append({"object": obj, "box": box, "bending": b, "removed": removed,
                              "completed": int(res.n_completed),

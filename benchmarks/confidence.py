@@ -46,10 +46,10 @@ from o3d_cpun.core.pipeline import (ESTIMATE_TERMS, error_terms, frame_angles,
 
 try:
     from benchmarks.protocol import parse_set
-    from benchmarks.scans import incomplete_scan
+    from benchmarks.scans import incomplete_scan, mesh_scene
 except ImportError:
     from protocol import parse_set
-    from scans import incomplete_scan
+    from scans import incomplete_scan, mesh_scene
 
 
 def generated_case(name: str, seed: int = 0):
@@ -109,10 +109,7 @@ def true_error(case: dict, points: np.ndarray, error_to: str = "removed") -> np.
     if "mesh" not in case:
         return cKDTree(case["surface"]).query(points)[0]
     import open3d as o3d
-    v, t = case["mesh"]
-    scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(o3d.core.Tensor(np.asarray(v, dtype=np.float32)),
-                        o3d.core.Tensor(np.asarray(t, dtype=np.uint32)))
+    scene = mesh_scene(case["mesh"])
     return scene.compute_distance(o3d.core.Tensor(points.astype(np.float32))).numpy().astype(
         np.float64)
 

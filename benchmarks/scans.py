@@ -37,6 +37,18 @@ def load_mesh(name: str):
     return np.asarray(m.vertices), np.asarray(m.triangles)
 
 
+def mesh_scene(mesh):
+    """An Open3D raycasting scene of ``mesh`` ((vertices, triangles), as ``load_mesh``
+    and the ``"mesh"`` of :func:`incomplete_scan` give it): exact distances and nearest
+    triangles."""
+    import open3d as o3d
+    v, t = mesh
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(o3d.core.Tensor(np.asarray(v, dtype=np.float32)),
+                        o3d.core.Tensor(np.asarray(t, dtype=np.uint32)))
+    return scene
+
+
 def incomplete_scan(name: str, box: int | str = 0, n: int = 50000, seed: int = 0,
                     n_truth: int = 200000):
     """Sample ``n`` points, remove box ``box`` (an index into :data:`BOXES`, or ``"hK"``

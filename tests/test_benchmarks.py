@@ -38,9 +38,10 @@ def test_mesh_normals_are_the_nearest_triangles_unit_normals():
     """completed_surface.py scores completed normals against the nearest triangle's."""
     pytest.importorskip("open3d")
     from benchmarks.completed_surface import mesh_normals
+    from benchmarks.scans import mesh_scene
     v = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0],        # z = 0
                   [3.0, 0.0, 0.0], [3.0, 1.0, 0.0], [3.0, 0.0, 1.0]])        # x = 3
     t = np.array([[0, 1, 2], [3, 4, 5]])
     pts = np.array([[0.2, 0.2, 0.4], [2.9, 0.2, 0.2], [0.1, 0.1, -0.3]])
-    n = mesh_normals((v, t), pts)
+    n = mesh_normals(mesh_scene((v, t)), pts)
     np.testing.assert_allclose(np.abs(n), [[0, 0, 1], [1, 0, 0], [0, 0, 1]], atol=1e-6)

@@ -18,9 +18,9 @@ from ..errors import CompletionError, NotStarShapedError
 from . import pose as pose_mod
 from .detect import Detection, detect_missing, make_grid
 from .generate import generate_directions, nearest_angle_to, surface_frame
-from .regressor import R_CAP_FACTOR, RadialRegressor, clear_frames
-from .rim import (NEIGHBOURS, CompletedSurface, SplineFitError, corrected_radius,
-                  rim_correction, rim_neighbours, spline_residuals)
+from .regressor import RadialRegressor, clear_frames
+from .rim import (NEIGHBOURS, CompletedSurface, corrected_radius,
+                  rim_correction, rim_neighbours)
 from .select import select_network
 from .spherical import to_spherical, unit_directions
 from .star import non_star_share
@@ -605,10 +605,12 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
                                              frames=frames, support=support)
         seconds["fit"] = time.perf_counter() - t
         t = time.perf_counter()
-        # fill_surface="completed": the points are counted on, and take the normals of, the
-        # surface they are put on (the model plus the rim correction)
-        fill = (CompletedSurface(model, sph, pose_mod.missing_cell_samples(det))
-                if cfg.fill_surface == "completed" and cfg.rim_correction > 0 else None)
+        # the surface the completed points are put on: the model plus the rim correction
+        # (its residual spline fitted once); fill_surface="completed" also counts them on
+        # it and gives them its normals
+        surface = (CompletedSurface(model, sph, pose_mod.missing_cell_samples(det))
+                   if cfg.rim_correction > 0 else None)
+        fill = surface if cfg.fill_surface == "completed" else None
         gen = generate_directions(model.predict, det, sph.theta, sph.phi, rng,
                                   density_scale=cfg.density_scale, max_points=cfg.max_new_points,
                                   fill_predict=fill)
@@ -625,21 +627,10 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
             if cfg.rim_correction > 0 or second_model:
                 nb_resid, nb_angle = rim_neighbours(model, sph, gen.theta, gen.phi)
             r_fit = r_new
-            if cfg.rim_correction > 0:
-                decay = math.radians(cfg.rim_correction)
-                rim_used, rim_failed = cfg.rim_model, None
-                if fill is not None:        # the same correction, its spline fitted once
-                    rim_used, rim_failed = fill.used, fill.failed
-                    corr = fill.correction(gen.theta, gen.phi)
-                elif cfg.rim_model == "spline":
-                    try:
-                        corr = spline_residuals(model, sph, pose_mod.missing_cell_samples(det),
-                                                gen.theta, gen.phi, nb_angle[:, 0], decay)
-                    except SplineFitError as exc:
-                        rim_used, rim_failed = "nearest", str(exc)
-                if rim_used == "nearest" and fill is None:
-                    corr = rim_correction(nb_resid, nb_angle, decay)
-                r_new = corrected_radius(r_fit, corr, spread, R_CAP_FACTOR * model.r_max_)
+            if surface is not None:
+                rim_used, rim_failed = surface.used, surface.failed
+                r_new = corrected_radius(r_fit, surface.correction(gen.theta, gen.phi), spread,
+                                         surface.cap)
                 rim_report = {"mean_abs": float(np.mean(np.abs(r_new - r_fit))
                                                 / max(model.r_scale_, 1e-300)),
                               "max_abs": float(np.max(np.abs(r_new - r_fit))

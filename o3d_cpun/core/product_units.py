@@ -27,7 +27,7 @@ from __future__ import annotations
 import torch
 
 __all__ = ["init_params", "forward_pairs", "forward_complex", "cmse", "complex_params",
-           "product_unit", "n_parameters", "LOG_EPS"]
+           "product_unit", "n_parameters", "modulus", "stencil_differences", "LOG_EPS"]
 
 #: |z|^2 is floored here before the logarithm so that a unit exactly at z = 0 gives a large
 #: negative log instead of -inf (whose gradient would poison training).
@@ -111,6 +111,20 @@ def cmse(target: torch.Tensor, out_r: torch.Tensor, out_i: torch.Tensor) -> torc
     return ((target - out_r) ** 2 + out_i ** 2).mean(dim=-1)
 
 
+def modulus(o_r: torch.Tensor, o_i: torch.Tensor) -> torch.Tensor:
+    """``|o|`` with a floor under the square root, so that its gradient stays finite at 0
+    (the bending penalty differentiates the radius itself)."""
+    return torch.sqrt(o_r * o_r + o_i * o_i + 1e-12)
+
+
+def stencil_differences(r: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The two second differences ``(r1 + r2 - 2 r0, r3 + r4 - 2 r0)``, each (R, M), of
+    radii (R, 5 M) at a bending stencil: M centres, then their neighbours +e1, -e1, +e2,
+    -e2, each block of M (``regressor.bending_stencil``)."""
+    r = r.reshape(r.shape[0], 5, -1)
+    return r[:, 1] + r[:, 2] - 2.0 * r[:, 0], r[:, 3] + r[:, 4] - 2.0 * r[:, 0]
+
+
 def n_parameters(h1: int, h2: int, n_in: int = 2) -> int:
     """Real parameter count of one CPUN (each complex parameter counts twice)."""
     return 2 * (h1 * n_in + h1 + h2 * h1 + h2 + 1)
@@ -192,12 +206,9 @@ def loss_and_grad_pairs(p: dict[str, torch.Tensor], x: torch.Tensor, y: torch.Te
         # the penalty mean((r1 + r2 - 2 r0)^2 + (r3 + r4 - 2 r0)^2) over M centres, and
         # its cotangent on o through r = |o|: dP/dr * o / r
         sr_, si_ = o_r[:, N:], o_i[:, N:]
-        rb = torch.sqrt(sr_ * sr_ + si_ * si_ + 1e-12)
-        r5 = rb.reshape(rb.shape[0], 5, -1)
-        m = r5.shape[2]
-        d1 = r5[:, 1] + r5[:, 2] - 2.0 * r5[:, 0]
-        d2 = r5[:, 3] + r5[:, 4] - 2.0 * r5[:, 0]
-        c = 2.0 * bend[1] / m
+        rb = modulus(sr_, si_)
+        d1, d2 = stencil_differences(rb)
+        c = 2.0 * bend[1] / d1.shape[1]
         g_r = torch.cat([-2.0 * c * (d1 + d2), c * d1, c * d1, c * d2, c * d2], dim=1)
         g_r = g_r / rb
         g_or = torch.cat([g_or, g_r * sr_], dim=1)

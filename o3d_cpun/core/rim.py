@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 
+from .generate import nearest_angle
 from .regressor import R_CAP_FACTOR, RadialRegressor
 from .spherical import unit_directions
 
@@ -134,44 +135,44 @@ def corrected_radius(r_model: np.ndarray, correction: np.ndarray,
 
 class CompletedSurface:
     """The completed surface as a function of direction: the model's radius plus the rim
-    correction, ``corrected_radius`` of both, as the completed points get it
-    (``fill_surface="completed"``: the points are counted on its area and take its
-    normals). The residual spline (``rim_model="spline"``) is fitted once, here; where
-    it cannot be, the nearest residuals are used, as the pipeline does (``used``,
-    ``failed`` say so).
+    correction (``decay_deg`` and ``rim_model``, by default the model's config's
+    ``rim_correction`` and ``rim_model``), ``corrected_radius`` of both. The pipeline
+    puts the completed points on it (and with ``fill_surface="completed"`` counts them
+    on its area and gives them its normals); ``network="auto"`` scores its candidates
+    on it (``select.hidden_prediction``). The residual spline (``rim_model="spline"``)
+    is fitted once, here, through the residuals of ``sph`` around ``targets``; where it
+    cannot be, the nearest residuals are used (``used``, ``failed`` say so).
 
     ``correction(theta, phi)`` is the rim correction alone, the same numbers as
     :func:`spline_residuals` or :func:`rim_correction` with :func:`rim_neighbours`.
     """
 
-    def __init__(self, model: RadialRegressor, sph, targets: np.ndarray) -> None:
+    def __init__(self, model: RadialRegressor, sph, targets: np.ndarray,
+                 decay_deg: float | None = None, rim_model: str | None = None) -> None:
         from scipy.spatial import cKDTree
-        cfg = model.config
+        rim_model = model.config.rim_model if rim_model is None else rim_model
         self.model = model
-        self.decay = math.radians(cfg.rim_correction)
+        self.decay = math.radians(model.config.rim_correction if decay_deg is None
+                                  else decay_deg)
         self.cap = R_CAP_FACTOR * model.r_max_
         self.tree = cKDTree(unit_directions(sph.theta, sph.phi))
         self.n_observed = len(sph)
-        self.used, self.failed, self.fit, self.scale = cfg.rim_model, None, None, 1.0
-        if cfg.rim_model == "spline" and len(sph):
+        self.used, self.failed, self.fit, self.scale = rim_model, None, None, 1.0
+        if rim_model == "spline" and len(sph):
             try:
                 self.fit, self.scale = fit_residual_spline(model, sph, targets)
             except SplineFitError as exc:
                 self.used, self.failed = "nearest", str(exc)
-        self.resid = (sph.r - model.predict(sph.theta, sph.phi)) if self.used == "nearest" \
-            else None
+        self.sph = sph
 
     def correction(self, theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
         m = theta.shape[0]
         if m == 0 or self.n_observed == 0:
             return np.zeros(m)
-        k = 1 if self.fit is not None else min(NEIGHBOURS, self.n_observed)
-        chord, j = self.tree.query(unit_directions(theta, phi), k=k)
-        chord, j = chord.reshape(m, k), j.reshape(m, k)
-        angle = 2.0 * np.arcsin(np.clip(chord / 2.0, 0.0, 1.0))
         if self.fit is not None:
-            return self.fit.predict(theta, phi) * self.scale * np.exp(-angle[:, 0] / self.decay)
-        return rim_correction(self.resid[j], angle, self.decay)
+            fade = np.exp(-nearest_angle(self.tree, theta, phi) / self.decay)
+            return self.fit.predict(theta, phi) * self.scale * fade
+        return rim_correction(*rim_neighbours(self.model, self.sph, theta, phi), self.decay)
 
     def __call__(self, theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
         r, spread = self.model.predict_with_spread(theta, phi)

@@ -24,9 +24,8 @@ import numpy as np
 
 from ..config import CompletionConfig
 from .detect import Detection
-from .regressor import R_CAP_FACTOR, RadialRegressor
-from .rim import (SplineFitError, corrected_radius, rim_correction, rim_neighbours,
-                  spline_residuals)
+from .regressor import RadialRegressor
+from .rim import CompletedSurface
 from .pose import missing_cell_samples
 from .spherical import SphericalSamples, unit_directions
 
@@ -104,24 +103,14 @@ def hidden_prediction(model: RadialRegressor, theta: np.ndarray, phi: np.ndarray
     as ``CompletionConfig.rim_model``, the spline supported by the band around the
     hidden directions) computed from the visible points only, capped predictions left at
     their cap, as :func:`o3d_cpun.core.pipeline.complete_points` does for a real hole."""
-    pred, spread = model.predict_with_spread(theta[hidden], phi[hidden])
     if rim_decay <= 0:
-        return pred
+        return model.predict_with_spread(theta[hidden], phi[hidden])[0]
     seen = ~hidden
     visible = SphericalSamples(theta[seen], phi[seen], r[seen], np.flatnonzero(seen),
                                np.zeros(0, dtype=np.int64), np.zeros(3))
-    resid, angle = rim_neighbours(model, visible, theta[hidden], phi[hidden])
-    corr = None
-    if rim_model == "spline":
-        try:
-            corr = spline_residuals(model, visible, unit_directions(theta[hidden], phi[hidden]),
-                                    theta[hidden], phi[hidden], angle[:, 0],
-                                    math.radians(rim_decay))
-        except SplineFitError:             # as the completion: the nearest residuals
-            corr = None
-    if corr is None:
-        corr = rim_correction(resid, angle, math.radians(rim_decay))
-    return corrected_radius(pred, corr, spread, R_CAP_FACTOR * model.r_max_)
+    surface = CompletedSurface(model, visible, unit_directions(theta[hidden], phi[hidden]),
+                               rim_decay, rim_model)
+    return surface(theta[hidden], phi[hidden])
 
 
 def paired_margin(sq_err: np.ndarray, sq_ref: np.ndarray,

@@ -233,8 +233,7 @@ def bending_penalty(network: str, p: dict[str, torch.Tensor],
     inputs are five blocks of M: the centres, then the neighbours +e1, -e1, +e2, -e2.
     Divided by the step to the fourth power it is the mean squared second derivative."""
     if network == "cpun":
-        o_r, o_i = product_units.forward_pairs(p, x_stencil)
-        r = torch.sqrt(o_r * o_r + o_i * o_i + 1e-12)
+        r = product_units.modulus(*product_units.forward_pairs(p, x_stencil))
     else:
         r = baselines.forward(p, x_stencil)
     return second_differences(r)
@@ -242,9 +241,7 @@ def bending_penalty(network: str, p: dict[str, torch.Tensor],
 
 def second_differences(r: torch.Tensor) -> torch.Tensor:
     """:func:`bending_penalty` of the radii (R, 5 M) at the stencil's points."""
-    r = r.reshape(r.shape[0], 5, -1)
-    d1 = r[:, 1] + r[:, 2] - 2.0 * r[:, 0]
-    d2 = r[:, 3] + r[:, 4] - 2.0 * r[:, 0]
+    d1, d2 = product_units.stencil_differences(r)
     return (d1 * d1 + d2 * d2).mean(-1)
 
 
@@ -284,7 +281,7 @@ def train_reference(network: str, params: dict[str, torch.Tensor], x: torch.Tens
             if bend is not None:
                 ob = product_units.forward_complex(leaves, bend[0])
                 objective = objective + bend[1] * second_differences(
-                    torch.sqrt(ob.real ** 2 + ob.imag ** 2 + 1e-12))
+                    product_units.modulus(ob.real, ob.imag))
         else:
             loss_r = baselines.mse(y, baselines.forward(leaves, x))     # eq. 7
             objective = loss_r if bend is None else \
