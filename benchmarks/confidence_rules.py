@@ -54,6 +54,9 @@ def combinations(run: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         # rim_model="spline" removes the model's misfit at the rim from the completion
         "without the local residual": total - t["local_residual"],
         "without the local residual, arc twice": total - t["local_residual"] + t["arc"],
+        # bending (the default since session 17) pulls the restarts to one smooth
+        # continuation in the hole, so they can agree where all are wrong
+        "without the spread": total - t["spread"],
     }
 
 

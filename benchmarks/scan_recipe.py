@@ -60,7 +60,9 @@ def main() -> None:
             res, _, _ = run_case(obj, box, [args.network], seed=seed, **parse(variant))
             m = res["methods"][args.network]
             rows.append({"object": obj, "box": box, "seed": seed,
-                         **{k: m[k] for k in KEYS}})
+                         **{k: m[k] for k in KEYS},
+                         # network="auto": which candidate it kept
+                         **({"choice": m["choice"]} if "choice" in m else {})})
         mean = {k: float(np.mean([r[k] for r in rows])) for k in KEYS}
         out["variants"][variant or "defaults"] = {"mean": mean, "cases": rows}
         print(f"== {variant or 'defaults'}: mean accuracy {100 * mean['accuracy_rel']:.2f} %, "

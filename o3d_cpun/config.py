@@ -139,17 +139,17 @@ class CompletionConfig:
                             "input_scale=pi is the best Table-1 recipe measured; on the real "
                             "scans it completes no better: docs/BENCHMARKS.md",
                             lo=0.0, hi=1.0)
-    bending: float = _f(0.0, "cpun, nn and nn-l: weight of a penalty on how much the "
+    bending: float = _f(1e-3, "cpun, nn and nn-l: weight of a penalty on how much the "
                         "predicted radius bends, the mean squared second derivative of "
                         "r / r_scale along two tangent directions (per radian squared) at "
                         "random directions (bending_region), added to the loss: where no "
                         "point constrains the network it continues the surface with little "
-                        "bending instead of as its power laws run. 0: off (the paper). "
-                        "Measured with 1e-3: the real-scan boxes complete better (held out, "
-                        "seeds 0-2: 3.71 -> 3.07 % of the diagonal), but the network's own "
-                        "surface in the hole, which counts the new points and gives their "
-                        "normals, is worse (the residual spline makes up for it): "
-                        "docs/BENCHMARKS.md", lo=0.0, hi=1.0)
+                        "bending instead of as its power laws run. 0: off (the paper; the "
+                        "default until session 17). With 1e-3 and fill_surface='completed' "
+                        "the real-scan boxes complete better on every seed (held out, "
+                        "seeds 0-2: 3.71 -> 2.80 % of the diagonal); the network's own "
+                        "surface in a hole is smoother and the residual spline carries the "
+                        "shape into it: docs/BENCHMARKS.md, 'Least bending'", lo=0.0, hi=1.0)
     bending_region: str = _f("empty", "where bending is penalised: every direction of the "
                              "sphere ('all') or only directions farther than bending_gap from "
                              "every observed direction ('empty': the holes and what lies beyond "
@@ -248,13 +248,13 @@ class CompletionConfig:
                         "inverse-angle mean of the 20 nearest observed points' residuals, "
                         "the default before 2026-12-14; docs/BENCHMARKS.md, 'The model "
                         "plus a spline of its residuals')", choices=("nearest", "spline"))
-    fill_surface: str = _f("model", "the surface on which the completed points are counted "
-                           "(per unit area, density_scale) and whose normals they take: "
-                           "'model' (the network's, before the rim correction moves the "
-                           "points; the behaviour until session 16) or 'completed' (the "
-                           "network plus the rim correction, where the points are put). "
-                           "Measured: docs/BENCHMARKS.md, section 'Least bending'",
-                           choices=("model", "completed"))
+    fill_surface: str = _f("completed", "the surface on which the completed points are "
+                           "counted (per unit area, density_scale) and whose normals they "
+                           "take: 'completed' (the network plus the rim correction, where the "
+                           "points are put; the default since session 17) or 'model' (the "
+                           "network's, before the rim correction moves the points; the "
+                           "behaviour until then). Measured: docs/BENCHMARKS.md, section "
+                           "'Least bending'", choices=("model", "completed"))
     density_scale: float = _f(1.0, "completed points per unit area, relative to the observed "
                               "surface density", lo=0.0, hi=100.0, lo_open=True)
     max_new_points: int = _f(2_000_000, "upper bound on the number of completed points",

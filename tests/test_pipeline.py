@@ -285,7 +285,8 @@ def test_rim_correction_closes_the_step_at_the_rim_and_keeps_the_rest(rim_model)
     p, _ = shapes.sample_shape("cuboid", 8000, 0)
     cut = shapes.cut_cap(p, [0.7, -0.5, 0.5], np.radians(35))
     obs = p[~cut]
-    cfg = CompletionConfig(**{**FAST, "epochs": 40})
+    # counted on the model's surface, so the correction moves the radii and nothing else
+    cfg = CompletionConfig(**{**FAST, "epochs": 40}, fill_surface="model")
     off = complete_points(obs, cfg.replace(rim_correction=0.0))
     on = complete_points(obs, cfg.replace(rim_correction=25.0, rim_model=rim_model))
     np.testing.assert_array_equal(on.points[:obs.shape[0]], obs)
@@ -431,7 +432,8 @@ def test_corrected_radius_keeps_the_model_cap():
 def test_rim_model_spline_moves_only_the_completed_radii():
     p, _ = shapes.sample_shape("cuboid", 8000, 0)
     obs = p[~shapes.cut_cap(p, [0.7, -0.5, 0.5], np.radians(35))]
-    cfg = CompletionConfig(**{**FAST, "epochs": 40})
+    # counted on the model's surface (fill_surface="model"), so the directions are shared
+    cfg = CompletionConfig(**{**FAST, "epochs": 40}, fill_surface="model")
     assert cfg.rim_model == "spline"                    # the default since 2026-12-14
     near = complete_points(obs, cfg.replace(rim_model="nearest"))
     spl = complete_points(obs, cfg)
@@ -466,7 +468,8 @@ def test_fill_surface_completed_counts_and_orients_on_the_surface_the_points_lie
     cfg = CompletionConfig(**{**FAST, "epochs": 60}, rim_model=rim_model, pose="none")
     normals = np.tile([0.0, 0.0, 1.0], (obs.shape[0], 1))
     res = complete_points(obs, cfg.replace(fill_surface="completed"), normals=normals)
-    base = complete_points(obs, cfg, normals=normals)
+    assert CompletionConfig().fill_surface == "completed"      # the default since session 17
+    base = complete_points(obs, cfg.replace(fill_surface="model"), normals=normals)
     np.testing.assert_array_equal(res.points[:obs.shape[0]], obs)
     assert res.n_completed > 50 and np.isfinite(res.points).all()
     assert res.report["fit"]["rim_correction"]["model"] == rim_model

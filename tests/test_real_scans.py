@@ -39,7 +39,8 @@ def test_bottle_originals_bit_identical_and_completion_near_the_truth(bottle):
     obs = case["observed"]
     assert res.points[:obs.shape[0]].tobytes() == obs.tobytes()
     m = completion_metrics(res.completed_points, case["truth"], case["diag"])
-    # measured: 6,114 completed points for 7,059 sampled in the box (87 %)
-    assert res.n_completed > 0.8 * case["removed"].shape[0]
+    # measured: 5,563 completed points for 7,059 sampled in the box (79 %; 87 % before
+    # session 17's defaults, which count them on the completed surface)
+    assert res.n_completed > 0.7 * case["removed"].shape[0]
     assert m["accuracy_rel"] <= 0.01 and m["coverage_2pct"] >= 0.90, m
     assert np.isfinite(res.points).all()

@@ -65,7 +65,7 @@ def test_exponent_l1_is_the_same_objective_in_both_engines_and_shrinks_the_expon
     W2 = torch.complex(torch.tensor([[[1.0, -2.0]]]), torch.tensor([[[0.5, 0.0]]]))
     assert exponent_penalty(W2).tolist() == [3.5]
     th, ph, r = _data(200)
-    common = dict(epochs=40, seed=3, restarts=1, exponent_l1=1e-3)
+    common = dict(epochs=40, seed=3, restarts=1, exponent_l1=1e-3, bending=0.0)
     ref = RadialRegressor(engine="reference", **common).fit(th, ph, r)
     fast = RadialRegressor(engine="fast", precision="float64", validation_fraction=0.0,
                            **common).fit(th, ph, r)
@@ -330,7 +330,9 @@ def test_cpun_extrapolates_a_power_law_at_least_5_times_better_than_nn():
     """r = 0.5 theta^2.5 on theta in [0.4, 1.6], evaluated on [1.6, 2.4] (ref. [12]).
 
     Measured with benchmarks/power_law.py (1500 epochs, 4 restarts, seeds 0-2): mean
-    extrapolation MSE CPUN 0.016 vs NN 0.84 (53x); asserted with margin at 5x.
+    extrapolation MSE CPUN 0.016 vs NN 0.84 (53x); asserted with margin at 5x. The
+    claim is the paper's networks' (bending=0, power_law.py's default): the library's
+    default penalty flattens the law beyond the data (docs/BENCHMARKS.md).
     """
     from benchmarks.power_law import extrapolation_mse
     cpun = np.mean([extrapolation_mse("cpun", 1500, 4, s) for s in (0, 1, 2)])
@@ -595,7 +597,7 @@ def test_bending_makes_the_network_bend_less_in_a_hole():
     ph = np.arctan2(u[:, 1], u[:, 0])
     r = 1.0 + 0.15 * np.cos(th) ** 2 + 0.1 * np.sin(th) * np.cos(ph)
     common = dict(epochs=400, restarts=2, seed=0, max_fit_points=800, bending_points=64)
-    plain = RadialRegressor(**common).fit(th, ph, r)
+    plain = RadialRegressor(bending=0.0, **common).fit(th, ph, r)
     bent = RadialRegressor(bending=1e-3, **common).fit(th, ph, r)
     assert bent.bending_points_ == 64
     probe = bending_stencil(th, ph, CompletionConfig(seed=99, bending=1.0, bending_points=300))
