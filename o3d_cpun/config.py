@@ -224,7 +224,7 @@ class CompletionConfig:
     confidence: str = _f("estimate", "confidence of completed points: 'estimate' (an "
                          "estimated error: disagreement with an independent "
                          "spherical-harmonics fit, plus the spread of the restarts, plus the "
-                         "fit error on the nearest observed points, plus half the arc from "
+                         "fit error on the nearest observed points, plus the arc from "
                          "the nearest observed direction; 1/e at 5 % of the "
                          "bounding-box diagonal; docs/BENCHMARKS.md, Confidence), "
                          "'agreement' (the harmonics disagreement and the fit error on the "

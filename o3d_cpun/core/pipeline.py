@@ -45,8 +45,11 @@ CONF_AGREE = 0.05
 #: (:func:`local_residual`); the same as the rim correction's.
 CONF_NEIGHBOURS = NEIGHBOURS
 #: ``confidence="estimate"``: growth of the estimated error with the arc from the nearest
-#: observed direction (error per unit of ``r * angle``).
-CONF_SLOPE = 0.5
+#: observed direction (error per unit of ``r * angle``). 0.5 until session 17; 1.0 (the
+#: arc counted twice) ranked the errors at least as well under the defaults of sessions
+#: 12, 14 and 17, on the development and the held-out cases (docs/BENCHMARKS.md,
+#: "Confidence").
+CONF_SLOPE = 1.0
 #: ``confidence="estimate"``: estimated error, as a fraction of the observed cloud's
 #: bounding-box diagonal, at which the confidence is 1/e.
 CONF_ERROR = 0.05
