@@ -5,6 +5,8 @@ line in black. Protocol as benchmarks/table1.py (one seed).
     python benchmarks/figures.py [--seed 0] [--split azimuth] [--out docs/fig4_azimuth.png]
         [--validation rim]     # docs/fig4_azimuth.png was drawn with the rim hold-out
         [--cpun-set input_scale=3.14159 exponent_l1=0.0003]   # the CPUN's recipe only
+        [--set bending=0]      # overrides for every network (here: the defaults before
+                               # session 17, docs/fig4_azimuth.png of sessions 12-16)
         [--paper-training]     # every network as section 2.4 trains it (table1.py's
                                # PAPER_TRAINING): docs/fig4_paper_training.png
 """
@@ -40,15 +42,17 @@ def main() -> None:
     ap.add_argument("--cpun-set", nargs="*", default=[], metavar="FIELD=VALUE",
                     help="CompletionConfig overrides for the CPUN only (the ReLU networks "
                     "stay as the paper trains them)")
+    ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", dest="every",
+                    help="CompletionConfig overrides for every network (e.g. bending=0)")
     ap.add_argument("--paper-training", action="store_true",
                     help="every network trained as section 2.4 does (one run, full batch on "
                     "all training points, no hold-out, radians; table1.py --paper-training)")
     args = ap.parse_args()
     cpun_overrides = parse_set(args.cpun_set)
-    if args.paper_training and (args.cpun_set or args.validation != "auto"):
+    if args.paper_training and (args.cpun_set or args.every or args.validation != "auto"):
         ap.error("--paper-training fixes the training of every network; it takes no "
-                 "--cpun-set and no --validation")
-    every = PAPER_TRAINING if args.paper_training else {}
+                 "--cpun-set, --set or --validation")
+    every = PAPER_TRAINING if args.paper_training else parse_set(args.every)
     mpl = require("matplotlib", "viz", "matplotlib")
     mpl.use("Agg")
     plt = require("matplotlib.pyplot", "viz", "matplotlib")
