@@ -632,8 +632,8 @@ def _one_pass(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig, progress,
             r_fit = r_new
             if surface is not None:
                 rim_used, rim_failed = surface.used, surface.failed
-                r_new = corrected_radius(r_fit, surface.correction(gen.theta, gen.phi), spread,
-                                         surface.cap)
+                corr = surface.correction(gen.theta, gen.phi, neighbours=(nb_resid, nb_angle))
+                r_new = corrected_radius(r_fit, corr, spread, surface.cap)
                 rim_report = {"mean_abs": float(np.mean(np.abs(r_new - r_fit))
                                                 / max(model.r_scale_, 1e-300)),
                               "max_abs": float(np.max(np.abs(r_new - r_fit))

@@ -165,14 +165,20 @@ class CompletedSurface:
                 self.used, self.failed = "nearest", str(exc)
         self.sph = sph
 
-    def correction(self, theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
+    def correction(self, theta: np.ndarray, phi: np.ndarray,
+                   neighbours: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+        """``neighbours``: :func:`rim_neighbours` of these directions, when the caller has
+        them already (the model is then not predicted on every observed point again)."""
         m = theta.shape[0]
         if m == 0 or self.n_observed == 0:
             return np.zeros(m)
+        if neighbours is None and self.fit is None:
+            neighbours = rim_neighbours(self.model, self.sph, theta, phi)
         if self.fit is not None:
-            fade = np.exp(-nearest_angle(self.tree, theta, phi) / self.decay)
-            return self.fit.predict(theta, phi) * self.scale * fade
-        return rim_correction(*rim_neighbours(self.model, self.sph, theta, phi), self.decay)
+            near = (nearest_angle(self.tree, theta, phi) if neighbours is None
+                    else neighbours[1][:, 0])
+            return self.fit.predict(theta, phi) * self.scale * np.exp(-near / self.decay)
+        return rim_correction(*neighbours, self.decay)
 
     def __call__(self, theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
         r, spread = self.model.predict_with_spread(theta, phi)
