@@ -53,6 +53,13 @@ def main() -> None:
         ap.error("--paper-training fixes the training of every network; it takes no "
                  "--cpun-set, --set or --validation")
     every = PAPER_TRAINING if args.paper_training else parse_set(args.every)
+    # the protocol's fields stay as table1.py fixes them (--epochs, --seed, --validation
+    # are this script's own options)
+    fixed = sorted((set(parse_set(args.every)) | set(cpun_overrides))
+                   & {"network", "lr", "epochs", "seed", "engine", "restart_frames",
+                      "validation"})
+    if fixed:
+        ap.error(f"--set and --cpun-set may not change the protocol's {fixed}")
     mpl = require("matplotlib", "viz", "matplotlib")
     mpl.use("Agg")
     plt = require("matplotlib.pyplot", "viz", "matplotlib")

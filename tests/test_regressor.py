@@ -503,6 +503,21 @@ def test_fig4_paper_training_refuses_other_recipes(monkeypatch, capsys):
         assert e.value.code == 2 and "fixes the training" in capsys.readouterr().err
 
 
+def test_fig4_set_refuses_the_protocols_fields(monkeypatch, capsys):
+    """figures.py --set and --cpun-set change the recipe, never the protocol's learning
+    rate, epochs or seed (its own options, as table1.py fixes them); refused before any
+    fit."""
+    import sys
+    from benchmarks import figures
+    for extra, field in ((["--set", "lr=0.1"], "lr"), (["--cpun-set", "epochs=3"], "epochs"),
+                         (["--set", "bending=0", "seed=4"], "seed")):
+        monkeypatch.setattr(sys, "argv", ["figures.py", *extra])
+        with pytest.raises(SystemExit) as e:
+            figures.main()
+        err = capsys.readouterr().err
+        assert e.value.code == 2 and "may not change" in err and repr(field) in err
+
+
 def _stencil_penalty(model, th, ph):
     """The bending penalty of a fitted model at ``th, ph`` (five blocks, as the stencil)."""
     r = model.predict(th, ph) / model.r_scale_
