@@ -13,7 +13,8 @@ when the detected regions cover at least ``recenter_min_missing`` of the directi
         [--settings off forced]   # leave "default" out while it equals "off"
     python benchmarks/recenter.py --shares    # detected missing share of every case, fast
 
-``--shares`` prints, for these cases and every real-scan box of benchmarks/scans.py, the
+``--shares`` prints, for these cases and every real-scan box of benchmarks/scans.py (the
+held-out ones too), at each of ``--seeds``, the
 share of the directions (solid angle) that the first pass's detection marks missing, which
 is what ``recenter_min_missing`` compares with (a one-epoch fit: detection only matters).
 """
@@ -58,22 +59,29 @@ def missing_share_of(points: np.ndarray) -> float:
 
 def shares(seeds) -> None:
     try:
-        from benchmarks.scans import BOXES
+        from benchmarks.scans import BOXES, HELD_OUT_BOXES
     except ImportError:
-        from scans import BOXES
+        from scans import BOXES, HELD_OUT_BOXES
     print("| case | seed | detected missing share |\n| --- | --- | --- |")
     for name in ("cone", "cylinder"):
         for seed in seeds:
             share = missing_share_of(azimuth_case(name, seed)["observed"])
             print(f"| {name} | {seed} | {100 * share:.1f} % |", flush=True)
-    for obj, boxes in BOXES.items():
-        for b in range(len(boxes)):
+    boxes = [(obj, b) for obj, bs in BOXES.items() for b in range(len(bs))]
+    boxes += [(obj, f"h{b}") for obj, bs in HELD_OUT_BOXES.items() for b in range(len(bs))]
+    skipped = set()
+    for obj, b in boxes:
+        if obj in skipped:
+            continue
+        for seed in seeds:
             try:
-                obs = incomplete_scan(obj, box=b)["observed"]
+                obs = incomplete_scan(obj, box=b, seed=seed)["observed"]
             except FileNotFoundError as e:
                 print(f"{obj} skipped: {e}")
+                skipped.add(obj)
                 break
-            print(f"| {obj} box {b} | 0 | {100 * missing_share_of(obs):.1f} % |", flush=True)
+            print(f"| {obj} box {b} | {seed} | {100 * missing_share_of(obs):.1f} % |",
+                  flush=True)
 
 
 #: The settings of the table: no re-centring, re-centring forced, the library's defaults.
