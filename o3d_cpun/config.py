@@ -50,13 +50,15 @@ class CompletionConfig:
                       "docs/BENCHMARKS.md), or 'auto': the one that best predicts a "
                       "pseudo-hole of observed points (see auto_margin)",
                       choices=NETWORKS)
-    auto_margin: float = _f(0.0, "network='auto': a candidate replaces the CPUN only when its "
+    auto_margin: float = _f(2.0, "network='auto': a candidate replaces the CPUN only when its "
                             "squared error on the pseudo-hole is lower by more than this many "
                             "standard errors of the paired difference, taken over the "
                             "pseudo-hole's grid cells (a hole's points are not independent); "
-                            "0 = the lowest score wins. 2 fixes a choice made by noise on one "
-                            "real-scan box and loses three others; over 11 boxes the two "
-                            "tie (docs/BENCHMARKS.md, 'auto_margin')",
+                            "0 = the lowest score wins (the default until session 18). Over "
+                            "11 real-scan boxes 2 tied with 0 under the session-14 defaults "
+                            "and was better under the session-17 ones, where 0 let noise "
+                            "pick the harmonics on one box (docs/BENCHMARKS.md, "
+                            "'auto_margin')",
                             lo=0.0, hi=100.0)
     layers: tuple[int, int] | None = _f(
         None, "hidden layer sizes (first, second); None = the paper's for the network",
