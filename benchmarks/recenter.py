@@ -10,7 +10,7 @@ Three settings per case: no re-centring (``recenter_rounds=0``), re-centring for
 when the detected regions cover at least ``recenter_min_missing`` of the directions).
 
     python benchmarks/recenter.py [--rounds 2] [--seeds 0 1] [--json out/recenter.json]
-        [--settings off forced]   # leave "default" out while it equals "off"
+        [--settings off default]  # the default re-centres at recenter_min_missing only
     python benchmarks/recenter.py --shares    # detected missing share of every case, fast
 
 ``--shares`` prints, for these cases and every real-scan box of benchmarks/scans.py (the

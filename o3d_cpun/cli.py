@@ -264,10 +264,13 @@ def _cmd_complete(args: argparse.Namespace, cfg: CompletionConfig) -> int:
 
 
 class _training_bar:
-    """A tqdm bar over the training epochs, on a terminal only."""
+    """A tqdm bar over the training epochs, on a terminal only. A completion may fit more
+    than once (``recenter_rounds`` fits again about the new centre; a diverged fit is
+    retried): when the epochs start over, the bar says which fit it shows."""
 
     def __init__(self, args: argparse.Namespace, cfg: CompletionConfig) -> None:
         self.bar = None
+        self.fit, self.last = 1, 0
         if not args.quiet and sys.stderr.isatty():
             from tqdm import tqdm
             self.bar = tqdm(total=cfg.epochs, unit="epoch", desc="training", file=sys.stderr,
@@ -278,6 +281,10 @@ class _training_bar:
             return None
 
         def progress(epoch: int, epochs: int, loss: float) -> None:
+            if epoch < self.last:               # another fit has started
+                self.fit += 1
+                self.bar.set_description(f"training (fit {self.fit})", refresh=False)
+            self.last = epoch
             self.bar.n = epoch
             self.bar.set_postfix(loss=f"{loss:.3g}", refresh=True)
         return progress

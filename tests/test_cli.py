@@ -592,3 +592,23 @@ def test_exit_is_immediate_only_when_a_manager_thread_is_wedged(monkeypatch):
     finally:
         stop.set()
     assert calls == [("_exit", 3)]
+
+
+def test_training_bar_says_which_fit_it_shows(monkeypatch, capsys):
+    """On a terminal the CLI's training bar follows the epochs; when they start over (the
+    re-centred fit of recenter_rounds, a retried fit) it names the fit instead of
+    silently running backwards. Off a terminal there is no bar."""
+    from o3d_cpun.cli import _training_bar
+    args = build_parser().parse_args(["complete", "in.ply", "-o", "out.ply"])
+    cfg = CompletionConfig(epochs=50)
+    with _training_bar(args, cfg) as progress:
+        assert progress is None                     # captured stderr is not a terminal
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    bar = _training_bar(args, cfg)
+    with bar as progress:
+        for epoch in range(1, 51):
+            progress(epoch, 50, 0.1)
+        assert bar.bar.n == 50 and bar.bar.desc == "training"
+        for epoch in range(1, 21):
+            progress(epoch, 50, 0.05)
+        assert bar.bar.n == 20 and bar.bar.desc.startswith("training (fit 2)")
