@@ -2,14 +2,18 @@
 
 Cases: the Table-1 cone and cylinder with the 55 % largest-phi part removed (the azimuth
 split's extrapolation set) and the bottle with its largest removed box (box 3 of
-benchmarks/scans.py). Error = mean distance from the completed points to the removed truth
-and coverage, relative to the bounding-box diagonal.
+benchmarks/scans.py); with ``--cases``, also ``bottle-half`` and ``bunny-half``: the real
+scans with the half of the bounding box at larger x removed (:data:`HALF_BOX`), a scan
+seen from one side, the case the default re-centring is for. Error = mean distance from
+the completed points to the removed truth and coverage, relative to the bounding-box
+diagonal.
 
 Three settings per case: no re-centring (``recenter_rounds=0``), re-centring forced
 (``--rounds`` rounds, ``recenter_min_missing=0``) and the defaults (which re-centre only
 when the detected regions cover at least ``recenter_min_missing`` of the directions).
 
     python benchmarks/recenter.py [--rounds 2] [--seeds 0 1] [--json out/recenter.json]
+        [--cases cone cylinder bottle bottle-half bunny-half]
         [--settings off default]  # the default re-centres at recenter_min_missing only
     python benchmarks/recenter.py --shares    # detected missing share of every case, fast
 
@@ -84,6 +88,19 @@ def shares(seeds) -> None:
                   flush=True)
 
 
+#: The half of the bounding box removed in the ``-half`` cases (fractions, lo and hi).
+HALF_BOX = ((0.5, 0.0, 0.0), (1.0, 1.0, 1.0))
+#: The cases of the table, in order; the first three are the default.
+CASES = ("cone", "cylinder", "bottle", "bottle-half", "bunny-half")
+
+
+def real_case(name: str, seed: int) -> dict:
+    """``bottle`` (box 3), ``bottle-half`` or ``bunny-half``."""
+    if name == "bottle":
+        return incomplete_scan("bottle", box=3, seed=seed)
+    return incomplete_scan(name.split("-")[0], box=HALF_BOX, seed=seed)
+
+
 #: The settings of the table: no re-centring, re-centring forced, the library's defaults.
 SETTINGS = ("off", "forced", "default")
 
@@ -97,6 +114,8 @@ def main() -> None:
                     help="only print each case's detected missing share (no fit)")
     ap.add_argument("--settings", nargs="+", default=list(SETTINGS), choices=list(SETTINGS),
                     help="which of the three settings to run (default: all)")
+    ap.add_argument("--cases", nargs="+", default=list(CASES[:3]), choices=list(CASES),
+                    help="which cases to run (default: cone cylinder bottle)")
     args = ap.parse_args()
     if args.shares:
         shares(args.seeds)
@@ -109,13 +128,13 @@ def main() -> None:
     print("| case | seed | setting | missing share | rounds run | centre shift / diag | "
           "accuracy [% diag] | coverage 2 % | seconds |")
     print("| --- " * 9 + "|")
-    for name in ("cone", "cylinder", "bottle"):
+    for name in args.cases:
         for seed in args.seeds:
-            if name == "bottle":
+            if name in ("bottle", "bottle-half", "bunny-half"):
                 try:
-                    case = incomplete_scan("bottle", box=3, seed=seed)
+                    case = real_case(name, seed)
                 except FileNotFoundError as e:
-                    print(f"bottle skipped: {e}")
+                    print(f"{name} skipped: {e}")
                     break
             else:
                 case = azimuth_case(name, seed)

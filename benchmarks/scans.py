@@ -49,17 +49,20 @@ def mesh_scene(mesh):
     return scene
 
 
-def incomplete_scan(name: str, box: int | str = 0, n: int = 50000, seed: int = 0,
+def incomplete_scan(name: str, box: int | str | tuple = 0, n: int = 50000, seed: int = 0,
                     n_truth: int = 200000):
-    """Sample ``n`` points, remove box ``box`` (an index into :data:`BOXES`, or ``"hK"``
-    for :data:`HELD_OUT_BOXES`); returns a dict with ``observed``,
+    """Sample ``n`` points, remove box ``box`` (an index into :data:`BOXES`, ``"hK"``
+    for :data:`HELD_OUT_BOXES`, or the corners ``(lo, hi)`` of another box as fractions
+    of the bounding box); returns a dict with ``observed``,
     ``removed`` (the sampled points in the box), ``truth`` (a dense sample of the removed
     surface), ``diag`` (bounding-box diagonal), ``fraction`` (removed share of the area),
     ``box`` (its corners) and ``mesh`` (the scan's vertices and triangles)."""
     v, t = load_mesh(name)
     pts = shapes.sample_mesh(v, t, n, seed)
     lo, hi = pts.min(0), pts.max(0)
-    if isinstance(box, str) and box.startswith("h"):
+    if isinstance(box, tuple):
+        blo, bhi = box
+    elif isinstance(box, str) and box.startswith("h"):
         blo, bhi = HELD_OUT_BOXES[name][int(box[1:])]
     else:
         blo, bhi = BOXES[name][int(box)]
