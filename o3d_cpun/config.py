@@ -211,12 +211,13 @@ class CompletionConfig:
                    "phi = +-pi seam; undone on output) or 'none' (the paper's: the input's "
                    "axes)",
                    choices=("none", "auto"))
-    recenter_rounds: int = _f(2, "re-centre on the completed cloud and complete again, at most "
+    recenter_rounds: int = _f(0, "re-centre on the completed cloud and complete again, at most "
                               "this many times, when enough is missing (recenter_min_missing; "
                               "each round is another fit); 0 = never, the paper's mean centre "
-                              "(re-centring measured better on average on holes of 25-32 % of "
-                              "the directions, worse on the smaller real-scan holes: "
-                              "docs/BENCHMARKS.md, The unbiased centre)", lo=0, hi=10)
+                              "(the default: re-centring helped the generated cone and "
+                              "cylinder but was worse on real scans seen from one side and on "
+                              "the smaller real-scan holes: docs/BENCHMARKS.md, The unbiased "
+                              "centre)", lo=0, hi=10)
     recenter_tolerance: float = _f(0.5, "stop re-centring when the centre moves less than this "
                                    "percentage of the cloud's RMS radius", lo=0.0, hi=100.0,
                                    kind="percent")

@@ -152,12 +152,9 @@ def test_half_the_object_missing_completes_and_reports_the_extrapolation():
     half = p[p[:, 0] < 0.05]
     res = complete_points(half, CFG)
     # the mean of a hemisphere lies inside the observed side, so the missing half is seen
-    # under a smaller solid angle; half the directions missing is above
-    # recenter_min_missing, so the defaults (recenter_rounds=2) fit again about the
-    # completed cloud's centre (test_pipeline checks that it moves toward the true one)
-    assert CompletionConfig().recenter_rounds == 2
-    assert res.report["missing_share"] * 100 >= CFG.recenter_min_missing
-    assert res.report["recenter_rounds_run"] >= 1 and not res.report["recenter_skipped"]
+    # under a smaller solid angle and gets fewer points than it had; the defaults do not
+    # re-centre (recenter_rounds=0: measured worse on real scans seen from one side)
+    assert res.report["recenter_rounds_run"] == 0
     assert res.n_completed > 0.3 * half.shape[0]
     assert res.report["max_extrapolation_deg"] > 30
 
