@@ -8,13 +8,14 @@ seen from one side, the case the default re-centring is for. Error = mean distan
 the completed points to the removed truth and coverage, relative to the bounding-box
 diagonal.
 
-Three settings per case: no re-centring (``recenter_rounds=0``), re-centring forced
-(``--rounds`` rounds, ``recenter_min_missing=0``) and the defaults (which re-centre only
-when the detected regions cover at least ``recenter_min_missing`` of the directions).
+Four settings per case: no re-centring (``recenter_rounds=0``), re-centring forced
+(``--rounds`` rounds, ``recenter_min_missing=0``), ``threshold`` (``--rounds`` rounds, only
+when the detected regions cover at least the default ``recenter_min_missing`` of the
+directions) and the library's defaults (re-centring off, so equal to ``off``).
 
     python benchmarks/recenter.py [--rounds 2] [--seeds 0 1] [--json out/recenter.json]
         [--cases cone cylinder bottle bottle-half bunny-half]
-        [--settings off default]  # the default re-centres at recenter_min_missing only
+        [--settings off forced threshold]   # the default: off, forced
     python benchmarks/recenter.py --shares    # detected missing share of every case, fast
 
 ``--shares`` prints, for these cases and every real-scan box of benchmarks/scans.py (the
@@ -101,8 +102,9 @@ def real_case(name: str, seed: int) -> dict:
     return incomplete_scan(name.split("-")[0], box=HALF_BOX, seed=seed)
 
 
-#: The settings of the table: no re-centring, re-centring forced, the library's defaults.
-SETTINGS = ("off", "forced", "default")
+#: The settings of the table: no re-centring, re-centring forced, re-centring at the
+#: default threshold, the library's defaults.
+SETTINGS = ("off", "forced", "threshold", "default")
 
 
 def main() -> None:
@@ -112,8 +114,10 @@ def main() -> None:
     ap.add_argument("--json", default=None)
     ap.add_argument("--shares", action="store_true",
                     help="only print each case's detected missing share (no fit)")
-    ap.add_argument("--settings", nargs="+", default=list(SETTINGS), choices=list(SETTINGS),
-                    help="which of the three settings to run (default: all)")
+    ap.add_argument("--settings", nargs="+", default=["off", "forced"],
+                    choices=list(SETTINGS),
+                    help="which settings to run (default: off forced; 'default' equals "
+                         "'off' while re-centring is off by default)")
     ap.add_argument("--cases", nargs="+", default=list(CASES[:3]), choices=list(CASES),
                     help="which cases to run (default: cone cylinder bottle)")
     args = ap.parse_args()
@@ -122,6 +126,7 @@ def main() -> None:
         return
     every = {"off": {"recenter_rounds": 0},
              "forced": {"recenter_rounds": args.rounds, "recenter_min_missing": 0.0},
+             "threshold": {"recenter_rounds": args.rounds},
              "default": {}}
     settings = {k: every[k] for k in args.settings}
     rows = []
