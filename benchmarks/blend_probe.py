@@ -32,9 +32,9 @@ from o3d_cpun.core.rim import CompletedSurface
 from o3d_cpun.core.spherical import to_spherical, unit_directions
 
 try:
-    from benchmarks.scans import BOXES, HELD_OUT_BOXES, incomplete_scan
+    from benchmarks.scans import box_names, incomplete_scan
 except ImportError:  # run as a script from benchmarks/
-    from scans import BOXES, HELD_OUT_BOXES, incomplete_scan
+    from scans import box_names, incomplete_scan
 
 NETS = ("cpun", "spline")
 
@@ -103,11 +103,8 @@ def main() -> None:
     args = ap.parse_args()
     if not 0.0 <= args.weight <= 1.0:
         ap.error("--weight must lie in [0, 1]")
-    boxes = ([(o, f"h{b}") for o, bs in HELD_OUT_BOXES.items() for b in range(len(bs))]
-             if args.held_out else
-             [(o, b) for o, bs in BOXES.items() for b in range(len(bs))])
     runs = []
-    for obj, box in boxes:
+    for obj, box in box_names(args.held_out):
         for seed in args.seeds:
             try:
                 runs.append(run_box(obj, box, seed, args.weight))

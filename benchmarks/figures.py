@@ -22,10 +22,10 @@ from o3d_cpun.atomic import atomic_path
 from o3d_cpun.optional import require
 
 try:
-    from benchmarks.protocol import NN_LR, PAPER, parse_set, split_case
+    from benchmarks.protocol import NN_LR, PAPER, PROTOCOL_FIELDS, parse_set, split_case
     from benchmarks.table1 import PAPER_TRAINING
 except ImportError:
-    from protocol import NN_LR, PAPER, parse_set, split_case
+    from protocol import NN_LR, PAPER, PROTOCOL_FIELDS, parse_set, split_case
     from table1 import PAPER_TRAINING
 
 NETWORKS = ("cpun", "nn", "nn-l")
@@ -52,12 +52,11 @@ def main() -> None:
     if args.paper_training and (args.cpun_set or args.every or args.validation != "auto"):
         ap.error("--paper-training fixes the training of every network; it takes no "
                  "--cpun-set, --set or --validation")
-    every = PAPER_TRAINING if args.paper_training else parse_set(args.every)
+    every_set = parse_set(args.every)
+    every = PAPER_TRAINING if args.paper_training else every_set
     # the protocol's fields stay as table1.py fixes them (--epochs, --seed, --validation
     # are this script's own options)
-    fixed = sorted((set(parse_set(args.every)) | set(cpun_overrides))
-                   & {"network", "lr", "epochs", "seed", "engine", "restart_frames",
-                      "validation"})
+    fixed = sorted((set(every_set) | set(cpun_overrides)) & PROTOCOL_FIELDS)
     if fixed:
         ap.error(f"--set and --cpun-set may not change the protocol's {fixed}")
     mpl = require("matplotlib", "viz", "matplotlib")

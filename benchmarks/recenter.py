@@ -64,18 +64,16 @@ def missing_share_of(points: np.ndarray) -> float:
 
 def shares(seeds) -> None:
     try:
-        from benchmarks.scans import BOXES, HELD_OUT_BOXES
+        from benchmarks.scans import box_names
     except ImportError:
-        from scans import BOXES, HELD_OUT_BOXES
+        from scans import box_names
     print("| case | seed | detected missing share |\n| --- | --- | --- |")
     for name in ("cone", "cylinder"):
         for seed in seeds:
             share = missing_share_of(azimuth_case(name, seed)["observed"])
             print(f"| {name} | {seed} | {100 * share:.1f} % |", flush=True)
-    boxes = [(obj, b) for obj, bs in BOXES.items() for b in range(len(bs))]
-    boxes += [(obj, f"h{b}") for obj, bs in HELD_OUT_BOXES.items() for b in range(len(bs))]
     skipped = set()
-    for obj, b in boxes:
+    for obj, b in box_names() + box_names(held_out=True):
         if obj in skipped:
             continue
         for seed in seeds:
@@ -91,8 +89,10 @@ def shares(seeds) -> None:
 
 #: The half of the bounding box removed in the ``-half`` cases (fractions, lo and hi).
 HALF_BOX = ((0.5, 0.0, 0.0), (1.0, 1.0, 1.0))
-#: The cases of the table, in order; the first three are the default.
+#: The cases of the table, in order; the first three are the default. The real-scan ones
+#: (:func:`real_case`) skip when ../shared/data/scans is absent.
 CASES = ("cone", "cylinder", "bottle", "bottle-half", "bunny-half")
+REAL_CASES = frozenset({"bottle", "bottle-half", "bunny-half"})
 
 
 def real_case(name: str, seed: int) -> dict:
@@ -135,7 +135,7 @@ def main() -> None:
     print("| --- " * 9 + "|")
     for name in args.cases:
         for seed in args.seeds:
-            if name in ("bottle", "bottle-half", "bunny-half"):
+            if name in REAL_CASES:
                 try:
                     case = real_case(name, seed)
                 except FileNotFoundError as e:

@@ -27,6 +27,14 @@ HELD_OUT_BOXES = {
 }
 
 
+def box_names(held_out: bool = False) -> list[tuple[str, int | str]]:
+    """Every (object, box) of :data:`BOXES`, or of :data:`HELD_OUT_BOXES` (as ``"hK"``)
+    with ``held_out``, in order: the ``box`` argument of :func:`incomplete_scan`."""
+    if held_out:
+        return [(o, f"h{b}") for o, bs in HELD_OUT_BOXES.items() for b in range(len(bs))]
+    return [(o, b) for o, bs in BOXES.items() for b in range(len(bs))]
+
+
 def load_mesh(name: str):
     """(vertices, triangles) of the named scan; FileNotFoundError when ../shared is absent."""
     path = SCANS / FILES[name]

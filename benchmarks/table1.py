@@ -30,9 +30,9 @@ from o3d_cpun import CompletionConfig, RadialRegressor
 from o3d_cpun.atomic import write_text
 
 try:
-    from benchmarks.protocol import NN_LR, PAPER, losses, parse_set, split_case
+    from benchmarks.protocol import NN_LR, PAPER, PROTOCOL_FIELDS, losses, parse_set, split_case
 except ImportError:
-    from protocol import NN_LR, PAPER, losses, parse_set, split_case
+    from protocol import NN_LR, PAPER, PROTOCOL_FIELDS, losses, parse_set, split_case
 
 NETWORKS = ("cpun", "nn", "nn-l")
 #: Rows beyond the paper's: the spherical harmonics and the thin-plate spline (on every
@@ -119,8 +119,7 @@ def main() -> None:
             ap.error("--paper-training leaves no hold-out (--validation) or restart frames "
                      "(--frames) to choose")
         overrides.update(PAPER_TRAINING)
-    fixed = sorted(set(overrides) & {"network", "lr", "epochs", "seed", "engine",
-                                     "restart_frames", "validation"})
+    fixed = sorted(set(overrides) & PROTOCOL_FIELDS)
     if fixed:
         ap.error(f"--set may not change the protocol's {fixed}")
     if args.frames == "rotated" and (args.engine == "reference"
