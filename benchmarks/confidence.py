@@ -37,12 +37,11 @@ import numpy as np
 from scipy.spatial import cKDTree
 from scipy.stats import spearmanr
 
-import o3d_cpun
 from o3d_cpun.atomic import atomic_path, write_text
-from o3d_cpun.config import config_fields
+from o3d_cpun.config import CompletionConfig, config_fields
 from o3d_cpun.core import shapes
-from o3d_cpun.core.pipeline import (ESTIMATE_TERMS, error_terms, frame_angles,
-                                    recompute_confidence)
+from o3d_cpun.core.pipeline import (ESTIMATE_TERMS, complete_points, error_terms,
+                                    frame_angles, recompute_confidence)
 
 try:
     from benchmarks.protocol import parse_set
@@ -114,6 +113,22 @@ def true_error(case: dict, points: np.ndarray, error_to: str = "removed") -> np.
         np.float64)
 
 
+def incidence(res) -> np.ndarray:
+    """|cos| of the angle between each completed point's ray from the completion's centre
+    and its normal (the fitted surface's), (m,): a radial error ``dr`` moves a point by
+    about ``|cos| * dr`` from a locally flat true surface, so where the ray grazes the
+    surface a radial doubt costs little distance. 1 without normals (a completion
+    without input normals returns none)."""
+    mask = res.completed_mask
+    if res.normals is None:
+        return np.ones(int(mask.sum()))
+    ray = res.points[mask].astype(np.float64) - np.asarray(res.report["centre"])
+    ray /= np.maximum(np.linalg.norm(ray, axis=1, keepdims=True), 1e-300)
+    n = res.normals[mask]
+    n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    return np.abs(np.sum(ray * n, axis=1))
+
+
 def term_spearman(terms: dict[str, np.ndarray], err: np.ndarray) -> dict[str, float]:
     """rho of minus each :func:`~o3d_cpun.core.pipeline.error_terms` term (``terms``, of a
     completion) and of minus their sum against the completed points' true error ``err``;
@@ -133,10 +148,17 @@ def measure(case: dict, modes: list[str], arrays: dict | None = None,
     ``pipeline.recompute_confidence``). With ``arrays`` (mode -> dict), also store each
     mode's per-point error, confidence and angles there (for pooling and the figure). With
     ``terms`` (a dict), fill it with :func:`term_spearman` of the completion. With ``points``
-    (a dict), fill it with the completed points' true error and first mode's confidence
-    and each :func:`~o3d_cpun.core.pipeline.error_terms` term, per point (``--points``).
+    (a dict), fill it with the completed points' true error and first mode's confidence,
+    each :func:`~o3d_cpun.core.pipeline.error_terms` term and the :func:`incidence` of the
+    ray, per point (``--points``).
     ``error_to``: the true error's reference, :func:`true_error`."""
-    res = o3d_cpun.complete(case["observed"], confidence=modes[0], **overrides)
+    # placeholder input normals make the completion return the completed points' normals
+    # (the fitted surface's), which :func:`incidence` needs; nothing else depends on them
+    normals = (np.tile([0.0, 0.0, 1.0], (case["observed"].shape[0], 1))
+               if points is not None else None)
+    cfg = CompletionConfig().replace(confidence=modes[0], **overrides)
+    # o3d_cpun.complete of an array is complete_points of it, which also takes normals
+    res = complete_points(np.asarray(case["observed"]), cfg, normals=normals)
     new = res.completed_points
     if new.shape[0] < 3:
         return {mode: {"points": int(new.shape[0]), "spearman": None} for mode in modes}
@@ -151,6 +173,7 @@ def measure(case: dict, modes: list[str], arrays: dict | None = None,
         terms.update(term_spearman(per_point, err))
     if points is not None:
         points.update(err_rel=err / diag, confidence=res.confidence[res.completed_mask],
+                      incidence=incidence(res),
                       **{f"term_{k}": v for k, v in per_point.items()})
     out = {}
     for mode in modes:

@@ -42,7 +42,7 @@ def combinations(run: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     t = {k: np.nan_to_num(run["term_" + k], posinf=1e3) for k in TERMS}
     total = sum(t.values())
     stack = np.stack(list(t.values()))
-    return {
+    out = {
         "sum (default)": total,
         "root sum of squares": np.sqrt((stack ** 2).sum(0)),
         "largest term": stack.max(0),
@@ -58,6 +58,19 @@ def combinations(run: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         # continuation in the hole, so they can agree where all are wrong
         "without the spread": total - t["spread"],
     }
+    if "incidence" in run:      # saved since session 19
+        # a radial doubt dr moves a point about |cos| * dr from a locally flat surface
+        cos = run["incidence"]
+        out.update({"sum x incidence": total * cos,
+                    "sum x incidence, at least 0.25": total * np.maximum(cos, 0.25),
+                    "sum x incidence, at least 0.5": total * np.maximum(cos, 0.5),
+                    "radial terms x incidence, arc as is":
+                        (total - t["arc"]) * cos + t["arc"],
+                    # the other way round: where the ray grazes, r is steep, and a small
+                    # error in direction is a large one in place
+                    "sum / incidence, at least 0.25": total / np.maximum(cos, 0.25),
+                    "sum / incidence, at least 0.5": total / np.maximum(cos, 0.5)})
+    return out
 
 
 def main() -> None:
