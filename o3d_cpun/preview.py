@@ -64,7 +64,9 @@ def save_preview(result: CompletionResult, path: str | os.PathLike, title: str =
             setlim(m - half, m + half)
         ax.view_init(elev=elev, azim=azim)
         ax.set_box_aspect((1, 1, 1))
-        ax.set_xticklabels([]); ax.set_yticklabels([]); ax.set_zticklabels([])
+        ax.set_xticklabels([])
+        ax.set_yticklabels([])
+        ax.set_zticklabels([])
         if k == 0:
             ax.legend(loc="upper left", markerscale=12, fontsize=8)
     if title:

@@ -375,7 +375,8 @@ def test_config_is_frozen_and_replace_validates():
     assert c.replace(epochs=3).epochs == 3
     with pytest.raises(ConfigError, match="unknown parameter"):
         c.replace(epoch=3)
-    assert CompletionConfig.from_mapping({"completed_color": [1, 0, 0]}).completed_color == (1, 0, 0)
+    mapped = CompletionConfig.from_mapping({"completed_color": [1, 0, 0]})
+    assert mapped.completed_color == (1, 0, 0)
 
 
 def test_top_level_exports():

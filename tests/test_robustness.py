@@ -71,7 +71,8 @@ def test_points_at_the_centre_are_excluded_and_counted():
     p, _ = shapes.sphere(1500, seed=1)
     p = np.round(p * 4096) / 4096               # dyadic coordinates: sums are exact
     p = np.vstack([p, -p])                      # antipodal pairs: the mean is exactly 0
-    cut = shapes.cut_cap(p, [1, 0, 0], np.radians(30)) | shapes.cut_cap(p, [-1, 0, 0], np.radians(30))
+    cut = (shapes.cut_cap(p, [1, 0, 0], np.radians(30))
+           | shapes.cut_cap(p, [-1, 0, 0], np.radians(30)))
     q = np.vstack([p[~cut], np.zeros((3, 3))])  # three points exactly at the centre
     assert np.all(q.mean(axis=0) == 0)
     res = complete_points(q, CFG)

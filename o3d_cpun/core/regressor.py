@@ -532,7 +532,8 @@ class RadialRegressor:
                                  getattr(self, "input_scale_", 1.0),
                                  getattr(self, "inputs_", "angles"))
                 xt = torch.as_tensor(x, dtype=self.dtype_)
-                out[:, s:s + chunk] = forward_r(self.config.network, self.params_, xt).double().numpy()
+                out[:, s:s + chunk] = forward_r(self.config.network, self.params_,
+                                                xt).double().numpy()
         with np.errstate(invalid="ignore", over="ignore"):
             return out * self.r_scale_
 

@@ -62,7 +62,8 @@ class TrainResult:
 
 
 def linear_lr(epoch: int, epochs: int, lr0: float, final_fraction: float) -> float:
-    """Learning rate of ``epoch`` (0-based): lr0 at the first epoch, final_fraction*lr0 at the last."""
+    """Learning rate of ``epoch`` (0-based): lr0 at the first epoch, final_fraction*lr0 at
+    the last."""
     if epochs <= 1:
         return lr0
     return lr0 * (1.0 - (1.0 - final_fraction) * epoch / (epochs - 1))
