@@ -13,7 +13,7 @@ with the best rho on the pseudo-hole is then scored on the real hole's completed
 against their true error (distance to the removed truth, as benchmarks/confidence.py).
 
     python benchmarks/confidence_pseudo.py [--cases bottle:0 cone ...] [--seeds 0 1 2]
-        [--held-out] [--json out/confidence_pseudo.json]
+        [--held-out] [--shift 2] [--json out/confidence_pseudo.json]
 
 Rules are those of benchmarks/confidence_rules.py (``RULES`` names the subset tried) plus
 each term alone. Uses the pipeline's internal helpers: it studies a calibration, it is not
@@ -71,7 +71,8 @@ def rhos(values: dict[str, np.ndarray], err: np.ndarray) -> dict[str, float]:
             for k, v in values.items()}
 
 
-def pseudo_terms(res) -> tuple[dict[str, np.ndarray] | None, np.ndarray | None, str, int]:
+def pseudo_terms(res, shift: float = 1.0
+                 ) -> tuple[dict[str, np.ndarray] | None, np.ndarray | None, str, int]:
     """The four terms (relative to the frame's diagonal) at a pseudo-hole's directions and
     the radial error of the prediction there, from a refit without the hidden points;
     (None, None, how, 0) when there is no usable pseudo-hole."""
@@ -80,7 +81,8 @@ def pseudo_terms(res) -> tuple[dict[str, np.ndarray] | None, np.ndarray | None, 
     grid = make_grid(len(sph), cfg.grid_theta, cfg.points_per_cell)
     det = detect_missing(sph.theta, sph.phi, grid, cfg.density_threshold / 100.0,
                          cfg.min_region_cells)
-    hidden, how = pseudo_hole(det, sph.theta, sph.phi, cfg.validation_fraction or 0.1)
+    hidden, how = pseudo_hole(det, sph.theta, sph.phi, cfg.validation_fraction or 0.1,
+                              shift=shift)
     if hidden.sum() < 3 or (~hidden).sum() < cfg.min_points:
         return None, None, how, int(hidden.sum())
     th, ph, r = sph.theta, sph.phi, sph.r
@@ -99,7 +101,7 @@ def pseudo_terms(res) -> tuple[dict[str, np.ndarray] | None, np.ndarray | None, 
     return terms, np.abs(pred - r[hidden]) / d, how, int(hidden.sum())
 
 
-def run_case(spec: str, case: dict, seed: int) -> dict:
+def run_case(spec: str, case: dict, seed: int, shift: float = 1.0) -> dict:
     t0 = time.perf_counter()
     res = o3d_cpun.complete(case["observed"], seed=seed)
     new = res.completed_points
@@ -108,7 +110,7 @@ def run_case(spec: str, case: dict, seed: int) -> dict:
     err = true_error(case, new)
     real = rhos(rule_values(error_terms(res)), err)
     t1 = time.perf_counter()
-    terms, perr, how, n_hidden = pseudo_terms(res)
+    terms, perr, how, n_hidden = pseudo_terms(res, shift)
     out = {"case": spec, "seed": seed, "points": int(new.shape[0]), "real": real,
            "pseudo_hole": how, "hidden_points": n_hidden,
            "seconds_completion": t1 - t0}
@@ -160,13 +162,17 @@ def main() -> None:
     ap.add_argument("--held-out", action="store_true",
                     help="the held-out cases of benchmarks/confidence.py")
     ap.add_argument("--seeds", nargs="+", type=int, default=[0])
+    ap.add_argument("--shift", type=float, default=1.0,
+                    help="the pseudo-hole is the hole moved by this many of its widths (1: "
+                         "beside it, as network='auto' places it; 2: with a hole's width "
+                         "of observed surface between them)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     specs = args.cases or (HELD_OUT_CASES if args.held_out else DEVELOPMENT_CASES)
     runs = []
     for spec, case in loaded_cases(specs):
         for seed in args.seeds:
-            r = run_case(spec, case, seed)
+            r = run_case(spec, case, seed, args.shift)
             runs.append(r)
             if "real" in r:
                 print(f"{spec} seed {seed}: {r['pseudo_hole']} pseudo-hole, chose "
@@ -176,7 +182,7 @@ def main() -> None:
     print()
     print(summary(runs))
     if args.json:
-        write_text(args.json, json.dumps({"runs": runs}, indent=1))
+        write_text(args.json, json.dumps({"shift": args.shift, "runs": runs}, indent=1))
 
 
 if __name__ == "__main__":

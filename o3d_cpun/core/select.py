@@ -65,12 +65,13 @@ def _rim_band(det: Detection, i: np.ndarray, j: np.ndarray, fraction: float) -> 
 
 
 def pseudo_hole(det: Detection, theta: np.ndarray, phi: np.ndarray,
-                fraction: float = 0.1) -> tuple[np.ndarray, str]:
+                fraction: float = 0.1, shift: float = 1.0) -> tuple[np.ndarray, str]:
     """Observed points (n,) bool to hide, and how they were chosen ("shifted" or "rim").
 
-    Each region's cells are shifted in phi by the region's width in columns, in the
-    direction whose copy overlaps fewer missing cells; cells that are missing themselves
-    are left out of the copy.
+    Each region's cells are shifted in phi by ``shift`` times the region's width in
+    columns (1: the copy touches the region; 2: a region's width of observed cells stays
+    between them), in the direction whose copy overlaps fewer missing cells; cells that
+    are missing themselves are left out of the copy.
     """
     i, j = det.grid.cell_of(theta, phi)
     n_phi = det.grid.n_phi
@@ -80,9 +81,10 @@ def pseudo_hole(det: Detection, theta: np.ndarray, phi: np.ndarray,
         width = np.unique(cols).shape[0]
         if width >= n_phi // 2:
             continue                            # all around: no room beside it
+        step = max(int(round(shift * width)), 1)
         best = None
         for sign in (1, -1):
-            c2 = (cols + sign * width) % n_phi
+            c2 = (cols + sign * step) % n_phi
             overlap = det.missing[rows, c2].mean()
             if best is None or overlap < best[0]:
                 best = (overlap, c2)
