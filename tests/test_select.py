@@ -30,6 +30,27 @@ def test_pseudo_hole_is_a_shifted_copy_on_observed_surface():
     assert not det.missing[i, j].any()
 
 
+def test_pseudo_hole_shift_leaves_observed_surface_between_it_and_the_hole():
+    """``shift=2`` moves the copy by two of the hole's widths: it no longer touches the
+    hole (as the default copy does), and it is about as large."""
+    from scipy import ndimage
+    obs, frac = _capped_sphere()
+    s = to_spherical(obs)
+    det = detect_missing(s.theta, s.phi, make_grid(len(s)), 0.35, 2)
+    near, _ = pseudo_hole(det, s.theta, s.phi)
+    far, how = pseudo_hole(det, s.theta, s.phi, shift=2.0)
+    assert how == "shifted" and 0.5 * frac < far.mean() < 1.5 * frac
+
+    def touches_hole(hidden):
+        cells = np.zeros(det.missing.shape, dtype=bool)
+        cells[det.grid.cell_of(s.theta[hidden], s.phi[hidden])] = True
+        grown = ndimage.binary_dilation(np.pad(det.missing, ((0, 0), (1, 1)), mode="wrap"),
+                                        np.ones((3, 3), dtype=bool))[:, 1:-1]
+        return bool((cells & grown).any())
+
+    assert touches_hole(near) and not touches_hole(far)
+
+
 def test_candidates_are_scored_on_the_rim_corrected_prediction():
     """The pseudo-hole scores what the completion would produce: the model's radius moved
     by the rim correction from the points that stay visible, strongest next to them."""
