@@ -32,13 +32,11 @@ from scipy.stats import spearmanr
 import o3d_cpun
 from o3d_cpun.atomic import write_text
 from o3d_cpun.config import CompletionConfig
-from o3d_cpun.core.detect import detect_missing, make_grid
 from o3d_cpun.core.generate import nearest_angle_to
 from o3d_cpun.core.pipeline import (ESTIMATE_TERMS, _estimate_terms, _recovered,
                                     _second_opinion, error_terms, local_residual)
 from o3d_cpun.core.regressor import RadialRegressor
-from o3d_cpun.core.select import hidden_prediction, pseudo_hole
-from o3d_cpun.core.spherical import SphericalSamples
+from o3d_cpun.core.select import hidden_prediction, pseudo_hole, visible_samples
 
 try:
     from benchmarks.confidence import (DEVELOPMENT_CASES, HELD_OUT_CASES, loaded_cases,
@@ -78,10 +76,8 @@ def pseudo_terms(res, shift: float = 1.0
     (None, None, how, 0) when there is no usable pseudo-hole."""
     sph, _, _, _, _, diagonal = _recovered(res)
     cfg = CompletionConfig(**res.report["config"])
-    grid = make_grid(len(sph), cfg.grid_theta, cfg.points_per_cell)
-    det = detect_missing(sph.theta, sph.phi, grid, cfg.density_threshold / 100.0,
-                         cfg.min_region_cells)
-    hidden, how = pseudo_hole(det, sph.theta, sph.phi, cfg.validation_fraction or 0.1,
+    # the completion's own detection, made in this frame (re-centring is off by default)
+    hidden, how = pseudo_hole(res.detection, sph.theta, sph.phi, cfg.validation_fraction or 0.1,
                               shift=shift)
     if hidden.sum() < 3 or (~hidden).sum() < cfg.min_points:
         return None, None, how, int(hidden.sum())
@@ -90,8 +86,7 @@ def pseudo_terms(res, shift: float = 1.0
     model = RadialRegressor(cfg).fit(th[seen], ph[seen], r[seen])
     pred = hidden_prediction(model, th, ph, r, hidden, cfg.rim_correction, cfg.rim_model)
     _, spread = model.predict_with_spread(th[hidden], ph[hidden])
-    visible = SphericalSamples(th[seen], ph[seen], r[seen], np.flatnonzero(seen),
-                               np.zeros(0, dtype=np.int64), np.zeros(3))
+    visible = visible_samples(th, ph, r, seen)
     r_second = _second_opinion(model, visible, cfg).predict(th[hidden], ph[hidden])
     e_local = local_residual(model, visible, th[hidden], ph[hidden])
     nearest = nearest_angle_to(th[seen], ph[seen], th[hidden], ph[hidden])

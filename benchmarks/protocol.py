@@ -12,11 +12,11 @@ from o3d_cpun.errors import ConfigError
 
 #: Training-and-interpolation share per shape (paper section 2.2).
 TRAIN_FRACTION = {"cone": 0.45, "cylinder": 0.45, "ellipsoid": 0.70, "cuboid": 0.95}
-#: lr0 of NN and NN-L per shape (paper section 2.4); the CPUN always uses 0.01.
 #: The CompletionConfig fields the protocol fixes: ``--set`` of table1.py and figures.py may
 #: not change them (the scripts' own options set epochs, seed, engine and validation).
 PROTOCOL_FIELDS = frozenset({"network", "lr", "epochs", "seed", "engine", "restart_frames",
                              "validation"})
+#: lr0 of NN and NN-L per shape (paper section 2.4); the CPUN always uses 0.01.
 NN_LR = {"cone": 0.1, "cylinder": 0.1, "ellipsoid": 0.01, "cuboid": 0.01}
 #: The paper's Table 1 [1e-4]: (interp, extrap, total) per shape and network.
 PAPER = {

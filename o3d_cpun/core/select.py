@@ -29,8 +29,8 @@ from .rim import CompletedSurface
 from .pose import missing_cell_samples
 from .spherical import SphericalSamples, unit_directions
 
-__all__ = ["CANDIDATES", "REFERENCE", "pseudo_hole", "hidden_prediction", "paired_margin",
-           "choose", "select_network"]
+__all__ = ["CANDIDATES", "REFERENCE", "pseudo_hole", "visible_samples", "hidden_prediction",
+           "paired_margin", "choose", "select_network"]
 
 #: The models ``network="auto"`` chooses among (the CPUN is itself a median ensemble of
 #: its restarts). The spline is supported by the points around the hole it is asked to
@@ -97,6 +97,14 @@ def pseudo_hole(det: Detection, theta: np.ndarray, phi: np.ndarray,
     return _rim_band(det, i, j, max(fraction, MIN_HIDDEN)), "rim"
 
 
+def visible_samples(theta: np.ndarray, phi: np.ndarray, r: np.ndarray,
+                    seen: np.ndarray) -> SphericalSamples:
+    """The observed points that stay visible (``seen``, (n,) bool) as samples about the
+    origin, what the rim correction and the confidence terms of a pseudo-hole use."""
+    return SphericalSamples(theta[seen], phi[seen], r[seen], np.flatnonzero(seen),
+                            np.zeros(0, dtype=np.int64), np.zeros(3))
+
+
 def hidden_prediction(model: RadialRegressor, theta: np.ndarray, phi: np.ndarray,
                       r: np.ndarray, hidden: np.ndarray, rim_decay: float,
                       rim_model: str = "nearest") -> np.ndarray:
@@ -107,11 +115,9 @@ def hidden_prediction(model: RadialRegressor, theta: np.ndarray, phi: np.ndarray
     their cap, as :func:`o3d_cpun.core.pipeline.complete_points` does for a real hole."""
     if rim_decay <= 0:
         return model.predict_with_spread(theta[hidden], phi[hidden])[0]
-    seen = ~hidden
-    visible = SphericalSamples(theta[seen], phi[seen], r[seen], np.flatnonzero(seen),
-                               np.zeros(0, dtype=np.int64), np.zeros(3))
-    surface = CompletedSurface(model, visible, unit_directions(theta[hidden], phi[hidden]),
-                               rim_decay, rim_model)
+    surface = CompletedSurface(model, visible_samples(theta, phi, r, ~hidden),
+                               unit_directions(theta[hidden], phi[hidden]), rim_decay,
+                               rim_model)
     return surface(theta[hidden], phi[hidden])
 
 
