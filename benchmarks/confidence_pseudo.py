@@ -138,9 +138,16 @@ def summary(runs: list[dict]) -> str:
     d = np.array([r["default"] for r in runs])
     c = np.array([r["calibrated"] for r in runs])
     lines.append("")
+    b = np.array([min(r["real"].values()) for r in runs])
     lines.append(f"default: {int((d <= -0.5).sum())} of {d.size} at rho <= -0.5, mean "
                  f"{d.mean():+.3f}; calibrated: {int((c <= -0.5).sum())} of {c.size}, mean "
-                 f"{c.mean():+.3f}")
+                 f"{c.mean():+.3f}; the best rule per run (chosen with the truth): "
+                 f"{int((b <= -0.5).sum())} of {b.size}, mean {b.mean():+.3f}")
+    arc = [r for r in runs if r["pseudo"]]
+    lines.append("arc alone ranks better than the sum: on the pseudo-hole in "
+                 f"{sum(r['pseudo']['arc alone'] < r['pseudo']['sum (default)'] for r in arc)}"
+                 f" of {len(arc)} runs, on the real hole in "
+                 f"{sum(r['real']['arc alone'] < r['real']['sum (default)'] for r in arc)}")
     # does the pseudo-hole's ranking of the rules follow the real hole's?
     agree = [float(spearmanr([r["pseudo"][k] for k in r["real"]],
                              [r["real"][k] for k in r["real"]]).statistic)
