@@ -60,6 +60,11 @@ class CompletionConfig:
                             "pick the harmonics on one box (docs/BENCHMARKS.md, "
                             "'auto_margin')",
                             lo=0.0, hi=100.0)
+    auto_shift: float = _f(1.0, "network='auto': the pseudo-hole is each detected hole's "
+                           "cells moved along phi by this many times the hole's width: 1 "
+                           "puts the copy against the hole, 2 leaves a hole's width of "
+                           "observed surface between them (docs/BENCHMARKS.md, "
+                           "'auto_shift')", lo=0.5, hi=10.0)
     layers: tuple[int, int] | None = _f(
         None, "hidden layer sizes (first, second); None = the paper's for the network",
         kind="layers")

@@ -51,6 +51,28 @@ def test_pseudo_hole_shift_leaves_observed_surface_between_it_and_the_hole():
     assert touches_hole(near) and not touches_hole(far)
 
 
+def test_auto_shift_chooses_the_pseudo_hole(monkeypatch):
+    """``auto_shift`` is the ``shift`` of the pseudo-hole ``network="auto"`` scores on: the
+    hidden points are the ones :func:`pseudo_hole` picks with it, and the report says so."""
+    from o3d_cpun.core import select
+    monkeypatch.setattr(select, "CANDIDATES", ("cpun", "sh"))    # two fits suffice here
+    obs, _ = _capped_sphere(3000)
+    s = to_spherical(obs)
+    det = detect_missing(s.theta, s.phi, make_grid(len(s)), 0.35, 2)
+    hidden = {}
+    for shift in (1.0, 2.0):
+        cfg = CompletionConfig(**FAST, network="auto", auto_shift=shift)
+        _, sel = select.select_network(s.theta, s.phi, s.r, det, cfg)
+        want, how = pseudo_hole(det, s.theta, s.phi, cfg.validation_fraction or 0.1,
+                                shift=shift)
+        assert sel["auto_shift"] == shift and sel["pseudo_hole"] == how == "shifted"
+        hidden[shift] = sel["hidden_points"]
+        assert hidden[shift] == int(want.sum())
+    assert hidden[1.0] != hidden[2.0]           # two different copies of the hole
+    with pytest.raises(ConfigError, match="auto_shift"):
+        CompletionConfig(auto_shift=0.0)
+
+
 def test_candidates_are_scored_on_the_rim_corrected_prediction():
     """The pseudo-hole scores what the completion would produce: the model's radius moved
     by the rim correction from the points that stay visible, strongest next to them."""

@@ -2,16 +2,16 @@
 
 Which model completes best depends on the object. The choice is made on the observed
 points alone: a pseudo-hole the shape of each detected region is moved onto observed
-surface beside it (shifted in phi by the region's width, to the side where it covers
-the fewest missing cells), its points are hidden, every candidate is fitted on the rest,
-and each is scored by the MSE of r on the hidden points (its prediction there carried
-through the same rim correction as the completion, from the observed points that stay
-visible). The CPUN is kept unless another candidate's score is lower by more than
-``auto_margin`` standard errors of the paired difference (:func:`paired_margin`, over the
-pseudo-hole's grid cells); of those that are, the lowest score wins. The choice is then
-refitted on every observed point. Where no shifted copy lands on observed surface (a
-polar cap or a band all around), the hidden points are the band of observed cells
-nearest the hole.
+surface beside it (shifted in phi by ``auto_shift`` times the region's width, to the
+side where it covers the fewest missing cells), its points are hidden, every candidate
+is fitted on the rest, and each is scored by the MSE of r on the hidden points (its
+prediction there carried through the same rim correction as the completion, from the
+observed points that stay visible). The CPUN is kept unless another candidate's score is
+lower by more than ``auto_margin`` standard errors of the paired difference
+(:func:`paired_margin`, over the pseudo-hole's grid cells); of those that are, the
+lowest score wins. The choice is then refitted on every observed point. Where no shifted
+copy lands on observed surface (a polar cap or a band all around), the hidden points are
+the band of observed cells nearest the hole.
 """
 
 from __future__ import annotations
@@ -173,12 +173,14 @@ def select_network(theta: np.ndarray, phi: np.ndarray, r: np.ndarray, det: Detec
     failed), ``margins_se`` (each scored candidate's score minus the CPUN's, in standard
     errors of :func:`paired_margin`, negative: better; None where the error is 0; empty
     when the CPUN itself was not scored), ``choice`` (:func:`choose` with
-    ``cfg.auto_margin``), ``hidden_points``, ``pseudo_hole`` ("shifted" or "rim"),
+    ``cfg.auto_margin``), ``hidden_points``, ``pseudo_hole`` ("shifted" or "rim", as
+    :func:`pseudo_hole` with ``shift=cfg.auto_shift`` chose them), ``auto_shift``,
     ``rim_correction`` (the decay the scores used), ``seconds`` per candidate and
     ``errors`` (why a candidate failed). With no usable pseudo-hole, the CPUN is fitted
     and ``scores`` is empty.
     """
-    hidden, how = pseudo_hole(det, theta, phi, cfg.validation_fraction or 0.1)
+    hidden, how = pseudo_hole(det, theta, phi, cfg.validation_fraction or 0.1,
+                              shift=cfg.auto_shift)
     scores: dict[str, float | None] = {}
     sq: dict[str, np.ndarray] = {}
     secs: dict[str, float] = {}
@@ -213,6 +215,7 @@ def select_network(theta: np.ndarray, phi: np.ndarray, r: np.ndarray, det: Detec
     return model, {"choice": choice, "scores": scores, "hidden_points": int(hidden.sum()),
                    "pseudo_hole": how, "rim_correction": cfg.rim_correction,
                    "rim_model": cfg.rim_model, "auto_margin": cfg.auto_margin,
+                   "auto_shift": cfg.auto_shift,
                    # each candidate's MSE minus the CPUN's, in standard errors
                    "margins_se": {k: (d / se if se > 0 else None)
                                   for k, (d, se) in margins.items()},
