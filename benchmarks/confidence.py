@@ -41,7 +41,7 @@ from o3d_cpun.atomic import atomic_path, write_text
 from o3d_cpun.config import CompletionConfig, config_fields
 from o3d_cpun.core import shapes
 from o3d_cpun.core.pipeline import (ESTIMATE_TERMS, complete_points, error_terms,
-                                    frame_angles, recompute_confidence)
+                                    frame_angles, frame_points, recompute_confidence)
 
 try:
     from benchmarks.protocol import parse_set
@@ -129,6 +129,20 @@ def incidence(res) -> np.ndarray:
     return np.abs(np.sum(ray * n, axis=1))
 
 
+def observed_gap(res) -> np.ndarray:
+    """Each completed point's distance in space to the nearest observed point, (m,),
+    relative to the observed points' bounding-box diagonal in the completion's working
+    frame, the units of :func:`~o3d_cpun.core.pipeline.error_terms`. Near the rim it is
+    the arc ``r * angle`` where the completion meets the observed surface, larger where it
+    stands off it (a step at the rim), smaller where another sheet of observed surface
+    lies beside it."""
+    mask = res.completed_mask
+    q = frame_points(res, res.points[~mask])
+    diagonal = float(np.linalg.norm(q.max(axis=0) - q.min(axis=0)))
+    gap = cKDTree(q).query(frame_points(res, res.points[mask]))[0]
+    return gap / max(diagonal, 1e-300)
+
+
 def term_spearman(terms: dict[str, np.ndarray], err: np.ndarray) -> dict[str, float]:
     """rho of minus each :func:`~o3d_cpun.core.pipeline.error_terms` term (``terms``, of a
     completion) and of minus their sum against the completed points' true error ``err``;
@@ -149,8 +163,8 @@ def measure(case: dict, modes: list[str], arrays: dict | None = None,
     mode's per-point error, confidence and angles there (for pooling and the figure). With
     ``terms`` (a dict), fill it with :func:`term_spearman` of the completion. With ``points``
     (a dict), fill it with the completed points' true error and first mode's confidence,
-    each :func:`~o3d_cpun.core.pipeline.error_terms` term and the :func:`incidence` of the
-    ray, per point (``--points``).
+    each :func:`~o3d_cpun.core.pipeline.error_terms` term, the :func:`incidence` of the
+    ray and the :func:`observed_gap`, per point (``--points``).
     ``error_to``: the true error's reference, :func:`true_error`."""
     # placeholder input normals make the completion return the completed points' normals
     # (the fitted surface's), which :func:`incidence` needs; nothing else depends on them
@@ -173,7 +187,7 @@ def measure(case: dict, modes: list[str], arrays: dict | None = None,
         terms.update(term_spearman(per_point, err))
     if points is not None:
         points.update(err_rel=err / diag, confidence=res.confidence[res.completed_mask],
-                      incidence=incidence(res),
+                      incidence=incidence(res), gap=observed_gap(res),
                       **{f"term_{k}": v for k, v in per_point.items()})
     out = {}
     for mode in modes:

@@ -70,6 +70,16 @@ def combinations(run: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
                     # error in direction is a large one in place
                     "sum / incidence, at least 0.25": total / np.maximum(cos, 0.25),
                     "sum / incidence, at least 0.5": total / np.maximum(cos, 0.5)})
+    if "gap" in run:            # saved since session 20
+        # the distance in space to the nearest observed point: the arc where the
+        # completion meets the observed surface, more where it stands off it
+        gap = run["gap"]
+        out.update({"gap alone": gap,
+                    "gap for the arc": total - t["arc"] + gap,
+                    "sum + gap": total + gap,
+                    "sum + step (gap beyond the arc)": total + np.maximum(gap - t["arc"], 0.0),
+                    "gap for the arc, without the local residual":
+                        total - t["arc"] - t["local_residual"] + gap})
     return out
 
 

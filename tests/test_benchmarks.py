@@ -45,3 +45,51 @@ def test_mesh_normals_are_the_nearest_triangles_unit_normals():
     pts = np.array([[0.2, 0.2, 0.4], [2.9, 0.2, 0.2], [0.1, 0.1, -0.3]])
     n = mesh_normals(mesh_scene((v, t)), pts)
     np.testing.assert_allclose(np.abs(n), [[0, 0, 1], [1, 0, 0], [0, 0, 1]], atol=1e-6)
+
+
+def test_observed_gap_is_relative_to_the_working_frames_diagonal():
+    """The gap is in the units of ``error_terms`` (relative to the diagonal in the working
+    frame), so it does not change with the cloud's units, and it is at least 0 and finite
+    for every completed point (session 20: it was first saved in the cloud's units)."""
+    import dataclasses
+
+    from benchmarks.confidence import observed_gap
+    from o3d_cpun import CompletionConfig, complete_points
+
+    from .conftest import FAST
+    case = generated_case("sphere")
+    res = complete_points(case["observed"][::6], CompletionConfig(**FAST))
+    gap = observed_gap(res)
+    assert gap.shape == (res.n_completed,) and np.isfinite(gap).all() and (gap >= 0).all()
+    report = {**res.report, "centre": list(1000.0 * np.asarray(res.report["centre"])),
+              "scale": 1000.0 * res.report["scale"]}
+    mm = dataclasses.replace(res, points=1000.0 * res.points, report=report)
+    np.testing.assert_allclose(observed_gap(mm), gap, rtol=1e-9)
+    # the middle of the 40-degree cap lies about 0.7 radii (0.2 diagonals) from its rim
+    assert 0.1 < gap.max() < 0.4
+
+
+def test_cloud_quality_joins_the_same_completions_only(tmp_path):
+    """cloud_quality.py joins a confidence.py file and a confidence_pseudo.py file by case
+    and seed, and refuses two different completions of one case (their point counts)."""
+    import json
+
+    from benchmarks.cloud_quality import join, load_confidence, load_pseudo
+    conf = {"cases": {"cone": {"estimate": {
+        "0": {"points": 10, "spearman": -0.6, "mean_error_rel": 0.02,
+              "mean_confidence": 0.3},
+        "1": {"points": 12, "spearman": None}}}}}
+    pseudo = {"runs": [{"case": "cone", "seed": 0, "points": 10,
+                        "pseudo_mean_error_rel": 0.01},
+                       {"case": "cone", "seed": 1, "points": 12,
+                        "pseudo_mean_error_rel": 0.05}]}
+    a, b = tmp_path / "c.json", tmp_path / "p.json"
+    a.write_text(json.dumps(conf))
+    b.write_text(json.dumps(pseudo))
+    rows = join(load_confidence(str(a)), load_pseudo(str(b)))
+    assert rows == [{"case": "cone", "seed": 0, "error": 0.02, "confidence": 0.3,
+                     "pseudo_error": 0.01}]          # seed 1 completed too few points
+    pseudo["runs"][0]["points"] = 11
+    b.write_text(json.dumps(pseudo))
+    with pytest.raises(SystemExit, match="not the same completion"):
+        join(load_confidence(str(a)), load_pseudo(str(b)))
