@@ -63,8 +63,10 @@ class CompletionConfig:
     auto_shift: float = _f(1.0, "network='auto': the pseudo-hole is each detected hole's "
                            "cells moved along phi by this many times the hole's width: 1 "
                            "puts the copy against the hole, 2 leaves a hole's width of "
-                           "observed surface between them (docs/BENCHMARKS.md, "
-                           "'auto_shift')", lo=0.5, hi=10.0)
+                           "observed surface between them; a hole too wide for its copy "
+                           "to keep clear of it on the other side gets none (the band "
+                           "along the rim is hidden when no hole has one). 2 measured no "
+                           "better (docs/BENCHMARKS.md, 'auto_shift')", lo=1.0, hi=10.0)
     layers: tuple[int, int] | None = _f(
         None, "hidden layer sizes (first, second); None = the paper's for the network",
         kind="layers")

@@ -56,21 +56,40 @@ def test_auto_shift_chooses_the_pseudo_hole(monkeypatch):
     hidden points are the ones :func:`pseudo_hole` picks with it, and the report says so."""
     from o3d_cpun.core import select
     monkeypatch.setattr(select, "CANDIDATES", ("cpun", "sh"))    # two fits suffice here
+    made = []
+
+    def spy(*args, **kwargs):
+        out = pseudo_hole(*args, **kwargs)
+        made.append((kwargs.get("shift"), out[0]))
+        return out
+
+    monkeypatch.setattr(select, "pseudo_hole", spy)
     obs, _ = _capped_sphere(3000)
     s = to_spherical(obs)
     det = detect_missing(s.theta, s.phi, make_grid(len(s)), 0.35, 2)
-    hidden = {}
     for shift in (1.0, 2.0):
         cfg = CompletionConfig(**FAST, network="auto", auto_shift=shift)
         _, sel = select.select_network(s.theta, s.phi, s.r, det, cfg)
         want, how = pseudo_hole(det, s.theta, s.phi, cfg.validation_fraction or 0.1,
                                 shift=shift)
+        assert made[-1][0] == shift and np.array_equal(made[-1][1], want)
         assert sel["auto_shift"] == shift and sel["pseudo_hole"] == how == "shifted"
-        hidden[shift] = sel["hidden_points"]
-        assert hidden[shift] == int(want.sum())
-    assert hidden[1.0] != hidden[2.0]           # two different copies of the hole
+        assert sel["hidden_points"] == int(want.sum())
+    assert not np.array_equal(made[0][1], made[1][1])      # two different copies
     with pytest.raises(ConfigError, match="auto_shift"):
-        CompletionConfig(auto_shift=0.0)
+        CompletionConfig(auto_shift=0.5)                   # the copy would cover the hole
+
+
+def test_pseudo_hole_shift_never_comes_round_to_the_hole():
+    """A hole a quarter of the circle wide (a 50-degree cap: 6 of 22 columns) has room for
+    a copy two widths away, not three: that copy would wrap round the circle onto the
+    hole's other side, so the rim band is hidden instead."""
+    p, _ = shapes.sphere(6000, seed=0)
+    obs = p[~shapes.cut_cap(p, [1.0, 0.0, 0.0], np.radians(50))]
+    s = to_spherical(obs)
+    det = detect_missing(s.theta, s.phi, make_grid(len(s)), 0.35, 2)
+    assert pseudo_hole(det, s.theta, s.phi, shift=2.0)[1] == "shifted"
+    assert pseudo_hole(det, s.theta, s.phi, shift=3.0)[1] == "rim"
 
 
 def test_candidates_are_scored_on_the_rim_corrected_prediction():

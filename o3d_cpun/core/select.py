@@ -71,7 +71,9 @@ def pseudo_hole(det: Detection, theta: np.ndarray, phi: np.ndarray,
     Each region's cells are shifted in phi by ``shift`` times the region's width in
     columns (1: the copy touches the region; 2: a region's width of observed cells stays
     between them), in the direction whose copy overlaps fewer missing cells; cells that
-    are missing themselves are left out of the copy.
+    are missing themselves are left out of the copy. A region gets no copy when it spans
+    half the columns or more, or when (``shift`` above 1) its copy would reach round the
+    circle to touch it from the other side.
     """
     i, j = det.grid.cell_of(theta, phi)
     n_phi = det.grid.n_phi
@@ -82,6 +84,8 @@ def pseudo_hole(det: Detection, theta: np.ndarray, phi: np.ndarray,
         if width >= n_phi // 2:
             continue                            # all around: no room beside it
         step = max(int(round(shift * width)), 1)
+        if step > width and step + width >= n_phi:
+            continue                            # the copy would come round to the hole
         best = None
         for sign in (1, -1):
             c2 = (cols + sign * step) % n_phi
