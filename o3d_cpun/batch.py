@@ -323,10 +323,14 @@ def is_complete(job: Job, options: JobOptions) -> bool:
 
 
 def _same_config(saved: Any, cfg: CompletionConfig) -> bool:
+    """Whether a report's ``config`` is ``cfg`` (threads aside). A field the report lacks
+    was added after it was written and counts at its default, the behaviour of the code
+    that wrote it; a field the report has and ``cfg`` lacks makes them differ."""
     if not isinstance(saved, dict):
         return False
     now = json.loads(json.dumps(_finite(cfg.to_dict())))
-    saved = dict(saved)
+    defaults = json.loads(json.dumps(_finite(CompletionConfig().to_dict())))
+    saved = {**{k: v for k, v in defaults.items() if k not in saved}, **saved}
     saved.pop("threads", None)
     now.pop("threads", None)
     return saved == now

@@ -406,6 +406,16 @@ def test_resume_redoes_exactly_the_incomplete(tmp_path, capsys):
     # another configuration: nothing is complete for it
     assert not any(is_complete(j, JobOptions(FAST_CFG.replace(seed=1))) for j in jobs)
     assert is_complete(jobs[0], JobOptions(FAST_CFG.replace(threads=2)))     # threads aside
+    # a report written before a field existed counts it at its default (the code that
+    # wrote it behaved so); one naming a field the code does not have differs
+    rep = json.loads(Path(jobs[4].report).read_text())
+    del rep["config"]["auto_shift"]
+    Path(jobs[4].report).write_text(json.dumps(rep))
+    assert is_complete(jobs[4], JobOptions(FAST_CFG))
+    assert not is_complete(jobs[4], JobOptions(FAST_CFG.replace(auto_shift=2.0)))
+    rep["config"]["retired_field"] = 1
+    Path(jobs[4].report).write_text(json.dumps(rep))
+    assert not is_complete(jobs[4], JobOptions(FAST_CFG))
 
 
 def test_a_running_batch_keeps_its_summary_current(tmp_path, monkeypatch):
