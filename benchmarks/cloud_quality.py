@@ -3,8 +3,12 @@ runs, the Spearman correlation of each cloud's true mean error with two per-clou
 the mean confidence of its completed points, and the mean error of the same model on the
 pseudo-hole (the observed points hidden beside the hole and predicted by a second fit,
 ``benchmarks/confidence_pseudo.py``). No completion is run; the two scripts' JSON files
-are joined by case and seed (they must come from the same code and machine, so that the
-completions are the same: the script checks the completed point counts agree):
+are joined by case and seed. They must come from the same code and machine, so that the
+completions are the same; the script stops where the completed point counts differ (a
+check that catches most mismatches, not a proof of the same completion). The true error
+is relative to the observed diagonal in the input's axes, the pseudo-hole's to the one
+in the completion's working frame (the pose turns the box), so each cloud's two values
+differ by its own factor near 1:
 
     python benchmarks/confidence.py --modes estimate --seeds 0 1 2 --json out/conf.json
     python benchmarks/confidence_pseudo.py --seeds 0 1 2 --json out/cpseudo.json

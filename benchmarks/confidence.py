@@ -291,7 +291,8 @@ def main() -> None:
     ap.add_argument("--terms", action="store_true",
                     help="also score each term of the default estimate alone")
     ap.add_argument("--points", default=None, metavar="NPZ",
-                    help="save each run's per-point true error, confidence and terms")
+                    help="save each run's per-point true error, confidence, terms, "
+                         "incidence and gap (confidence_rules.py reads them)")
     ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
                     help="CompletionConfig overrides (not confidence: see --modes)")
     ap.add_argument("--error-to", default="removed", choices=ERROR_TO,

@@ -1,16 +1,17 @@
 """Can a pseudo-hole say which confidence rule ranks a cloud's errors?
 
-The confidence estimate adds four terms (``pipeline.error_estimate``); per cloud one term
-alone often ranks the true error better than their sum, but which one changes from cloud
-to cloud (docs/BENCHMARKS.md, "Confidence"). This probe asks whether the observed points
-can tell: for each case it completes the cloud with the defaults, then hides a pseudo-hole
-of observed points shaped like the detected holes (``select.pseudo_hole``, the one
-``network="auto"`` scores on), fits the same model on the rest, computes the four terms at
-the hidden directions as the completion would (second opinion, restart spread, local
-residual and arc, all from the visible points; the prediction carried through the rim
-correction) and each rule's Spearman rho there against the known radial error. The rule
-with the best rho on the pseudo-hole is then scored on the real hole's completed points
-against their true error (distance to the removed truth, as benchmarks/confidence.py).
+The confidence estimate adds four terms (``pipeline.error_estimate``); per cloud one
+term alone often ranks the true error better than their sum, but which one changes from
+cloud to cloud (docs/BENCHMARKS.md, "Confidence"). This probe asks whether the observed
+points can tell: for each case it completes the cloud with the defaults, then hides a
+pseudo-hole of observed points shaped like the detected holes (``select.pseudo_hole``,
+the one ``network="auto"`` scores on when ``--shift`` equals its ``auto_shift``), fits
+the same model on the rest, computes the four terms at the hidden directions as the
+completion would (second opinion, restart spread, local residual and arc, all from the
+visible points; the prediction carried through the rim correction) and each rule's
+Spearman rho there against the known radial error. The rule with the best rho on the
+pseudo-hole is then scored on the real hole's completed points against their true error
+(distance to the removed truth, as benchmarks/confidence.py).
 
     python benchmarks/confidence_pseudo.py [--cases bottle:0 cone ...] [--seeds 0 1 2]
         [--held-out] [--shift 2] [--json out/confidence_pseudo.json]

@@ -22,7 +22,8 @@ from o3d_cpun.core.pipeline import ESTIMATE_TERMS as TERMS
 
 
 def load_runs(path: str) -> dict[tuple[str, str], dict[str, np.ndarray]]:
-    """(case, seed) -> {"err_rel", "confidence", "term_<name>"} from a ``--points`` file."""
+    """(case, seed) -> {"err_rel", "confidence", "term_<name>"} and, in files saved since
+    sessions 19 and 20, "incidence" and "gap", from a ``--points`` file."""
     with np.load(path) as d:
         runs: dict = {}
         for key in d.files:

@@ -48,9 +48,10 @@ def test_mesh_normals_are_the_nearest_triangles_unit_normals():
 
 
 def test_observed_gap_is_relative_to_the_working_frames_diagonal():
-    """The gap is in the units of ``error_terms`` (relative to the diagonal in the working
-    frame), so it does not change with the cloud's units, and it is at least 0 and finite
-    for every completed point (session 20: it was first saved in the cloud's units)."""
+    """The gap is in the units of ``error_terms`` (relative to a diagonal): it does not
+    change with the cloud's units, it is about the arc term where the completion meets the
+    observed surface (session 20: it was first saved in the cloud's units), and it is
+    finite and at least 0 for every completed point."""
     import dataclasses
 
     from benchmarks.confidence import observed_gap
@@ -67,6 +68,8 @@ def test_observed_gap_is_relative_to_the_working_frames_diagonal():
     np.testing.assert_allclose(observed_gap(mm), gap, rtol=1e-9)
     # the middle of the 40-degree cap lies about 0.7 radii (0.2 diagonals) from its rim
     assert 0.1 < gap.max() < 0.4
+    from o3d_cpun.core.pipeline import error_terms
+    assert 0.7 < np.median(gap / error_terms(res)["arc"]) < 1.6
 
 
 def test_cloud_quality_joins_the_same_completions_only(tmp_path):
@@ -88,7 +91,7 @@ def test_cloud_quality_joins_the_same_completions_only(tmp_path):
     b.write_text(json.dumps(pseudo))
     rows = join(load_confidence(str(a)), load_pseudo(str(b)))
     assert rows == [{"case": "cone", "seed": 0, "error": 0.02, "confidence": 0.3,
-                     "pseudo_error": 0.01}]          # seed 1 completed too few points
+                     "pseudo_error": 0.01}]          # seed 1 has no rho (too few points)
     pseudo["runs"][0]["points"] = 11
     b.write_text(json.dumps(pseudo))
     with pytest.raises(SystemExit, match="not the same completion"):
