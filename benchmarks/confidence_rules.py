@@ -94,6 +94,11 @@ def main() -> None:
         for run in runs.values():
             for name, e in combinations(run).items():
                 rhos.setdefault(name, []).append(float(spearmanr(-e, run["err_rel"]).statistic))
+        gaps = [float(np.median(run["gap"] / np.maximum(run["term_arc"], 1e-300)))
+                for run in runs.values() if "gap" in run]
+        if gaps:
+            print(f"\n{path}: the gap over the arc at the median completed point, per run: "
+                  f"{min(gaps):.2f} to {max(gaps):.2f}")
         labels = [f"{c} {s}" for c, s in runs]
         print(f"\n{path}: {len(runs)} runs\n\n| rule | rho <= -0.5 | mean rho | "
               + " | ".join(labels) + " |\n|" + " --- |" * (len(labels) + 3))

@@ -96,3 +96,24 @@ def test_cloud_quality_joins_the_same_completions_only(tmp_path):
     b.write_text(json.dumps(pseudo))
     with pytest.raises(SystemExit, match="not the same completion"):
         join(load_confidence(str(a)), load_pseudo(str(b)))
+
+
+def test_pseudo_hole_room_detects_what_the_completion_detects():
+    """pseudo_hole_room.py makes the detection without fitting; it must be the
+    completion's own (the same missing cells), or its table describes other holes."""
+    from benchmarks.pseudo_hole_room import detection, room
+    from o3d_cpun import CompletionConfig, complete_points
+    from o3d_cpun.core.select import copy_step
+
+    from .conftest import FAST
+    obs = generated_case("sphere")["observed"][::6]
+    cfg = CompletionConfig(**FAST)
+    det = detection(obs, cfg)
+    res = complete_points(obs, cfg)
+    np.testing.assert_array_equal(det.missing, res.detection.missing)
+    n_phi = det.grid.n_phi
+    assert [w for w, _ in room(det, [1.0])] == [
+        int(np.unique(r.cells[:, 1]).shape[0]) for r in res.detection.regions]
+    # no room: half the columns, or a copy that would come round to the hole
+    assert copy_step(n_phi // 2, n_phi) is None and copy_step(3, n_phi, 1.0) == 3
+    assert copy_step(n_phi // 3 + 1, n_phi, 2.0) is None

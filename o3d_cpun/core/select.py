@@ -29,8 +29,8 @@ from .rim import CompletedSurface
 from .pose import missing_cell_samples
 from .spherical import SphericalSamples, unit_directions
 
-__all__ = ["CANDIDATES", "REFERENCE", "pseudo_hole", "visible_samples", "hidden_prediction",
-           "paired_margin", "choose", "select_network"]
+__all__ = ["CANDIDATES", "REFERENCE", "copy_step", "pseudo_hole", "visible_samples",
+           "hidden_prediction", "paired_margin", "choose", "select_network"]
 
 #: The models ``network="auto"`` chooses among (the CPUN is itself a median ensemble of
 #: its restarts). The spline is supported by the points around the hole it is asked to
@@ -64,6 +64,19 @@ def _rim_band(det: Detection, i: np.ndarray, j: np.ndarray, fraction: float) -> 
     return np.zeros(i.shape[0], dtype=bool)
 
 
+def copy_step(width: int, n_phi: int, shift: float = 1.0) -> int | None:
+    """How many columns :func:`pseudo_hole` moves a region ``width`` columns wide on a grid
+    of ``n_phi`` columns, or None where the copy has no room: the region spans half the
+    columns or more, or (``shift`` above 1) its copy would reach round the circle to touch
+    it from the other side."""
+    if width >= n_phi // 2:
+        return None                             # all around: no room beside it
+    step = max(int(round(shift * width)), 1)
+    if step > width and step + width >= n_phi:
+        return None                             # the copy would come round to the hole
+    return step
+
+
 def pseudo_hole(det: Detection, theta: np.ndarray, phi: np.ndarray,
                 fraction: float = 0.1, shift: float = 1.0) -> tuple[np.ndarray, str]:
     """Observed points (n,) bool to hide, and how they were chosen ("shifted" or "rim").
@@ -71,21 +84,17 @@ def pseudo_hole(det: Detection, theta: np.ndarray, phi: np.ndarray,
     Each region's cells are shifted in phi by ``shift`` times the region's width in
     columns (1: the copy touches the region; 2: a region's width of observed cells stays
     between them), in the direction whose copy overlaps fewer missing cells; cells that
-    are missing themselves are left out of the copy. A region gets no copy when it spans
-    half the columns or more, or when (``shift`` above 1) its copy would reach round the
-    circle to touch it from the other side.
+    are missing themselves are left out of the copy. A region gets no copy where
+    :func:`copy_step` finds no room.
     """
     i, j = det.grid.cell_of(theta, phi)
     n_phi = det.grid.n_phi
     hole = np.zeros(det.missing.shape, dtype=bool)
     for reg in det.regions:
         rows, cols = reg.cells[:, 0], reg.cells[:, 1]
-        width = np.unique(cols).shape[0]
-        if width >= n_phi // 2:
-            continue                            # all around: no room beside it
-        step = max(int(round(shift * width)), 1)
-        if step > width and step + width >= n_phi:
-            continue                            # the copy would come round to the hole
+        step = copy_step(np.unique(cols).shape[0], n_phi, shift)
+        if step is None:
+            continue
         best = None
         for sign in (1, -1):
             c2 = (cols + sign * step) % n_phi
