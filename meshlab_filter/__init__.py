@@ -5,6 +5,7 @@
 >>> ms.load_new_mesh("bunny.ply")
 >>> out = meshlab_filter.generate_cpun_shape_completion(ms, epochs=1000)
 >>> ms.current_mesh().label()                  # 'bunny (CPUN completed)'
+>>> ms.compute_selection_by_scalar_per_vertex(minq=0, maxq=0.5)   # the least confident
 >>> meshlab_filter.print_filter_parameter_list("generate_cpun_shape_completion")
 
 pymeshlab itself is imported on first use (``pip install 'o3d-cpun[meshlab]'``).
@@ -13,14 +14,14 @@ pymeshlab itself is imported on first use (``pip install 'o3d-cpun[meshlab]'``).
 from .errors import FilterParameterError, MeshSetError, UnknownFilterError
 from .filter import (FILTER_NAME, completed_layer_label, generate_cpun_shape_completion,
                      import_pymeshlab, poisson_threads, surface_layer_label)
-from .parameters import FilterParameter, SurfaceOptions, filter_parameters, resolve_parameters
+from .parameters import FilterOptions, FilterParameter, filter_parameters, resolve_parameters
 from .registry import (apply_filter, filter_list, filter_parameter_list,
                        format_filter_parameter_list, print_filter_parameter_list)
 
 __all__ = [
     "generate_cpun_shape_completion", "apply_filter", "filter_list",
     "print_filter_parameter_list", "filter_parameter_list", "format_filter_parameter_list",
-    "filter_parameters", "resolve_parameters", "FilterParameter", "SurfaceOptions",
+    "filter_parameters", "resolve_parameters", "FilterParameter", "FilterOptions",
     "FILTER_NAME", "completed_layer_label", "surface_layer_label", "poisson_threads",
     "import_pymeshlab", "MeshSetError", "FilterParameterError", "UnknownFilterError",
 ]

@@ -2,7 +2,9 @@
 
 Only data conversion, colouring and layer bookkeeping happen here; the completion itself
 is :func:`o3d_cpun.complete_points`, the same call :func:`o3d_cpun.complete` makes for an
-array, so both paths give the same completed points for the same cloud and seed.
+array, so both paths give the same completed points for the same cloud and seed. The
+confidence goes into the new layer's vertex quality as well as a custom attribute, so
+MeshLab's quality filters (colour by quality, select by quality) work on it.
 
 Everything that can fail (parameters, the MeshSet, the completion, the surface) runs
 before the MeshSet is touched; the new layers are added at the end, and removed again if
@@ -19,13 +21,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from o3d_cpun.config import CompletionConfig
-from o3d_cpun.core.pipeline import CompletionResult, complete_points
-from o3d_cpun.colors import result_colors  # the adapter's colouring, shared on purpose
+from o3d_cpun import CompletionResult, complete_points
 from o3d_cpun.optional import require
 
 from .errors import MeshSetError
-from .parameters import SurfaceOptions, resolve_parameters
+from .parameters import FilterOptions, resolve_parameters
 
 if TYPE_CHECKING:  # pragma: no cover
     import pymeshlab
@@ -57,6 +57,7 @@ class _Source:
     points: np.ndarray             # (n, 3) float64
     colors: np.ndarray | None      # (n, 4) float64 RGBA in [0, 1], 8-bit values
     normals: np.ndarray | None     # (n, 3) float64
+    selection: np.ndarray          # (n,) bool, the layer's vertex selection
 
 
 def _read_source(ms: Any) -> _Source:
@@ -85,7 +86,20 @@ def _read_source(ms: Any) -> _Source:
     # arrays), so the normals count only when every vertex has a finite, non-zero one
     nrm = np.array(m.vertex_normal_matrix(), dtype=np.float64, order="C", copy=True)
     usable = bool(np.isfinite(nrm).all() and (np.einsum("ij,ij->i", nrm, nrm) > 0).all())
-    return _Source(m.id(), m.label(), pts, colors, nrm if usable else None)
+    sel = np.array(m.vertex_selection_array(), dtype=bool, copy=True)
+    return _Source(m.id(), m.label(), pts, colors, nrm if usable else None, sel)
+
+
+def _region(src: _Source, opts: FilterOptions) -> np.ndarray | None:
+    """The core's ``region`` mask for ``selected=True`` (None: every hole)."""
+    if not opts.selected:
+        return None
+    if not src.selection.any():
+        raise MeshSetError(f"{FILTER_NAME}: selected=True but the current mesh {src.label!r} "
+                           f"(id {src.mesh_id}) has no selected vertices; select some (after "
+                           "a face selection: ms.compute_selection_transfer_face_to_vertex()) "
+                           "or pass selected=False")
+    return src.selection
 
 
 def _base_label(label: str, mesh_id: int) -> str:
@@ -120,22 +134,30 @@ def poisson_threads(requested: int = 0) -> int:
     return max(1, min(2, cores - 1))
 
 
-def _completed_mesh(ml: Any, res: CompletionResult, src: _Source, cfg: CompletionConfig
-                    ) -> tuple[Any, dict[str, np.ndarray]]:
-    """A pymeshlab.Mesh of the result (originals then completed points, coloured as in the
-    Open3D adapter) and its per-vertex scalar attributes ``completed`` and ``confidence``."""
+def _vertex_colors(res: CompletionResult, src: _Source, opts: FilterOptions) -> np.ndarray:
+    """(n + m, 4) RGBA in [0, 1]: the originals' own colours and alpha (``observed_color``
+    where the layer has none), then ``completed_color`` (alpha 1)."""
     n = res.source_index.shape[0]
-    orig = src.colors[res.source_index] if src.colors is not None else None
-    rgb = result_colors(res, n, orig[:, :3] if orig is not None else None, cfg)
-    alpha = np.ones((rgb.shape[0], 1))
-    if orig is not None:
-        alpha[:n, 0] = orig[:, 3]
+    rgba = np.ones((res.points.shape[0], 4))
+    if src.colors is not None:
+        rgba[:n] = src.colors[res.source_index]
+    else:
+        rgba[:n, :3] = opts.observed_color
+    rgba[n:, :3] = opts.completed_color
+    return rgba
+
+
+def _completed_mesh(ml: Any, res: CompletionResult, src: _Source, opts: FilterOptions
+                    ) -> tuple[Any, dict[str, np.ndarray]]:
+    """A pymeshlab.Mesh of the result (originals then completed points), its confidence as
+    vertex quality, and its per-vertex scalar attributes ``completed`` and ``confidence``."""
+    confidence = np.ascontiguousarray(res.confidence, dtype=np.float64)
     kw: dict[str, Any] = {"vertex_matrix": np.ascontiguousarray(res.points, dtype=np.float64),
-                          "v_color_matrix": np.hstack([rgb, alpha])}
+                          "v_color_matrix": _vertex_colors(res, src, opts),
+                          "v_scalar_array": confidence}
     if res.normals is not None:
         kw["v_normals_matrix"] = np.ascontiguousarray(res.normals, dtype=np.float64)
-    attrs = {"completed": res.completed_mask.astype(np.float64),
-             "confidence": res.confidence.astype(np.float64)}
+    attrs = {"completed": res.completed_mask.astype(np.float64), "confidence": confidence}
     return ml.Mesh(**kw), attrs
 
 
@@ -149,7 +171,7 @@ def _orient_outward(points: np.ndarray, normals: np.ndarray, centre: np.ndarray)
     return normals if outward.mean() >= 0.5 else -normals
 
 
-def _reconstruct(ml: Any, res: CompletionResult, opts: SurfaceOptions):
+def _reconstruct(ml: Any, res: CompletionResult, opts: FilterOptions):
     """Screened Poisson on the completed cloud, in a private MeshSet (so the caller's
     MeshSet and its filter script are not touched). Returns (MeshSet, threads, normals from)."""
     work = ml.MeshSet()
@@ -203,12 +225,14 @@ def generate_cpun_shape_completion(ms: "pymeshlab.MeshSet", **params: Any) -> di
     """CPUN shape completion of the current mesh's vertices, as a new layer.
 
     The current mesh's vertices (with their colours and normals where present) are the
-    cloud. A new layer ``"<source> (CPUN completed)"`` holds every original vertex,
-    unchanged and in order, then the completed vertices in ``completed_color``, with the
-    per-vertex custom scalar attributes ``completed`` (0 or 1) and ``confidence`` (in
-    [0, 1], 1 for originals); it becomes the current mesh. The source layer is untouched,
-    faces included. With ``reconstruct_surface=True`` a screened Poisson surface of the
-    new layer is added after it as ``"<source> (CPUN surface)"``.
+    cloud; its faces are not used and stay, with the whole source layer, as they were. A
+    new layer ``"<source> (CPUN completed)"``, a point cloud, holds every original vertex,
+    unchanged and in order, then the completed vertices in ``completed_color``. Its vertex
+    quality is the confidence (in [0, 1], 1 for originals), also stored with the completion
+    flag as the custom scalar attributes ``confidence`` and ``completed`` (0 or 1); it
+    becomes the current mesh. With ``selected=True`` only the holes that meet the current
+    vertex selection are completed. With ``reconstruct_surface=True`` a screened Poisson
+    surface of the new layer is added after it as ``"<source> (CPUN surface)"``.
 
     Parameters
     ----------
@@ -216,9 +240,10 @@ def generate_cpun_shape_completion(ms: "pymeshlab.MeshSet", **params: Any) -> di
     **params
         Every :class:`o3d_cpun.CompletionConfig` field under its own name and default
         (percentages also as ``pymeshlab.PercentageValue``, numbers as
-        ``pymeshlab.PureValue``, colours as ``pymeshlab.Color``), plus
-        ``reconstruct_surface``, ``poisson_depth`` and ``poisson_threads``. See
-        ``meshlab_filter.print_filter_parameter_list("generate_cpun_shape_completion")``.
+        ``pymeshlab.PureValue``), plus the filter's own ``selected``, ``completed_color``,
+        ``observed_color`` (RGB in [0, 1] or ``pymeshlab.Color``), ``reconstruct_surface``,
+        ``poisson_depth`` and ``poisson_threads``. See
+        ``meshlab_filter.print_filter_parameter_list(FILTER_NAME, expert=True)``.
 
     Returns
     -------
@@ -228,12 +253,14 @@ def generate_cpun_shape_completion(ms: "pymeshlab.MeshSet", **params: Any) -> di
         was missing), ``seconds`` (the whole filter), ``completion_seconds``,
         ``completed_mesh_id``, ``completed_mesh_label``, ``surface_mesh_id``,
         ``surface_vertices``, ``surface_faces``, ``surface_seconds``, ``poisson_threads``
-        and ``normals_from`` (None without a surface), and ``report``, the core's full report.
+        and ``normals_from`` (None without a surface), and ``report``, the core's full
+        report as a dict.
 
     Raises
     ------
     FilterParameterError : an unknown parameter or a bad value (lists the valid ones).
-    MeshSetError : not a MeshSet, no mesh, or a current mesh with no vertices or not compact.
+    MeshSetError : not a MeshSet, no mesh, a current mesh with no vertices or not compact,
+        or ``selected=True`` with no vertex selected.
     o3d_cpun.CompletionError : whatever the core raises (too few points, a degenerate
         cloud...). In every case the MeshSet is left as it was.
     """
@@ -241,8 +268,12 @@ def generate_cpun_shape_completion(ms: "pymeshlab.MeshSet", **params: Any) -> di
     cfg, opts = resolve_parameters(params, FILTER_NAME)
     ml = import_pymeshlab()
     src = _read_source(ms)
-    res = complete_points(src.points, cfg, normals=src.normals)
-    mesh, attrs = _completed_mesh(ml, res, src, cfg)
+    region = _region(src, opts)
+    if region is None:
+        res = complete_points(src.points, cfg, normals=src.normals)
+    else:
+        res = complete_points(src.points, cfg, normals=src.normals, region=region)
+    mesh, attrs = _completed_mesh(ml, res, src, opts)
     layers = [(mesh, completed_layer_label(src.label, src.mesh_id), attrs)]
     work = None
     surface: dict[str, Any] = {"surface_mesh_id": None, "surface_vertices": None,
@@ -259,19 +290,20 @@ def generate_cpun_shape_completion(ms: "pymeshlab.MeshSet", **params: Any) -> di
     ids = _add_layers(ms, layers)
     if work is not None:
         surface["surface_mesh_id"] = ids[1]
-    fit = res.report["fit"]
+    report = dict(res.report)
+    fit = report["fit"]
     return {
         "points_in": int(src.points.shape[0]),
-        "points_added": int(res.report["points_added"]),
-        "points_out": int(res.report["points_out"]),
-        "missing_regions": len(res.missing_regions),
-        "regions": [r.to_dict() for r in res.missing_regions],
+        "points_added": int(res.n_completed),
+        "points_out": int(res.points.shape[0]),
+        "missing_regions": len(report["regions"]),
+        "regions": list(report["regions"]),
         "final_loss": fit.get("final_loss"),
         "train_mse": fit.get("train_mse"),
         "seconds": time.perf_counter() - t0,
-        "completion_seconds": res.report["seconds"]["total"],
+        "completion_seconds": report["seconds"]["total"],
         "completed_mesh_id": ids[0],
         "completed_mesh_label": layers[0][1],
         **surface,
-        "report": res.report,
+        "report": report,
     }

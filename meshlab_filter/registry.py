@@ -38,30 +38,50 @@ def _is_pymeshlab_filter(name: str) -> bool:
     return name in import_pymeshlab().filter_list()
 
 
-def filter_parameter_list(name: str) -> list[FilterParameter]:
-    """The parameters of one of this package's filters, with defaults and descriptions."""
+def filter_parameter_list(name: str, expert: bool = False) -> list[FilterParameter]:
+    """The parameters of one of this package's filters: the main ones, and with
+    ``expert=True`` the expert ones after them."""
     if name not in _FILTERS:
         raise _unknown(name)
-    return filter_parameters()
+    return filter_parameters() if expert else filter_parameters("main")
 
 
-def format_filter_parameter_list(name: str) -> str:
-    """The text :func:`print_filter_parameter_list` prints (pymeshlab's layout plus one
-    description line per parameter)."""
-    lines = [f"{name} filter - list of parameter names:"]
-    for p in filter_parameter_list(name):
-        lines.append(f"\t{p.name} : {p.type} = {p.default!r}")
-        lines.append(f"\t\t{p.description}")
+#: One line under the header: which value types each kind of parameter takes.
+VALUE_TYPES_NOTE = ("(numbers also as pymeshlab.PureValue, a PercentageValue also as its "
+                    "plain number, a Color also as RGB in [0, 1])")
+
+
+def _lines(params: list[FilterParameter]) -> list[str]:
+    out = []
+    for p in params:
+        out.append(f"\t{p.name} : {p.type} = {p.shown_default}")
+        out.append(f"\t\t{p.description}")
+    return out
+
+
+def format_filter_parameter_list(name: str, expert: bool = False) -> str:
+    """The text :func:`print_filter_parameter_list` prints: pymeshlab's layout plus one
+    description line per parameter; the expert parameters under their own heading."""
+    params = filter_parameter_list(name, expert=True)
+    main = [p for p in params if p.group == "main"]
+    rest = [p for p in params if p.group == "expert"]
+    lines = [f"{name} filter - list of parameter names:", VALUE_TYPES_NOTE, *_lines(main)]
+    if expert:
+        lines += [f"{name} filter - expert parameters:", *_lines(rest)]
+    else:
+        lines.append(f"({len(rest)} expert parameters: print_filter_parameter_list({name!r}, "
+                     "expert=True) or python -m meshlab_filter --params --all)")
     return "\n".join(lines)
 
 
-def print_filter_parameter_list(name: str) -> None:
-    """Print the parameters of a filter with their defaults, like
-    ``pymeshlab.print_filter_parameter_list`` (to which pymeshlab's own names go)."""
+def print_filter_parameter_list(name: str, expert: bool = False) -> None:
+    """Print a filter's parameters with their defaults, like
+    ``pymeshlab.print_filter_parameter_list`` (to which pymeshlab's own names go); the main
+    ones, and with ``expert=True`` the expert ones too."""
     if name not in _FILTERS and _is_pymeshlab_filter(name):
         import_pymeshlab().print_filter_parameter_list(name)
         return
-    print(format_filter_parameter_list(name))
+    print(format_filter_parameter_list(name, expert=expert))
 
 
 def apply_filter(ms: "pymeshlab.MeshSet", filter_name: str, **params: Any) -> dict:
