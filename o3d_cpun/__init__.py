@@ -5,15 +5,17 @@
 >>> o3d_cpun.write_completed("out.ply", result)
 """
 
+from ._version import version as _version
 from .config import CompletionConfig
-from .core.pipeline import CompletionResult, NotStarShapedWarning, complete_points
+from .core.complete import complete_points
 from .core.regressor import RadialRegressor
+from .core.result import CompletionReport, CompletionResult
 from .errors import (CloudFileError, CompletionError, ConfigError, DegenerateCloudError,
                      InputError, InvalidPointsError, NotFittedError, NotStarShapedError,
-                     TooFewPointsError, TrainingDivergedError)
+                     NotStarShapedWarning, TooFewPointsError, TrainingDivergedError)
 from .open3d_adapter import complete, import_open3d, show, to_tensor_cloud, write_completed
 
-__version__ = "0.1.0"
+__version__ = _version()
 
 
 def save_preview(*args, **kwargs):
@@ -23,7 +25,7 @@ def save_preview(*args, **kwargs):
 
 
 __all__ = [
-    "CompletionConfig", "CompletionResult", "RadialRegressor", "complete", "complete_points",
+    "CompletionConfig", "CompletionResult", "CompletionReport", "RadialRegressor", "complete", "complete_points",
     "write_completed", "to_tensor_cloud", "show", "save_preview", "import_open3d",
     "CompletionError", "ConfigError", "InputError", "TooFewPointsError", "InvalidPointsError",
     "DegenerateCloudError", "NotStarShapedError", "NotStarShapedWarning", "NotFittedError",

@@ -13,6 +13,7 @@ __all__ = [
     "NotFittedError",
     "TrainingDivergedError",
     "CloudFileError",
+    "NotStarShapedWarning",
 ]
 
 
@@ -54,3 +55,7 @@ class TrainingDivergedError(CompletionError, RuntimeError):
 
 class CloudFileError(CompletionError, OSError):
     """A point-cloud file is missing, unreadable, corrupt or of an unsupported type."""
+
+
+class NotStarShapedWarning(UserWarning):
+    """The cloud is not star-shaped about its centre beyond ``star_tolerance``."""

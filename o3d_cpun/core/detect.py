@@ -21,7 +21,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage
 
-__all__ = ["Grid", "MissingRegion", "Detection", "make_grid", "detect_missing"]
+__all__ = ["Grid", "MissingRegion", "Detection", "make_grid", "detect_missing", "detect_holes",
+           "missing_share"]
 
 #: Cells next to a missing cell are missing below RIM_FACTOR * threshold of their
 #: neighbourhood mean (capped at 1): a cut through a cell leaves it partly observed.
@@ -309,3 +310,17 @@ def detect_missing(theta: np.ndarray, phi: np.ndarray, grid: Grid, threshold: fl
                              direction=r.direction) for k, r in enumerate(regions)]
     return Detection(grid=grid, counts=counts, reference=ref, missing=kept, regions=regions,
                      iterations=it)
+
+
+def detect_holes(sph, cfg) -> Detection:
+    """The detection stage: the missing cells and regions of the observed samples ``sph``
+    on the grid ``cfg`` asks for (``grid_theta``, ``points_per_cell``), with
+    ``cfg.density_threshold`` and ``cfg.min_region_cells``."""
+    grid = make_grid(len(sph), cfg.grid_theta, cfg.points_per_cell)
+    return detect_missing(sph.theta, sph.phi, grid, cfg.density_threshold / 100.0,
+                          cfg.min_region_cells)
+
+
+def missing_share(det: Detection) -> float:
+    """Share of all directions (solid angle / 4 pi) that the detected regions cover."""
+    return float(sum(r.solid_angle for r in det.regions) / (4.0 * math.pi))

@@ -22,9 +22,10 @@ from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from .detect import Detection
-from .spherical import unit_directions
+from .spherical import nearest_angle, nearest_angle_to, unit_directions  # noqa: F401
 
-__all__ = ["surface_frame", "cell_areas", "generate_directions", "Generated"]
+__all__ = ["surface_frame", "cell_areas", "generate_directions", "Generated",
+           "generate_points", "GeneratedPoints"]
 
 Predict = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
@@ -173,15 +174,69 @@ def generate_directions(predict: Predict, det: Detection, obs_theta: np.ndarray,
                      nearest_observed=nearest_angle(tree, th, ph))
 
 
-def nearest_angle(tree: cKDTree, theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
-    """Angle (radians, (m,)) from each direction ``(theta, phi)`` to the nearest of the unit
-    directions in ``tree`` (a k-d tree of unit vectors: the chord turned into an arc)."""
-    chord, _ = tree.query(unit_directions(theta, phi), k=1)
-    return 2.0 * np.arcsin(np.clip(chord / 2.0, 0.0, 1.0))
+@dataclass(frozen=True)
+class GeneratedPoints:
+    """What :func:`generate_points` adds, in the frame it was given (about ``centre``).
+
+    Attributes
+    ----------
+    directions : Generated, the directions and their regions.
+    points : (m, 3) float64, the new points.
+    normals : (m, 3) float64, the completed surface's unit normals there.
+    r_model : (m,) float64, the model's combined radius (before the rim correction).
+    r : (m,) float64, the completed radius (after it).
+    spread : (m,) float64, the restarts' spread (inf where a prediction was capped).
+    capped, implausible : int, predictions capped / with a restart left out.
+    neighbours : (resid, angle) of :func:`.rim.rim_neighbours`, or (None, None).
+    rim_report : dict or None, the rim correction's size and which model carried it.
+    """
+
+    directions: Generated
+    points: np.ndarray
+    normals: np.ndarray
+    r_model: np.ndarray
+    r: np.ndarray
+    spread: np.ndarray
+    capped: int
+    implausible: int
+    neighbours: tuple
+    rim_report: dict | None
 
 
-def nearest_angle_to(ref_theta: np.ndarray, ref_phi: np.ndarray, theta: np.ndarray,
-                     phi: np.ndarray) -> np.ndarray:
-    """:func:`nearest_angle` to the directions ``(ref_theta, ref_phi)``, the tree built here
-    (for a single query; build the tree once for several)."""
-    return nearest_angle(cKDTree(unit_directions(ref_theta, ref_phi)), theta, phi)
+def generate_points(model, sph, det: Detection, cfg, rng: np.random.Generator,
+                    centre: np.ndarray, rim: bool = True) -> GeneratedPoints:
+    """The generation stage: new points in the missing regions of ``det`` on the completed
+    surface (the fitted ``model`` plus the rim correction, :class:`.rim.CompletedSurface`),
+    at the observed density (``cfg.density_scale``, ``cfg.max_new_points``), with normals.
+    ``sph``: the observed samples about ``centre`` (3,); ``rim=False``: the model's own
+    surface (the pose's quick fill)."""
+    from .pose import missing_cell_samples
+    from .rim import CompletedSurface, corrected_radius, rim_neighbours
+
+    surface = CompletedSurface(model, sph, missing_cell_samples(det)) if rim else None
+    gen = generate_directions(model.predict, det, sph.theta, sph.phi, rng,
+                              density_scale=cfg.density_scale, max_points=cfg.max_new_points,
+                              fill_predict=surface)
+    zero = np.zeros((0, 3))
+    if not gen.theta.size:
+        return GeneratedPoints(gen, zero, zero, np.zeros(0), np.zeros(0), np.zeros(0), 0, 0,
+                               (None, None), None)
+    pred = model.predict_details(gen.theta, gen.phi)
+    r_model, spread = pred.r, pred.spread
+    _, _, normals = surface_frame(model.predict if surface is None else surface,
+                                  gen.theta, gen.phi)
+    neighbours = (None, None)
+    r_new, rim_report = r_model, None
+    if surface is not None:
+        neighbours = rim_neighbours(model, sph, gen.theta, gen.phi)
+        corr = surface.correction(gen.theta, gen.phi, neighbours=neighbours)
+        r_new = corrected_radius(r_model, corr, spread, surface.cap)
+        s = max(model.r_scale_, 1e-300)
+        rim_report = {"mean_abs": float(np.mean(np.abs(r_new - r_model)) / s),
+                      "max_abs": float(np.max(np.abs(r_new - r_model)) / s),
+                      "model": surface.used, "spline_error": surface.failed,
+                      "units": "relative to the median observed radius"}
+    points = centre + unit_directions(gen.theta, gen.phi) * r_new[:, None]
+    return GeneratedPoints(gen, points, normals, r_model, r_new, spread,
+                           int(pred.capped.sum()), int(pred.implausible.sum()), neighbours,
+                           rim_report)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .pipeline import CompletionResult, frame_angles
+from .result import CompletionResult
 
 __all__ = ["completion_metrics", "detection_metrics"]
 
@@ -45,7 +45,7 @@ def detection_metrics(result: CompletionResult, observed: np.ndarray,
     def in_missing(p: np.ndarray) -> np.ndarray:
         if p.shape[0] == 0 or det is None:
             return np.zeros(p.shape[0], dtype=bool)
-        s = frame_angles(result, p)
+        s = result.frame.angles(p)
         i, j = det.grid.cell_of(s.theta, s.phi)
         return det.missing[i, j]
 

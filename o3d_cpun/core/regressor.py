@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from typing import Any, Callable
+from typing import Any, Callable, NamedTuple
 
 import numpy as np
 import torch
@@ -13,14 +13,14 @@ from ..config import CompletionConfig
 from ..errors import (ConfigError, InputError, NotFittedError, TooFewPointsError,
                       TrainingDivergedError)
 from . import baselines, harmonics, product_units, spline
-from .spherical import random_rotation, unit_directions
+from .inputs import BENDING_STEP_DEG, INPUT_DIMS, bending_stencil, frame_inputs, restart_frames, rim_holdout
 from .train import TrainResult, forward_r, train_fast, train_reference
 
-__all__ = ["RadialRegressor", "restart_frames", "clear_frames", "frame_inputs"]
+__all__ = ["RadialRegressor", "Prediction"]
 
 #: Predictions are capped at this multiple of the largest radius seen in fitting. Product
 #: units far outside the data can overflow; a capped value is counted in
-#: ``n_capped_`` and the pipeline gives such points zero confidence.
+#: capped (``Prediction.capped``) and the pipeline gives such points zero confidence.
 R_CAP_FACTOR = 4.0
 #: Restarts whose held-out loss is within this factor of the best predict together.
 COMBINE_FACTOR = 10.0
@@ -29,111 +29,10 @@ COMBINE_FACTOR = 10.0
 SH_FIT_POINTS = 20000
 #: Seed offset between divergence retries (a prime, so retries never reuse a seed).
 RETRY_SEED_STEP = 7919
-#: Seed of the fixed rotations of ``restart_frames="rotated"`` (a constant: the frames
-#: are part of the model's definition, the same for every cloud and every seed).
-FRAME_SEED = 20261213
-
-
-def restart_frames(restarts: int) -> np.ndarray:
-    """The rotations (R, 3, 3) of ``restart_frames="rotated"``: the identity for restart 0,
-    then fixed rotations drawn uniformly on SO(3) (QR of a Gaussian matrix, signs fixed)
-    with ``FRAME_SEED``; restart k's frame does not depend on how many restarts there are."""
-    rng = np.random.default_rng(FRAME_SEED)
-    return np.stack([np.eye(3)] + [random_rotation(rng) for _ in range(restarts - 1)])
-
-
-#: ``restart_frames="clear"``: how many of the fixed rotations (the sequence of
-#: :func:`restart_frames`) are scored for each cloud.
-CLEAR_POOL = 32
-
-
-def clear_frames(restarts: int, missing_dirs: np.ndarray) -> np.ndarray:
-    """The rotations (R, 3, 3) of ``restart_frames="clear"``: the identity for restart 0,
-    then, of the first ``CLEAR_POOL`` fixed rotations of :func:`restart_frames`, the
-    R - 1 that keep the missing directions ``missing_dirs`` (k, 3; unit vectors in the
-    fitting frame) farthest from their poles and phi = +-pi seam (mean clearance, capped
-    as ``pose="auto"`` caps it; ties to the earlier rotation). The idea: a hole near a
-    frame's pole or seam is where a restart's extrapolation runs away; measured on the
-    real-scan boxes, a restart's clearance did not predict its error
-    (benchmarks/restart_combine.py, docs/BENCHMARKS.md). Without missing directions the
-    frames of ``"rotated"``."""
-    from .pose import SAFE_DEG, seam_clearance
-    dirs = np.asarray(missing_dirs, dtype=np.float64).reshape(-1, 3)
-    if restarts <= 1 or dirs.shape[0] == 0:
-        return restart_frames(restarts)
-    pool = restart_frames(max(CLEAR_POOL, restarts - 1) + 1)[1:]
-    score = np.array([np.mean(np.minimum(np.degrees(seam_clearance(dirs @ f.T)), SAFE_DEG))
-                      for f in pool])
-    order = np.argsort(-score, kind="stable")[:restarts - 1]
-    return np.concatenate([np.eye(3)[None], pool[order]])
-
-
-def frame_inputs(theta: np.ndarray, phi: np.ndarray, frames: np.ndarray | None,
-                 scale: float = 1.0, kind: str = "angles") -> np.ndarray:
-    """Network inputs: (k, d) as :func:`scale_inputs` without frames, else (R, k, d), the
-    directions (theta, phi) seen in each frame ``frames[j]`` (rows: the frame's axes); a
-    first frame equal to the identity gives exactly :func:`scale_inputs`' inputs.
-    ``kind`` is ``config.inputs``: ``"angles"`` (d = 2), ``"periodic"`` or ``"directions"``
-    (d = 3)."""
-    if frames is None:
-        return scale_inputs(theta, phi, scale, kind)
-    u = unit_directions(theta, phi)
-    out = np.empty((frames.shape[0], theta.shape[0], INPUT_DIMS[kind]))
-    first = 0
-    if np.array_equal(frames[0], np.eye(3)):
-        out[0] = scale_inputs(theta, phi, scale, kind)
-        first = 1
-    for j in range(first, frames.shape[0]):
-        v = u @ frames[j].T
-        if kind == "directions":
-            out[j] = v * scale
-            continue
-        ph = np.arctan2(v[:, 1], v[:, 0])
-        ph = np.where(ph == -np.pi, np.pi, ph)
-        out[j] = scale_inputs(np.arccos(np.clip(v[:, 2], -1.0, 1.0)), ph, scale, kind)
-    return out
-
-
-#: Seed offset of the bending penalty's random directions (its own stream, so the
-#: fitting subsample and hold-out are those of a fit without it).
-BENDING_SEED = 0xBE4D
-
-
-def bending_stencil(theta: np.ndarray, phi: np.ndarray, cfg: CompletionConfig
-                    ) -> tuple[np.ndarray, np.ndarray] | None:
-    """The directions where ``config.bending`` is evaluated, as (theta, phi) of five blocks
-    of M (:func:`.train.bending_penalty`): M random centres (uniform on the sphere, in
-    ``bending_region``), then each moved ``bending_step`` along +e1, -e1, +e2, -e2 of a
-    random tangent frame. None when the region holds no direction (nothing is empty)."""
-    rng = np.random.default_rng([cfg.seed, BENDING_SEED])
-    m = cfg.bending_points
-    if cfg.bending_region == "all":
-        u = rng.standard_normal((m, 3))
-        u /= np.linalg.norm(u, axis=1, keepdims=True)
-    else:
-        from scipy.spatial import cKDTree
-        tree = cKDTree(unit_directions(theta, phi))
-        chord = 2.0 * math.sin(math.radians(cfg.bending_gap) / 2.0)
-        found, drawn = [], 0
-        while sum(len(f) for f in found) < m and drawn < 64 * m:
-            c = rng.standard_normal((4 * m, 3))
-            c /= np.linalg.norm(c, axis=1, keepdims=True)
-            drawn += c.shape[0]
-            d, _ = tree.query(c, k=1)
-            found.append(c[d > chord])
-        u = np.concatenate(found)[:m]
-        if u.shape[0] == 0:
-            return None
-    a = rng.standard_normal(u.shape)
-    e1 = a - np.sum(a * u, axis=1, keepdims=True) * u
-    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
-    e2 = np.cross(u, e1)
-    h = math.radians(cfg.bending_step)
-    blocks = [u, u + h * e1, u - h * e1, u + h * e2, u - h * e2]
-    v = np.concatenate([b / np.linalg.norm(b, axis=1, keepdims=True) for b in blocks])
-    return np.arccos(np.clip(v[:, 2], -1.0, 1.0)), np.arctan2(v[:, 1], v[:, 0])
-
-
+#: Retries with a new seed and half the learning rate when training diverges.
+MAX_RETRIES = 3
+#: Points per chunk when predicting (bounds the memory of a prediction).
+PREDICTION_CHUNK = 65536
 def _check_angles(theta: Any, phi: Any, r: Any | None = None) -> tuple[np.ndarray, ...]:
     arrs = [np.asarray(theta), np.asarray(phi)] + ([np.asarray(r)] if r is not None else [])
     names = ["theta", "phi", "r"]
@@ -153,66 +52,13 @@ def _check_angles(theta: Any, phi: Any, r: Any | None = None) -> tuple[np.ndarra
     return out
 
 
-#: Network input dimension per ``config.inputs``.
-INPUT_DIMS = {"angles": 2, "periodic": 3, "directions": 3}
+class Prediction(NamedTuple):
+    """What :meth:`RadialRegressor.predict_details` returns, each (k,)."""
 
-
-def scale_inputs(theta: np.ndarray, phi: np.ndarray, scale: float = 1.0,
-                 kind: str = "angles") -> np.ndarray:
-    """Network inputs (k, 2): theta / pi in [0, 1] and phi / pi in (-1, 1], times ``scale``
-    (``config.input_scale``; pi gives radians). With ``kind="directions"`` (k, 3): the unit
-    direction (sin theta cos phi, sin theta sin phi, cos theta) times ``scale``, which has
-    no pole and no seam (phi = -pi and pi are the same input); with ``kind="periodic"``
-    (k, 3): (theta / pi, cos phi, sin phi) times ``scale``, theta as with the angles and
-    no seam in phi.
-
-    (Shifting phi to (0, 1] to keep first-layer units off the logarithm's branch cut was
-    tried and measured no better on the power-law and sphere cases.)
-    """
-    if kind == "directions":
-        return unit_directions(theta, phi) * scale
-    if kind == "periodic":
-        return np.stack([theta / math.pi, np.cos(phi), np.sin(phi)], axis=1) * scale
-    if scale == 1.0:
-        return np.stack([theta / math.pi, phi / math.pi], axis=1)
-    return np.stack([theta * (scale / math.pi), phi * (scale / math.pi)], axis=1)
-
-
-def rim_holdout(theta: np.ndarray, phi: np.ndarray, fraction: float) -> np.ndarray:
-    """Mask of the points nearest the edge of the observed directions, about ``fraction``.
-
-    Directions are binned on an equal-area grid (about 10 points per cell); cells are
-    ranked by their distance (in cells, phi wrapping) to the nearest empty cell, and the
-    nearest bands are held out until they hold at least ``fraction`` of the points.
-    Selecting restarts on this band favours the ones that extrapolate, which is what a
-    completion asks of them. Returns an all-False mask when the directions have no edge
-    (a complete sphere) or the first band alone holds more than half the points.
-    """
-    from scipy import ndimage
-
-    from .detect import make_grid
-
-    g = make_grid(theta.shape[0], 0, 10.0)
-    i, j = g.cell_of(theta, phi)
-    counts = np.zeros(g.shape, dtype=np.int64)
-    np.add.at(counts, (i, j), 1)
-    empty = counts == 0
-    none = np.zeros(theta.shape[0], dtype=bool)
-    if not empty.any():
-        return none
-    w = g.n_phi
-    padded = np.pad(~empty, ((0, 0), (w, w)), mode="wrap")
-    # chessboard distance of each occupied cell to the nearest empty cell; the grid's
-    # top and bottom are poles, not edges, so pad theta with occupied rows
-    padded = np.pad(padded, ((1, 1), (0, 0)), mode="edge")
-    dist = ndimage.distance_transform_cdt(padded, metric="chessboard")[1:-1, w:-w]
-    d_pt = dist[i, j]
-    for band in range(1, int(dist.max()) + 1):
-        mask = d_pt <= band
-        share = mask.mean()
-        if share >= fraction:
-            return mask if share <= 0.5 else none
-    return none
+    r: np.ndarray            #: float64, the combined radius (finite, >= 0)
+    spread: np.ndarray       #: float64, the restarts' spread (inf where capped)
+    capped: np.ndarray       #: bool, the prediction was capped at R_CAP_FACTOR * r_max_
+    implausible: np.ndarray  #: bool, a restart above plausible_radius was left out
 
 
 class RadialRegressor:
@@ -245,11 +91,8 @@ class RadialRegressor:
     r_max_ : float, the largest fitted radius.
     n_fit_ : int, points used for fitting (after subsampling).
     train_mse_ : float, MSE of r on the fitting points, in the units of r.
-    frames_ : (R, 3, 3) float64 or None, the frame of each restart
-        (``restart_frames="rotated"``, see :func:`restart_frames`; ``"clear"`` in the
-        pipeline, or frames given to :meth:`fit`, see :func:`clear_frames`); None: one
-        frame.
-    input_scale_ : float, ``config.input_scale`` at fitting (the factor on the inputs).
+    frames_ : (R, 3, 3) float64 or None, the frame of each restart (see
+        :func:`.inputs.restart_frames`, or the frames given to :meth:`fit`); None: one frame.
     inputs_ : str, ``config.inputs`` at fitting (angles, periodic or unit directions).
     sh_ : harmonics.SHFit (``network="sh"`` only): the chosen degree, its coefficients and
         the held-out MSE of every degree tried (also in ``val_curve_``, index = degree).
@@ -271,17 +114,27 @@ class RadialRegressor:
 
     @property
     def validation_mode(self) -> str:
-        """The hold-out in force: ``config.validation``, with "auto" resolved to "rim" for
-        ``network="sh"`` and "random" for the networks (see ``CompletionConfig.validation``)."""
-        v = self.config.validation
-        if v != "auto":
-            return v
+        """The hold-out: "rim" (the points nearest the edge of the observed directions) for
+        ``network="sh"``, whose degree is chosen on it, and "random" for the networks, which
+        the rim band stops before they fit."""
         return "rim" if self.config.network == "sh" else "random"
+
+    # ------------------------------------------------------- estimator manners
+    def get_params(self, deep: bool = True) -> dict[str, Any]:
+        """The settings (scikit-learn convention): every :class:`CompletionConfig` field,
+        so that ``RadialRegressor(**m.get_params())`` is an unfitted copy of ``m``."""
+        return self.config.to_dict()
+
+    def set_params(self, **params: Any) -> "RadialRegressor":
+        """Change settings (validated; unknown names raise ConfigError); returns ``self``.
+        A fitted model keeps its fit until :meth:`fit` is called again."""
+        self.config = self.config.replace(**params)
+        return self
 
     # ------------------------------------------------------------------ fitting
     def fit(self, theta: Any, phi: Any, r: Any,
             progress: Callable[[int, int, float], None] | None = None,
-            frames: np.ndarray | None = None,
+            frames: np.ndarray | str | None = None,
             support: np.ndarray | None = None) -> "RadialRegressor":
         """Fit r(theta, phi) on observed samples; returns ``self``.
 
@@ -290,10 +143,11 @@ class RadialRegressor:
         theta, phi, r : (n,) float
             Polar angle, azimuth (radians) and radius > 0.
         progress : callable(epoch, epochs, best_loss), optional
-        frames : (restarts, 3, 3) rotations, optional
+        frames : (restarts, 3, 3) rotations or "same", optional
             The frame each restart sees (fast engine, several restarts, not ``"sh"``),
-            instead of those ``restart_frames`` gives; the first should be the identity.
-            The pipeline passes :func:`clear_frames` with ``restart_frames="clear"``.
+            instead of the fixed rotations of :func:`.inputs.restart_frames`; the first
+            should be the identity. ``"same"``: every restart sees the directions as given
+            (the Table-1 protocol fixes the spherical coordinates).
         support : (k, 3) unit directions, optional
             ``network="spline"`` only: the directions to be filled (the pipeline passes
             a 3 x 3 grid over each missing cell, edges included); the points within
@@ -322,7 +176,12 @@ class RadialRegressor:
         self.n_fit_ = int(fit_idx.shape[0])
         R = 1 if cfg.engine == "reference" else cfg.restarts
         several = R > 1 and not is_sh
-        if frames is not None:
+        if isinstance(frames, str):
+            if frames != "same":
+                raise InputError(f"frames must be an array of rotations or 'same', not "
+                                 f"{frames!r}")
+            self.frames_ = None
+        elif frames is not None:
             frames = np.array(frames, dtype=np.float64)       # a copy: the model keeps it
             if frames.shape != (R, 3, 3):
                 raise InputError(f"frames has shape {frames.shape}, expected ({R}, 3, 3)")
@@ -332,12 +191,9 @@ class RadialRegressor:
                 raise InputError("frames must be rotations, the first the identity")
             self.frames_ = frames if several else None
         else:
-            self.frames_ = (None if not several or cfg.restart_frames == "same"
-                            else restart_frames(R + 1)[1:] if cfg.restart_frames == "all_rotated"
-                            else restart_frames(R))
-        self.input_scale_ = float(cfg.input_scale)
+            self.frames_ = restart_frames(R) if several else None
         self.inputs_ = cfg.inputs
-        x = frame_inputs(th, ph, self.frames_, self.input_scale_, self.inputs_)
+        x = frame_inputs(th, ph, self.frames_, self.inputs_)
         y = rr / self.r_scale_
 
         dtype = torch.float64 if (cfg.engine == "reference" or cfg.precision == "float64") \
@@ -355,42 +211,20 @@ class RadialRegressor:
                     self.validation_kind_ = "random"
         if is_sh:
             return self._fit_sh(th, ph, rr, y, val_mask)
-        if cfg.fit_sample == "per_restart" and cfg.engine == "fast" and R > 1 and n > cap:
-            # restart 0 keeps the shared subsample and hold-out drawn above; each other
-            # restart draws its own, of the same sizes (its hold-out random, even with the
-            # rim hold-out, whose size varies)
-            xs, ys, vs = [x[0] if x.ndim == 3 else x], [y], [val_mask]
-            kv = int(val_mask.sum())
-            for j in range(1, R):
-                ij = np.sort(rng.choice(n, size=cap, replace=False))
-                fj = None if self.frames_ is None else self.frames_[j:j + 1]
-                xj = frame_inputs(theta[ij], phi[ij], fj, self.input_scale_, self.inputs_)
-                xs.append(xj[0] if xj.ndim == 3 else xj)
-                ys.append(r[ij] / self.r_scale_)
-                vj = np.zeros(cap, dtype=bool)
-                vj[rng.choice(cap, size=kv, replace=False)] = True
-                vs.append(vj)
-            X, Y, V = np.stack(xs), np.stack(ys), np.stack(vs)
-            nt = cap - kv
-            xt = torch.as_tensor(X[~V].reshape(R, nt, -1), dtype=dtype)
-            yt = torch.as_tensor(Y[~V].reshape(R, nt), dtype=dtype)
-            xv = torch.as_tensor(X[V].reshape(R, kv, -1), dtype=dtype)
-            yv = torch.as_tensor(Y[V].reshape(R, kv), dtype=dtype)
-        else:
-            xt = torch.as_tensor(np.compress(~val_mask, x, axis=-2), dtype=dtype)
-            yt = torch.as_tensor(y[~val_mask], dtype=dtype)
-            xv = torch.as_tensor(np.compress(val_mask, x, axis=-2), dtype=dtype)
-            yv = torch.as_tensor(y[val_mask], dtype=dtype)
+        xt = torch.as_tensor(np.compress(~val_mask, x, axis=-2), dtype=dtype)
+        yt = torch.as_tensor(y[~val_mask], dtype=dtype)
+        xv = torch.as_tensor(np.compress(val_mask, x, axis=-2), dtype=dtype)
+        yv = torch.as_tensor(y[val_mask], dtype=dtype)
 
         self.bending_points_ = 0
         bend = None
         if cfg.bending > 0 and cfg.network in ("cpun", "nn", "nn-l"):
             st = bending_stencil(theta, phi, cfg)
             if st is not None:
-                xb = frame_inputs(st[0], st[1], self.frames_, self.input_scale_, self.inputs_)
+                xb = frame_inputs(st[0], st[1], self.frames_, self.inputs_)
                 self.bending_points_ = st[0].shape[0] // 5
                 bend = (torch.as_tensor(xb, dtype=dtype),
-                        cfg.bending / math.radians(cfg.bending_step) ** 4)
+                        cfg.bending / math.radians(BENDING_STEP_DEG) ** 4)
         threads_before = torch.get_num_threads()
         if cfg.threads:
             torch.set_num_threads(cfg.threads)
@@ -409,8 +243,6 @@ class RadialRegressor:
                            else np.empty(0))
         self.training_seconds_ = res.seconds
         self.epochs_run_ = res.epochs_run
-        self.n_capped_ = 0
-        self.n_implausible_ = 0
         pred = self.predict(th, ph)
         self.train_mse_ = float(np.mean((pred - rr) ** 2))
         return self
@@ -429,8 +261,6 @@ class RadialRegressor:
         self.loss_curve_ = np.array([self.sh_.train_mse])
         self.val_curve_ = self.sh_.scores.copy()
         self.epochs_run_ = 0
-        self.n_capped_ = 0
-        self.n_implausible_ = 0
         self.training_seconds_ = time.perf_counter() - t
         self.train_mse_ = float(np.mean((self.predict(th, ph) - rr) ** 2))
         return self
@@ -447,13 +277,11 @@ class RadialRegressor:
         self.r_scale_ = float(np.median(r))
         self.r_max_ = float(r.max())
         self.frames_ = None
-        self.input_scale_ = 1.0
         self.inputs_ = "directions"
         self.validation_kind_ = "none"
         try:
             self.spline_ = spline.fit_spline(theta, phi, r / self.r_scale_, support,
-                                             cfg.spline_band, cfg.spline_points,
-                                             cfg.spline_smoothing)
+                                             cfg.spline_band, cfg.spline_points)
         except (np.linalg.LinAlgError, ValueError) as exc:
             # too few distinct support directions, or all of them on one plane through
             # the centre (a great circle), leave the linear part undetermined
@@ -467,8 +295,6 @@ class RadialRegressor:
         self.best_restart_ = 0
         self.retries_ = 0
         self.epochs_run_ = 0
-        self.n_capped_ = 0
-        self.n_implausible_ = 0
         self.val_curve_ = np.empty(0)
         self.restart_scores_ = np.zeros(1)      # one model, nothing to choose between
         self.training_seconds_ = time.perf_counter() - t
@@ -484,27 +310,21 @@ class RadialRegressor:
         h1, h2 = cfg.hidden_layers
         lr = cfg.initial_lr
         R = 1 if cfg.engine == "reference" else cfg.restarts
-        for attempt in range(cfg.max_retries + 1):
+        for attempt in range(MAX_RETRIES + 1):
             gen = torch.Generator().manual_seed(cfg.seed + attempt * RETRY_SEED_STEP)
             init = product_units.init_params if cfg.network == "cpun" else baselines.init_params
             params = init(gen, R, INPUT_DIMS[cfg.inputs], h1, h2, dtype=dtype)
             if cfg.engine == "reference":
                 res = train_reference(cfg.network, params, xt, yt, epochs=cfg.epochs, lr0=lr,
-                                      lr_final_fraction=cfg.lr_final_fraction,
-                                      progress=progress, exponent_l1=cfg.exponent_l1,
-                                      bend=bend)
+                                      progress=progress, bend=bend)
             else:
                 res = train_fast(cfg.network, params, xt, yt, xv, yv, epochs=cfg.epochs,
-                                 lr0=lr, lr_final_fraction=cfg.lr_final_fraction,
-                                 patience=cfg.patience, progress=progress,
-                                 checkpoint=cfg.checkpoint,
-                                 checkpoint_after=cfg.checkpoint_after / 100.0,
-                                 exponent_l1=cfg.exponent_l1, bend=bend)
+                                 lr0=lr, patience=cfg.patience, progress=progress, bend=bend)
             if np.isfinite(res.best_val).any():
                 return res, attempt
             lr *= 0.5
         raise TrainingDivergedError(
-            f"training diverged (NaN or inf loss) on all {cfg.max_retries + 1} attempt(s), "
+            f"training diverged (NaN or inf loss) on all {MAX_RETRIES + 1} attempt(s), "
             f"down to lr={lr * 2:g}; try a smaller lr or another seed")
 
     # --------------------------------------------------------------- prediction
@@ -517,7 +337,7 @@ class RadialRegressor:
         """Predicted radius of every restart, (R, k) float64; inf/NaN where a restart overflows."""
         self._check_fitted()
         theta, phi = _check_angles(theta, phi)
-        chunk = self.config.prediction_chunk
+        chunk = PREDICTION_CHUNK
         if self.config.network in ("sh", "spline"):      # one model, no restarts
             fit = self.sh_ if self.config.network == "sh" else self.spline_
             out = np.empty((1, theta.shape[0]))
@@ -527,10 +347,8 @@ class RadialRegressor:
         out = np.empty((self.params_[next(iter(self.params_))].shape[0], theta.shape[0]))
         with torch.no_grad():
             for s in range(0, theta.shape[0], chunk):
-                x = frame_inputs(theta[s:s + chunk], phi[s:s + chunk],
-                                 getattr(self, "frames_", None),
-                                 getattr(self, "input_scale_", 1.0),
-                                 getattr(self, "inputs_", "angles"))
+                x = frame_inputs(theta[s:s + chunk], phi[s:s + chunk], self.frames_,
+                                 self.inputs_)
                 xt = torch.as_tensor(x, dtype=self.dtype_)
                 out[:, s:s + chunk] = forward_r(self.config.network, self.params_,
                                                 xt).double().numpy()
@@ -539,15 +357,12 @@ class RadialRegressor:
 
     def selected_restarts_(self) -> np.ndarray:
         """Indices of the restarts that predict: finite held-out loss within
-        ``COMBINE_FACTOR`` times the best (all of them with ``combine="median"``), or the
-        best alone with ``combine="best"``."""
+        ``COMBINE_FACTOR`` times the best."""
         s = self.restart_scores_
-        if self.config.combine == "best":
-            return np.array([self.best_restart_])
         return np.flatnonzero(np.isfinite(s) & (s <= COMBINE_FACTOR * s.min()))
 
-    def _combine(self, all_r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Prediction and spread (k,) from the restarts' radii (R, k).
+    def _combine(self, all_r: np.ndarray) -> "Prediction":
+        """Prediction, spread and flags (k,) from the restarts' radii (R, k).
 
         The prediction is the median over the selected restarts, skipping non-finite
         values and, where at least one selected restart stays below it, values above
@@ -558,9 +373,9 @@ class RadialRegressor:
         implausible ones included, each radius clipped to that same range and a restart
         that overflowed (+-inf or NaN) counted at its top, so a restart that ran away
         beyond float range disagrees at least as much as one that stopped at the cap;
-        inf where the prediction was capped or no selected restart was finite. Sets
-        ``n_capped_`` and ``n_implausible_`` (the points where a restart was left out)
-        for this call only.
+        inf where the prediction was capped or no selected restart was finite. ``capped``
+        marks the capped predictions, ``implausible`` the points where a restart was left
+        out. The model is not changed.
         """
         sel = self.selected_restarts_()
         sub = all_r[sel]
@@ -577,7 +392,6 @@ class RadialRegressor:
                 wild = fin > self.config.plausible_radius * self.r_max_
                 drop = wild & (finite & ~wild).any(axis=0)
                 keep, left_out = np.where(drop, np.nan, fin), drop.any(axis=0)
-            self.n_implausible_ = int(left_out.sum())
             pred = np.nanmedian(keep, axis=0)
         for j in np.argsort(self.restart_scores_):
             bad = ~np.isfinite(pred)
@@ -586,17 +400,22 @@ class RadialRegressor:
             if np.isfinite(self.restart_scores_[j]):
                 pred[bad] = all_r[j][bad]
         capped = ~np.isfinite(pred) | (pred > cap)
-        self.n_capped_ = int(capped.sum())
         pred = np.clip(np.where(np.isnan(pred), cap, pred), 0.0, cap)
         spread = np.where(capped | none_finite, np.inf, spread)   # finite otherwise
-        return pred, spread
+        return Prediction(pred, spread, capped, left_out)
 
     def predict(self, theta: Any, phi: Any) -> np.ndarray:
         """Predicted radius (k,) float64 (see :meth:`_combine`); always finite and >= 0."""
-        return self._combine(self.predict_restarts(theta, phi))[0]
+        return self._combine(self.predict_restarts(theta, phi)).r
 
     def predict_with_spread(self, theta: Any, phi: Any) -> tuple[np.ndarray, np.ndarray]:
         """Prediction and the spread across the selected restarts, both (k,) float64."""
+        p = self._combine(self.predict_restarts(theta, phi))
+        return p.r, p.spread
+
+    def predict_details(self, theta: Any, phi: Any) -> "Prediction":
+        """:class:`Prediction`: radius, spread and which predictions were capped or had a
+        restart left out as implausible, each (k,)."""
         return self._combine(self.predict_restarts(theta, phi))
 
     def __repr__(self) -> str:

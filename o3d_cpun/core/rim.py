@@ -2,11 +2,12 @@
 
 A completion starts where the observed surface stops. :func:`rim_neighbours` finds, for
 each completed direction, the observed points whose directions are nearest and how badly
-the model fits them; :func:`rim_correction` carries that misfit into the hole
-(``CompletionConfig.rim_correction``), either as the weighted mean of the nearest
-residuals or (``rim_model="spline"``) as a thin-plate spline through the residuals of the
-band around each hole, :func:`spline_residuals`. Used by the pipeline and by
-``network="auto"``, which scores its candidates on what the completion will produce.
+the model fits them. The completed surface (:class:`CompletedSurface`) carries that misfit
+into the hole as a thin-plate spline through the residuals of the band around each hole
+(:func:`fit_residual_spline`), fading over ``RIM_FADE_DEG``; where the spline cannot be
+fitted, the weighted mean of the nearest residuals (:func:`rim_correction`) stands in.
+Used by the pipeline and by ``network="auto"``, which scores its candidates on what the
+completion will produce.
 """
 
 from __future__ import annotations
@@ -15,15 +16,18 @@ import math
 
 import numpy as np
 
-from .generate import nearest_angle
 from .regressor import R_CAP_FACTOR, RadialRegressor
-from .spherical import unit_directions
+from .spherical import nearest_angle, unit_directions
 
 __all__ = ["rim_neighbours", "rim_correction", "spline_residuals", "corrected_radius",
-           "fit_residual_spline", "CompletedSurface", "SplineFitError", "NEIGHBOURS"]
+           "fit_residual_spline", "CompletedSurface", "SplineFitError", "NEIGHBOURS",
+           "RIM_FADE_DEG"]
 
 #: Observed neighbours of each completed direction (the rim correction and the confidence).
 NEIGHBOURS = 20
+#: The rim correction fades as ``exp(-angle / RIM_FADE_DEG)`` with the angle from the
+#: nearest observed direction.
+RIM_FADE_DEG = 180.0
 
 
 def rim_neighbours(model: RadialRegressor, sph, theta: np.ndarray, phi: np.ndarray,
@@ -110,15 +114,15 @@ def fit_residual_spline(model: RadialRegressor, sph, targets: np.ndarray):
         raise SplineFitError("every observed prediction near the holes was capped")
     try:
         fit = spline.fit_spline(sph.theta[idx], sph.phi[idx], resid, widen,
-                                cfg.spline_band, cfg.spline_points, cfg.spline_smoothing)
+                                cfg.spline_band, cfg.spline_points)
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise SplineFitError(f"{type(exc).__name__}: {exc}") from exc
     return fit, scale
 
 
 class SplineFitError(RuntimeError):
-    """The residual spline of ``rim_model="spline"`` could not be fitted; the pipeline
-    falls back to the nearest residuals and says so in ``report["fit"]["rim_correction"]``."""
+    """The residual spline could not be fitted; the pipeline falls back to the nearest
+    residuals and says so in ``report["fit"]["rim_correction"]``."""
 
 
 def corrected_radius(r_model: np.ndarray, correction: np.ndarray,
@@ -135,30 +139,25 @@ def corrected_radius(r_model: np.ndarray, correction: np.ndarray,
 
 class CompletedSurface:
     """The completed surface as a function of direction: the model's radius plus the rim
-    correction (``decay_deg`` and ``rim_model``, by default the model's config's
-    ``rim_correction`` and ``rim_model``), ``corrected_radius`` of both. The pipeline
-    puts the completed points on it (and with ``fill_surface="completed"`` counts them
-    on its area and gives them its normals); ``network="auto"`` scores its candidates
-    on it (``select.hidden_prediction``). The residual spline (``rim_model="spline"``)
-    is fitted once, here, through the residuals of ``sph`` around ``targets``; where it
-    cannot be, the nearest residuals are used (``used``, ``failed`` say so).
+    correction, ``corrected_radius`` of both. The pipeline puts the completed points on
+    it, counts them on its area and gives them its normals; ``network="auto"`` scores its
+    candidates on it (``select.hidden_prediction``). The residual spline is fitted once,
+    here, through the residuals of ``sph`` around ``targets``; where it cannot be, the
+    nearest residuals are used (``used`` is then ``"nearest"``, ``failed`` says why).
 
     ``correction(theta, phi)`` is the rim correction alone, the same numbers as
     :func:`spline_residuals` or :func:`rim_correction` with :func:`rim_neighbours`.
     """
 
-    def __init__(self, model: RadialRegressor, sph, targets: np.ndarray,
-                 decay_deg: float | None = None, rim_model: str | None = None) -> None:
+    def __init__(self, model: RadialRegressor, sph, targets: np.ndarray) -> None:
         from scipy.spatial import cKDTree
-        rim_model = model.config.rim_model if rim_model is None else rim_model
         self.model = model
-        self.decay = math.radians(model.config.rim_correction if decay_deg is None
-                                  else decay_deg)
+        self.decay = math.radians(RIM_FADE_DEG)
         self.cap = R_CAP_FACTOR * model.r_max_
         self.tree = cKDTree(unit_directions(sph.theta, sph.phi))
         self.n_observed = len(sph)
-        self.used, self.failed, self.fit, self.scale = rim_model, None, None, 1.0
-        if rim_model == "spline" and len(sph):
+        self.used, self.failed, self.fit, self.scale = "spline", None, None, 1.0
+        if len(sph):
             try:
                 self.fit, self.scale = fit_residual_spline(model, sph, targets)
             except SplineFitError as exc:

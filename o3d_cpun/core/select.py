@@ -2,8 +2,8 @@
 
 Which model completes best depends on the object. The choice is made on the observed
 points alone: a pseudo-hole the shape of each detected region is moved onto observed
-surface beside it (shifted in phi by ``auto_shift`` times the region's width, to the
-side where it covers the fewest missing cells), its points are hidden, every candidate
+surface beside it (shifted in phi by the region's width, to the side where it covers the
+fewest missing cells), its points are hidden, every candidate
 is fitted on the rest, and each is scored by the MSE of r on the hidden points (its
 prediction there carried through the same rim correction as the completion, from the
 observed points that stay visible). The CPUN is kept unless another candidate's score is
@@ -64,35 +64,29 @@ def _rim_band(det: Detection, i: np.ndarray, j: np.ndarray, fraction: float) -> 
     return np.zeros(i.shape[0], dtype=bool)
 
 
-def copy_step(width: int, n_phi: int, shift: float = 1.0) -> int | None:
+def copy_step(width: int, n_phi: int) -> int | None:
     """How many columns :func:`pseudo_hole` moves a region ``width`` columns wide on a grid
-    of ``n_phi`` columns, or None where the copy has no room: the region spans half the
-    columns or more, or (``shift`` above 1) its copy would reach round the circle to touch
-    it from the other side."""
+    of ``n_phi`` columns (its width: the copy touches the region), or None where the copy
+    has no room: the region spans half the columns or more."""
     if width >= n_phi // 2:
         return None                             # all around: no room beside it
-    step = max(int(round(shift * width)), 1)
-    if step > width and step + width >= n_phi:
-        return None                             # the copy would come round to the hole
-    return step
+    return max(int(width), 1)
 
 
 def pseudo_hole(det: Detection, theta: np.ndarray, phi: np.ndarray,
-                fraction: float = 0.1, shift: float = 1.0) -> tuple[np.ndarray, str]:
+                fraction: float = 0.1) -> tuple[np.ndarray, str]:
     """Observed points (n,) bool to hide, and how they were chosen ("shifted" or "rim").
 
-    Each region's cells are shifted in phi by ``shift`` times the region's width in
-    columns (1: the copy touches the region; 2: a region's width of observed cells stays
-    between them), in the direction whose copy overlaps fewer missing cells; cells that
-    are missing themselves are left out of the copy. A region gets no copy where
-    :func:`copy_step` finds no room.
+    Each region's cells are shifted in phi by the region's width in columns, in the
+    direction whose copy overlaps fewer missing cells; cells that are missing themselves
+    are left out of the copy. A region gets no copy where :func:`copy_step` finds no room.
     """
     i, j = det.grid.cell_of(theta, phi)
     n_phi = det.grid.n_phi
     hole = np.zeros(det.missing.shape, dtype=bool)
     for reg in det.regions:
         rows, cols = reg.cells[:, 0], reg.cells[:, 1]
-        step = copy_step(np.unique(cols).shape[0], n_phi, shift)
+        step = copy_step(np.unique(cols).shape[0], n_phi)
         if step is None:
             continue
         best = None
@@ -119,18 +113,13 @@ def visible_samples(theta: np.ndarray, phi: np.ndarray, r: np.ndarray,
 
 
 def hidden_prediction(model: RadialRegressor, theta: np.ndarray, phi: np.ndarray,
-                      r: np.ndarray, hidden: np.ndarray, rim_decay: float,
-                      rim_model: str = "nearest") -> np.ndarray:
+                      r: np.ndarray, hidden: np.ndarray) -> np.ndarray:
     """What a completion with ``model`` would put at the hidden directions: the model's
-    radius, moved by the rim correction (``rim_decay`` in degrees, 0 = off; ``rim_model``
-    as ``CompletionConfig.rim_model``, the spline supported by the band around the
-    hidden directions) computed from the visible points only, capped predictions left at
-    their cap, as :func:`o3d_cpun.core.pipeline.complete_points` does for a real hole."""
-    if rim_decay <= 0:
-        return model.predict_with_spread(theta[hidden], phi[hidden])[0]
+    radius, moved by the rim correction (the residual spline supported by the band around
+    the hidden directions) computed from the visible points only, capped predictions left
+    at their cap, as the completion does for a real hole."""
     surface = CompletedSurface(model, visible_samples(theta, phi, r, ~hidden),
-                               unit_directions(theta[hidden], phi[hidden]), rim_decay,
-                               rim_model)
+                               unit_directions(theta[hidden], phi[hidden]))
     return surface(theta[hidden], phi[hidden])
 
 
@@ -187,13 +176,11 @@ def select_network(theta: np.ndarray, phi: np.ndarray, r: np.ndarray, det: Detec
     errors of :func:`paired_margin`, negative: better; None where the error is 0; empty
     when the CPUN itself was not scored), ``choice`` (:func:`choose` with
     ``cfg.auto_margin``), ``hidden_points``, ``pseudo_hole`` ("shifted" or "rim", as
-    :func:`pseudo_hole` with ``shift=cfg.auto_shift`` chose them), ``auto_shift``,
-    ``rim_correction`` (the decay the scores used), ``seconds`` per candidate and
+    :func:`pseudo_hole` chose them), ``auto_margin``, ``seconds`` per candidate and
     ``errors`` (why a candidate failed). With no usable pseudo-hole, the CPUN is fitted
     and ``scores`` is empty.
     """
-    hidden, how = pseudo_hole(det, theta, phi, cfg.validation_fraction or 0.1,
-                              shift=cfg.auto_shift)
+    hidden, how = pseudo_hole(det, theta, phi, cfg.validation_fraction or 0.1)
     scores: dict[str, float | None] = {}
     sq: dict[str, np.ndarray] = {}
     secs: dict[str, float] = {}
@@ -206,8 +193,7 @@ def select_network(theta: np.ndarray, phi: np.ndarray, r: np.ndarray, det: Detec
                            else None)
                 m = RadialRegressor(cfg.replace(network=name, layers=None)).fit(
                     theta[~hidden], phi[~hidden], r[~hidden], support=support)
-                pred = hidden_prediction(m, theta, phi, r, hidden, cfg.rim_correction,
-                                         cfg.rim_model)
+                pred = hidden_prediction(m, theta, phi, r, hidden)
                 sq[name] = (pred - r[hidden]) ** 2
                 err = float(np.mean(sq[name]))
                 scores[name] = err if math.isfinite(err) else None
@@ -226,9 +212,7 @@ def select_network(theta: np.ndarray, phi: np.ndarray, r: np.ndarray, det: Detec
         theta, phi, r, progress=progress,
         support=missing_cell_samples(det) if choice == "spline" else None)
     return model, {"choice": choice, "scores": scores, "hidden_points": int(hidden.sum()),
-                   "pseudo_hole": how, "rim_correction": cfg.rim_correction,
-                   "rim_model": cfg.rim_model, "auto_margin": cfg.auto_margin,
-                   "auto_shift": cfg.auto_shift,
+                   "pseudo_hole": how, "auto_margin": cfg.auto_margin,
                    # each candidate's MSE minus the CPUN's, in standard errors
                    "margins_se": {k: (d / se if se > 0 else None)
                                   for k, (d, se) in margins.items()},

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["SphericalSamples", "to_spherical", "from_spherical", "unit_directions",
-           "random_rotation"]
+           "random_rotation", "nearest_angle", "nearest_angle_to"]
 
 
 @dataclass(frozen=True)
@@ -92,3 +92,18 @@ def random_rotation(rng: np.random.Generator) -> np.ndarray:
     q, r = np.linalg.qr(rng.normal(size=(3, 3)))
     q = q * np.sign(np.diag(r))
     return q if np.linalg.det(q) > 0 else -q
+
+
+def nearest_angle(tree: "cKDTree", theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
+    """Angle (radians, (m,)) from each direction ``(theta, phi)`` to the nearest of the unit
+    directions in ``tree`` (a k-d tree of unit vectors: the chord turned into an arc)."""
+    chord, _ = tree.query(unit_directions(theta, phi), k=1)
+    return 2.0 * np.arcsin(np.clip(chord / 2.0, 0.0, 1.0))
+
+
+def nearest_angle_to(ref_theta: np.ndarray, ref_phi: np.ndarray, theta: np.ndarray,
+                     phi: np.ndarray) -> np.ndarray:
+    """:func:`nearest_angle` to the directions ``(ref_theta, ref_phi)``, the tree built here
+    (for a single query; build the tree once for several)."""
+    from scipy.spatial import cKDTree
+    return nearest_angle(cKDTree(unit_directions(ref_theta, ref_phi)), theta, phi)

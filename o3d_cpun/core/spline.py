@@ -98,9 +98,15 @@ def thin_directions(u: np.ndarray, y: np.ndarray, max_points: int) -> np.ndarray
     return np.sort(order[starts + (counts - 1) // 2])
 
 
+#: The spline's smoothing (scipy RBFInterpolator's, on radii divided by their median):
+#: enough to keep nearly coincident support points from making it oscillate, too little to
+#: cost the real scans anything measurable.
+SMOOTHING = 1e-4
+
+
 def fit_spline(theta: np.ndarray, phi: np.ndarray, y: np.ndarray,
                targets: np.ndarray | None, band_deg: float, max_points: int,
-               smoothing: float) -> SplineFit:
+               smoothing: float = SMOOTHING) -> SplineFit:
     """Fit the spline on the samples ``(theta, phi) -> y``.
 
     Parameters
@@ -116,8 +122,9 @@ def fit_spline(theta: np.ndarray, phi: np.ndarray, y: np.ndarray,
         The support is thinned to at most this many (:func:`thin_directions`); the solve
         is dense, O(max_points^3).
     smoothing : float
-        0 interpolates; larger values trade closeness for smoothness (scipy's
-        ``smoothing``, added to the diagonal of the kernel matrix).
+        0 interpolates, which two surfaces seen along nearly one direction make oscillate;
+        larger values trade closeness for smoothness (scipy's ``smoothing``, added to the
+        diagonal of the kernel matrix; the values are radii divided by their median).
     """
     from scipy.interpolate import RBFInterpolator
     u = unit_directions(theta, phi)

@@ -61,6 +61,11 @@ class TrainResult:
     epochs_run: int = 0
 
 
+#: The learning rate at the last epoch, as a fraction of the first (the paper's linear decay
+#: to 1 %).
+LR_FINAL_FRACTION = 0.01
+
+
 def linear_lr(epoch: int, epochs: int, lr0: float, final_fraction: float) -> float:
     """Learning rate of ``epoch`` (0-based): lr0 at the first epoch, final_fraction*lr0 at
     the last."""
@@ -130,17 +135,13 @@ class FlatAdam:
 
 def train_fast(network: str, params: dict[str, torch.Tensor], x: torch.Tensor, y: torch.Tensor,
                x_val: torch.Tensor | None, y_val: torch.Tensor | None, *, epochs: int,
-               lr0: float, lr_final_fraction: float, patience: int,
-               eval_every: int = 10, progress=None, checkpoint: str = "best",
-               checkpoint_after: float = 0.0, exponent_l1: float = 0.0,
+               lr0: float, patience: int, lr_final_fraction: float = LR_FINAL_FRACTION,
+               eval_every: int = 10, progress=None,
                bend: tuple[torch.Tensor, float] | None = None) -> TrainResult:
     """Batched Adam over restarts on real tensors.
 
-    ``checkpoint="best"`` keeps each restart's weights at its best held-out loss (and stops
-    when no restart improved for ``patience`` epochs); ``"last"`` trains every epoch and
-    keeps the final weights, the held-out loss at the end ranking the restarts.
-    ``exponent_l1`` (CPUN only) adds ``exponent_l1 * sum(|Re W2| + |Im W2|)`` to the
-    objective (:func:`exponent_penalty`); the recorded losses exclude it.
+    Each restart keeps its weights at its best held-out loss; training stops when no
+    restart improved for ``patience`` epochs.
     ``bend = (x_stencil, weight)`` adds :func:`bending_penalty` of the stencil inputs
     (``(5 M, d)`` or ``(R, 5 M, d)``: M centres, then their four neighbours, each block
     of M) times ``weight`` to the objective; the recorded losses exclude it too.
@@ -165,9 +166,6 @@ def train_fast(network: str, params: dict[str, torch.Tensor], x: torch.Tensor, y
             # pass is three matrix products
             with torch.no_grad():
                 loss_r, grads = product_units.loss_and_grad_pairs(opt.views, x, y, bend)
-                if exponent_l1:
-                    grads["W2r"] = grads["W2r"] + exponent_l1 * torch.sign(opt.views["W2r"])
-                    grads["W2i"] = grads["W2i"] + exponent_l1 * torch.sign(opt.views["W2i"])
         else:
             p = {k: t.detach().requires_grad_(True) for k, t in opt.views.items()}
             loss_r = network_loss(network, p, x, y)
@@ -192,13 +190,7 @@ def train_fast(network: str, params: dict[str, torch.Tensor], x: torch.Tensor, y
             v = np.where(np.isfinite(v) & ~diverged, v, np.inf)
             val_curve.append(v)
             val_epochs.append(epoch)
-            # before `checkpoint_after` of the schedule no checkpoint counts: an early,
-            # nearly flat model can score best on a held-out rim band
-            if epoch + 1 >= checkpoint_after * epochs:
-                better = v < best_val
-            else:
-                better = np.zeros(R, dtype=bool)
-                last_improve[:] = epoch
+            better = v < best_val
             if better.any():
                 idx = torch.as_tensor(np.flatnonzero(better))
                 with torch.no_grad():
@@ -208,20 +200,11 @@ def train_fast(network: str, params: dict[str, torch.Tensor], x: torch.Tensor, y
                 last_improve[better] = epoch
             if progress is not None:
                 progress(epoch + 1, epochs, float(np.min(best_val)))
-            counting = epoch + 1 >= checkpoint_after * epochs
-            if counting:
-                alive = ~diverged & np.isfinite(best_val)
-                if not alive.any() or (checkpoint == "best" and has_val
-                                       and np.all(epoch - last_improve[alive] >= patience)):
-                    break
-            elif diverged.all():
+            alive = ~diverged & np.isfinite(best_val)
+            if not alive.any() or (has_val
+                                   and np.all(epoch - last_improve[alive] >= patience)):
                 break
     n = epoch + 1
-    if checkpoint == "last":
-        # every restart keeps its final weights; the held-out loss only ranks them
-        with torch.no_grad():
-            best = {k: t.detach().clone() for k, t in zip(names, leaves)}
-        best_val = np.where(diverged, np.inf, val_curve[-1]) if val_curve else best_val
     return TrainResult(params=best, train_curve=curve[:n], val_curve=np.array(val_curve),
                        val_epochs=np.array(val_epochs, dtype=np.int64), best_val=best_val,
                        diverged=diverged, seconds=time.perf_counter() - t0, epochs_run=n)
@@ -246,19 +229,12 @@ def second_differences(r: torch.Tensor) -> torch.Tensor:
     return (d1 * d1 + d2 * d2).mean(-1)
 
 
-def exponent_penalty(W2: torch.Tensor) -> torch.Tensor:
-    """Per restart (R,): ``sum(|Re W2| + |Im W2|)`` over the product units' exponents, the
-    L1 norm that ``config.exponent_l1`` weighs: it pulls exponents to exactly zero, so each
-    product unit keeps few factors (the paper's "sparse superpositions of power laws")."""
-    return W2.real.abs().sum(dim=(1, 2)) + W2.imag.abs().sum(dim=(1, 2))
-
-
 def train_reference(network: str, params: dict[str, torch.Tensor], x: torch.Tensor,
-                    y: torch.Tensor, *, epochs: int, lr0: float, lr_final_fraction: float,
-                    progress=None, exponent_l1: float = 0.0,
+                    y: torch.Tensor, *, epochs: int, lr0: float,
+                    lr_final_fraction: float = LR_FINAL_FRACTION, progress=None,
                     bend: tuple[torch.Tensor, float] | None = None) -> TrainResult:
     """The straightforward implementation: full batch, every epoch, complex tensors for the
-    CPUN; ``exponent_l1`` as in :func:`train_fast` (the recorded losses exclude it)."""
+    CPUN (the paper's training)."""
     t0 = time.perf_counter()
     x = x.to(torch.float64)
     y = y.to(torch.float64)
@@ -277,8 +253,7 @@ def train_reference(network: str, params: dict[str, torch.Tensor], x: torch.Tens
         if network == "cpun":
             out = product_units.forward_complex(leaves, x)
             loss_r = ((y - out) * (y - out).conj()).real.mean(dim=-1)   # eq. 6
-            objective = loss_r + exponent_l1 * exponent_penalty(leaves["W2"]) \
-                if exponent_l1 else loss_r
+            objective = loss_r
             if bend is not None:
                 ob = product_units.forward_complex(leaves, bend[0])
                 objective = objective + bend[1] * second_differences(

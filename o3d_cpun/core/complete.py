@@ -1,0 +1,249 @@
+"""Completion on arrays, stage by stage: frame, detect, fit, generate, confidence, merge
+(paper sections 2.3-2.5 and 3.2)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import platform
+import time
+import warnings
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from ..config import CompletionConfig
+from ..errors import CompletionError, NotStarShapedError, NotStarShapedWarning, \
+    TooFewPointsError
+from .confidence import completed_confidence
+from .detect import Detection, detect_holes, missing_share
+from .fit import fit_model, fit_report
+from .frame import Frame, auto_pose, unit_frame
+from .generate import GeneratedPoints, generate_points
+from .merge import check_result, merge
+from .regressor import RadialRegressor
+from .result import CompletionReport, CompletionResult
+from .spherical import to_spherical
+from .star import non_star_share
+from .validate import check_points
+
+__all__ = ["complete_points"]
+
+Progress = Callable[[int, int, float], None]
+
+
+@dataclass
+class _Pass:
+    """One completion about one centre (the working frame, unit scale)."""
+
+    sph: Any
+    det: Detection
+    star: float
+    model: RadialRegressor | None = None
+    new: GeneratedPoints | None = None
+    new_q: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    new_n: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    conf_new: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    fit_report: dict = field(default_factory=dict)
+    seconds: dict = field(default_factory=dict)
+    extra: dict = field(default_factory=dict)
+
+
+def _check_star(sph, cfg: CompletionConfig) -> float:
+    """The share of occupied directions that see more than one surface; warns or raises
+    (``on_not_star``) above ``star_tolerance``."""
+    star = non_star_share(sph.theta, sph.phi, sph.r)
+    if star * 100.0 > cfg.star_tolerance:
+        msg = (f"{100 * star:.1f} % of occupied directions see more than one surface from the "
+               f"centre (star_tolerance={cfg.star_tolerance} %): the cloud is not star-shaped, "
+               "completion along those directions is unreliable")
+        if cfg.on_not_star == "raise":
+            raise NotStarShapedError(msg)
+        warnings.warn(msg, NotStarShapedWarning, stacklevel=5)
+    return star
+
+
+def _complete_about(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig,
+                    progress: Progress | None, check_star: bool,
+                    with_confidence: bool = True, rim: bool = True) -> _Pass:
+    """Detect, fit, generate (and score) about the centre ``c_q`` of the unit-frame
+    points ``q``; the new points in the unit frame (relative to its origin)."""
+    seconds: dict[str, float] = {}
+    sph = to_spherical(q, centre=c_q)
+    if len(sph) < cfg.min_points:
+        raise TooFewPointsError(f"{len(sph)} point(s) with a direction from the centre, fewer"
+                                f" than min_points={cfg.min_points}")
+    t = time.perf_counter()
+    star = _check_star(sph, cfg) if check_star else non_star_share(sph.theta, sph.phi, sph.r)
+    det = detect_holes(sph, cfg)
+    seconds["detect"] = time.perf_counter() - t
+    ps = _Pass(sph=sph, det=det, star=star, seconds=seconds)
+    if not det.regions:
+        return ps
+    rng = np.random.default_rng(cfg.seed)
+    t = time.perf_counter()
+    model, selection = fit_model(sph, det, cfg, progress)
+    seconds["fit"] = time.perf_counter() - t
+    t = time.perf_counter()
+    new = generate_points(model, sph, det, cfg, rng, c_q, rim=rim)
+    estimate = None
+    conf_new = np.zeros(new.points.shape[0])
+    if new.points.shape[0] and with_confidence:
+        t2 = time.perf_counter()
+        # the working frame's box: the principal axes with pose="auto" (the same for a
+        # rotated copy), the input's axes with pose="none"
+        diagonal = float(np.linalg.norm(q.max(axis=0) - q.min(axis=0)))
+        conf_new, estimate = completed_confidence(model, sph, new, cfg, diagonal)
+        seconds["confidence"] = time.perf_counter() - t2
+    seconds["generate"] = time.perf_counter() - t - seconds.get("confidence", 0.0)
+    ps.model, ps.new, ps.new_q, ps.new_n, ps.conf_new = (model, new, new.points, new.normals,
+                                                          conf_new)
+    ps.fit_report = fit_report(model, cfg, selection, new, estimate)
+    return ps
+
+
+def _quick_fill(q: np.ndarray, cfg: CompletionConfig) -> np.ndarray:
+    """The pose's rough completion of ``q`` about its origin: no rim correction, no
+    confidence."""
+    return _complete_about(q, np.zeros(3), cfg, None, check_star=False,
+                           with_confidence=False, rim=False).new_q
+
+
+#: Stop re-centring when the centre moves less than this share of the cloud's RMS radius.
+RECENTER_TOLERANCE = 0.005
+
+
+def _passes(q_f: np.ndarray, cfg: CompletionConfig, progress: Progress | None
+            ) -> tuple[list[_Pass], np.ndarray]:
+    """One pass about the mean; with ``recenter_rounds``, again about the completed
+    cloud's centre, which the missing part no longer pulls toward the observed side.
+    Returns the passes and the last centre (unit frame)."""
+    c_q = np.zeros(3)
+    passes = []
+    for rnd in range(cfg.recenter_rounds + 1):
+        ps = _complete_about(q_f, c_q, cfg, progress, check_star=(rnd == 0))
+        passes.append(ps)
+        if rnd == cfg.recenter_rounds or not ps.new_q.shape[0]:
+            break
+        if rnd == 0 and missing_share(ps.det) < cfg.recenter_min_missing / 100.0:
+            ps.extra["recenter_skipped"] = True     # too little missing to pay
+            break
+        new_c = np.concatenate([q_f, ps.new_q]).mean(axis=0)
+        moved = float(np.linalg.norm(new_c - c_q))
+        ps.extra["centre_moved"] = moved
+        if moved < RECENTER_TOLERANCE:
+            break
+        c_q = new_c
+    return passes, c_q
+
+
+def _nothing_completed(ps: _Pass) -> str | None:
+    """Why no point was added, in words (None when points were added)."""
+    if ps.new_q.shape[0]:
+        return None
+    det = ps.det
+    cells = det.grid.n_theta * det.grid.n_phi
+    if not det.regions:
+        return (f"no missing region found: no grid cell of {cells} is below the density "
+                "threshold (the cloud looks complete at this grid and threshold)")
+    return (f"{len(det.regions)} missing region(s) found ({det.n_missing_cells} of {cells} "
+            "cells), but the observed surface already covers them at the observed spacing")
+
+
+def complete_points(points: Any, config: CompletionConfig | None = None,
+                    normals: np.ndarray | None = None,
+                    progress: Progress | None = None) -> CompletionResult:
+    """Complete a cloud given as arrays.
+
+    Parameters
+    ----------
+    points : (n, 3) float32 or float64
+    config : CompletionConfig, optional
+    normals : (n, 3) float, optional. When given, completed points get normals too.
+    progress : callable(epoch, epochs, loss), optional, called during training.
+
+    Returns
+    -------
+    CompletionResult
+    """
+    cfg = config if config is not None else CompletionConfig()
+    t_start = time.perf_counter()
+    seconds: dict[str, float] = {}
+    chk = check_points(points, min_points=cfg.min_points, on_invalid=cfg.on_invalid)
+    pts_in = chk.points
+    if normals is not None:
+        normals = np.asarray(normals)
+        if normals.shape != np.asarray(points).shape:
+            raise CompletionError(f"normals have shape {normals.shape}, points "
+                                  f"{np.asarray(points).shape}")
+        normals = normals[chk.source_index]
+    n = pts_in.shape[0]
+
+    # frame: centred, unit scale; with pose="auto" detect and fit in a canonical frame
+    mean, scale, q = unit_frame(pts_in)
+    seconds["prepare"] = time.perf_counter() - t_start
+    rot, pose_info = np.eye(3), {}
+    if cfg.pose == "auto":
+        t = time.perf_counter()
+        rot, pose_info = auto_pose(q, cfg, _quick_fill)
+        seconds["pose"] = time.perf_counter() - t
+    q_f = q @ rot.T if cfg.pose == "auto" else q
+
+    passes, c_q = _passes(q_f, cfg, progress)
+    ps = passes[-1]
+    for key in ("detect", "fit", "generate", "confidence"):
+        seconds[key] = sum(p_.seconds.get(key, 0.0) for p_ in passes)
+    det, model, fit_rep = ps.det, ps.model, ps.fit_report
+    if fit_rep:
+        fit_rep["train_mse"] = fit_rep["train_mse"] * scale ** 2
+    frame = Frame(centre=mean + (c_q @ rot) * scale, scale=scale, rotation=rot)
+    regions = [dataclasses.replace(r, direction=r.direction @ rot) for r in det.regions]
+
+    t = time.perf_counter()
+    all_pts, mask, conf, out_normals = merge(pts_in, ps.new_q, ps.conf_new, frame, mean,
+                                             normals, ps.new_n)
+    m = int(mask.sum())
+    seconds["merge"] = time.perf_counter() - t
+    seconds["total"] = time.perf_counter() - t_start
+
+    gen = ps.new.directions if ps.new is not None else None
+    max_angle = float(gen.nearest_observed.max()) if gen is not None and gen.theta.size else 0.0
+    sph, grid = ps.sph, det.grid
+    report = CompletionReport(
+        points_in=int(np.asarray(points).shape[0]), points_valid=int(n),
+        points_dropped_invalid=int(chk.dropped.size), dropped_rows=chk.dropped.tolist(),
+        points_at_centre=int(sph.at_centre.size),
+        at_centre_rows=chk.source_index[sph.at_centre].tolist(),
+        points_observed=int(len(sph)), points_added=m, points_out=int(n + m),
+        centre=frame.centre.tolist(), mean=mean.tolist(), scale=scale,
+        recenter_rounds_run=len(passes) - 1, missing_share=missing_share(passes[0].det),
+        recenter_skipped=passes[0].extra.get("recenter_skipped", False),
+        centre_shifts=[p_.extra["centre_moved"] * scale if "centre_moved" in p_.extra
+                       else None for p_ in passes[:-1]],
+        non_star_share=passes[0].star, grid=list(grid.shape),
+        cells_missing=det.n_missing_cells, cells_total=int(grid.n_theta * grid.n_phi),
+        regions=[r.to_dict() for r in regions],
+        pose={"mode": cfg.pose, "rotation": rot.tolist(), **pose_info},
+        region_density={str(k): v / scale ** 2 for k, v in (gen.density.items() if gen
+                                                             else [])},
+        max_extrapolation_deg=math.degrees(max_angle), fit=fit_rep,
+        seconds=seconds, seed=cfg.seed, config=cfg.to_dict(), versions=_versions(),
+        nothing_completed=_nothing_completed(ps))
+    res = CompletionResult(points=all_pts, completed_mask=mask, confidence=conf,
+                           normals=out_normals, source_index=chk.source_index,
+                           missing_regions=regions, model=model, report=report, frame=frame,
+                           cloud=all_pts, detection=det)
+    if cfg.strict:
+        check_result(res, pts_in)
+    return res
+
+
+def _versions() -> dict:
+    import numpy
+    import scipy
+    import torch
+
+    from .._version import version
+    return {"o3d_cpun": version(), "numpy": numpy.__version__, "scipy": scipy.__version__,
+            "torch": torch.__version__, "python": platform.python_version()}

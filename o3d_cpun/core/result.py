@@ -1,0 +1,131 @@
+"""The one result type of a completion, and its typed report."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, Iterator
+
+import numpy as np
+
+from .detect import Detection
+from .frame import Frame
+
+__all__ = ["CompletionResult", "CompletionReport"]
+
+
+@dataclass(frozen=True, eq=False)
+class CompletionReport(Mapping):
+    """What a completion did, typed; also a read-only mapping of its JSON form
+    (:meth:`to_dict`), so ``report["points_added"]`` and ``json.dump(dict(report))`` work.
+
+    Counts are of points; ``centre``, ``mean`` and ``scale`` are in input units;
+    ``seconds`` holds the time of each stage (prepare, pose, detect, fit, generate,
+    confidence, merge, total); ``fit`` what was fitted and how it trained (None when
+    nothing was missing); ``nothing_completed`` says why no point was added (None when
+    points were added).
+    """
+
+    points_in: int
+    points_valid: int
+    points_dropped_invalid: int
+    dropped_rows: list
+    points_at_centre: int
+    at_centre_rows: list
+    points_observed: int
+    points_added: int
+    points_out: int
+    centre: list
+    mean: list
+    scale: float
+    recenter_rounds_run: int
+    missing_share: float
+    recenter_skipped: bool
+    centre_shifts: list
+    non_star_share: float
+    grid: list
+    cells_missing: int
+    cells_total: int
+    regions: list
+    pose: dict
+    region_density: dict
+    max_extrapolation_deg: float
+    fit: dict | None
+    seconds: dict
+    seed: int
+    config: dict
+    versions: dict
+    nothing_completed: str | None = None
+    _json: dict = field(default=None, repr=False, compare=False)  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+               if f.name != "_json"}
+        object.__setattr__(self, "_json", out)
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-serialisable copy (plain dicts, lists, numbers, strings)."""
+        import copy
+        return copy.deepcopy(self._json)
+
+    def __getitem__(self, key: str) -> Any:
+        return self._json[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._json)
+
+    def __len__(self) -> int:
+        return len(self._json)
+
+
+@dataclass(frozen=True)
+class CompletionResult:
+    """What a completion returns (the one result type of the library).
+
+    Attributes
+    ----------
+    points : (n + m, 3) array
+        The augmented cloud: every original (valid) point in input order and bit-identical,
+        then the m completed points, in the dtype of the input.
+    completed_mask : (n + m,) bool, True for the completed points.
+    confidence : (n + m,) float64 in [0, 1]; 1 for observed points (see
+        :mod:`o3d_cpun.core.confidence`).
+    normals : (n + m, 3) float64 or None; the input's normals then the fitted surface's.
+    source_index : (n,) int64, the input row of each original point (differs from
+        ``arange`` only when invalid points were dropped).
+    missing_regions : list of MissingRegion; ``direction`` in the input's axes, the angle
+        ranges in the working frame (``frame``).
+    model : RadialRegressor (None when nothing was missing and no fit was needed)
+    report : CompletionReport: counts, regions, losses, seconds per stage, seed, versions.
+    frame : Frame, the working frame (centre, scale, pose rotation).
+    cloud : the augmented cloud in the caller's type (set by the adapters; the array
+        ``points`` for array input).
+    detection : Detection, the grid, counts and missing cells (in the working frame).
+    """
+
+    points: np.ndarray
+    completed_mask: np.ndarray
+    confidence: np.ndarray
+    normals: np.ndarray | None
+    source_index: np.ndarray
+    missing_regions: list
+    model: Any
+    report: CompletionReport
+    frame: Frame
+    cloud: Any = None
+    detection: Detection | None = field(default=None, repr=False)
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """(3, 3) float64: the pose rotation the completion worked in (identity with
+        ``pose="none"``)."""
+        return self.frame.rotation
+
+    @property
+    def n_completed(self) -> int:
+        return int(self.completed_mask.sum())
+
+    @property
+    def completed_points(self) -> np.ndarray:
+        return self.points[self.completed_mask]
