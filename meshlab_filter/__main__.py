@@ -16,7 +16,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m meshlab_filter",
                                  description="List this package's PyMeshLab filters.")
     ap.add_argument("--params", action="store_true", help="print each filter's main parameters")
-    ap.add_argument("--all", action="store_true", help="the expert parameters too (implies --params)")
+    ap.add_argument("--all", action="store_true",
+                    help="the expert parameters too (implies --params)")
     args = ap.parse_args(argv)
     if not (args.params or args.all):
         print("\n".join(filter_list()))

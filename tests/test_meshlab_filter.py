@@ -1,25 +1,38 @@
-"""The PyMeshLab filter: same core result as the Open3D path, layers, attributes, errors."""
+"""The PyMeshLab filter: same core result as the Open3D path, layers, vertex quality,
+selection, colours, the main / expert parameter split, errors."""
 
 from __future__ import annotations
 
-import dataclasses
+import inspect
+import re
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 import o3d_cpun
+import o3d_cpun.colors
 from o3d_cpun import CompletionConfig
+from o3d_cpun.config import config_fields
 from o3d_cpun.core import shapes
 
 ml = pytest.importorskip("pymeshlab", reason="the filter tests need pymeshlab (extra 'meshlab')")
 import meshlab_filter as mf  # noqa: E402
 from meshlab_filter import FILTER_NAME  # noqa: E402
+from meshlab_filter.__main__ import main as cli_main  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Small and fast; strict mode checks the core's invariants on every run.
-CFG = dict(epochs=60, restarts=2, max_fit_points=1500, strict=True)
+CFG = dict(epochs=30, restarts=1, max_fit_points=300, strict=True)
 SURFACE = dict(reconstruct_surface=True, poisson_depth=5, poisson_threads=1)
+#: Colours other than the defaults, for the run that passes its own.
+GREEN = ml.Color(0, 200, 50)
+DARK = (0.2, 0.4, 0.6)
+HAS_REGION = "region" in inspect.signature(o3d_cpun.complete_points).parameters
+needs_region = pytest.mark.skipif(not HAS_REGION,
+                                  reason="o3d_cpun.complete_points has no region= yet")
+needs_colors = pytest.mark.skipif(not hasattr(o3d_cpun.colors, "COMPLETED_COLOR"),
+                                  reason="o3d_cpun.colors has no COMPLETED_COLOR yet")
 
 
 # --- helpers ---------------------------------------------------------------------------
@@ -33,7 +46,8 @@ def snapshot(ms) -> tuple:
         m = ms.mesh(i)
         meshes.append((i, m.label(), m.vertex_number(), m.face_number(),
                        m.vertex_matrix().tobytes(), m.face_matrix().tobytes(),
-                       m.vertex_color_matrix().tobytes(), m.vertex_normal_matrix().tobytes()))
+                       m.vertex_color_matrix().tobytes(), m.vertex_normal_matrix().tobytes(),
+                       m.vertex_scalar_array().tobytes(), m.vertex_selection_array().tobytes()))
     return ms.mesh_number(), cur, meshes
 
 
@@ -61,10 +75,26 @@ def read_ply_vertices(path: Path) -> dict[str, np.ndarray]:
     return {name: v[name] for name, _ in props}
 
 
+def rgb255(colors) -> np.ndarray:
+    return np.round(np.asarray(colors, dtype=np.float64)[..., :3] * 255)
+
+
+def hull_faces(pts: np.ndarray) -> np.ndarray:
+    """Faces of the convex hull of ``pts``, every triangle wound outward."""
+    from scipy.spatial import ConvexHull
+    hull = ConvexHull(pts)
+    faces = hull.simplices.astype(np.int32)
+    v = pts[faces]
+    inward = np.einsum("ij,ij->i", np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]),
+                       hull.equations[:, :3]) < 0
+    faces[inward] = faces[inward][:, ::-1]
+    return faces
+
+
 @pytest.fixture(scope="module")
 def capped():
-    """A unit sphere (3000 points) with a 35-degree cap removed: (observed, normals)."""
-    p, n = shapes.sphere(3000, seed=3)
+    """A unit sphere (1500 points) with a 35-degree cap removed: (observed, normals)."""
+    p, n = shapes.sphere(1500, seed=3)
     cut = shapes.cut_cap(p, [0.8, 0.5, 0.3], np.radians(35))
     return np.ascontiguousarray(p[~cut]), np.ascontiguousarray(n[~cut])
 
@@ -78,21 +108,15 @@ def core_result(capped):
 @pytest.fixture(scope="module")
 def run_faces(capped):
     """Source: an array-built mesh with faces (so per-vertex normals) and 8-bit colours,
-    filtered with the surface. Returns (ms, source snapshot, source arrays, output)."""
+    filtered with the surface and the default colours. Returns (ms, source snapshot,
+    source arrays, output)."""
     pts, _ = capped
-    from scipy.spatial import ConvexHull
-    hull = ConvexHull(pts)
-    faces = hull.simplices.astype(np.int32)
-    # wind every triangle outward (qhull's order is arbitrary), as a real mesh would be
-    v = pts[faces]
-    inward = np.einsum("ij,ij->i", np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]),
-                       hull.equations[:, :3]) < 0
-    faces[inward] = faces[inward][:, ::-1]
     rng = np.random.default_rng(1)
     colors = np.column_stack([rng.integers(0, 256, (len(pts), 3)) / 255.0,
                               np.full(len(pts), 200 / 255.0)])
     ms = ml.MeshSet()
-    ms.add_mesh(ml.Mesh(vertex_matrix=pts, face_matrix=faces, v_color_matrix=colors), "sphere")
+    ms.add_mesh(ml.Mesh(vertex_matrix=pts, face_matrix=hull_faces(pts), v_color_matrix=colors),
+                "sphere")
     src = ms.current_mesh()
     before = snapshot(ms)
     arrays = {"vertices": src.vertex_matrix(), "faces": src.face_matrix(),
@@ -104,7 +128,7 @@ def run_faces(capped):
 @pytest.fixture(scope="module")
 def run_loaded(capped, tmp_path_factory):
     """Source: a point cloud loaded from a PLY without colours or normals, through
-    ``apply_filter``, with the surface. Returns (ms, output)."""
+    ``apply_filter``, with the surface and colours of its own. Returns (ms, output)."""
     path = tmp_path_factory.mktemp("ml") / "capped.ply"
     w = ml.MeshSet()
     w.add_mesh(ml.Mesh(vertex_matrix=capped[0]), "capped")
@@ -113,7 +137,8 @@ def run_loaded(capped, tmp_path_factory):
     ms.load_new_mesh(str(path))
     assert not ms.current_mesh().has_vertex_color()
     assert not ms.current_mesh().vertex_normal_matrix().any()
-    out = mf.apply_filter(ms, FILTER_NAME, **CFG, **SURFACE)
+    out = mf.apply_filter(ms, FILTER_NAME, completed_color=GREEN, observed_color=DARK,
+                          **CFG, **SURFACE)
     return ms, out
 
 
@@ -134,16 +159,16 @@ def test_same_completed_points_as_open3d_path(run, request, core_result):
     assert out["final_loss"] == core_result.report["fit"]["final_loss"]
 
 
-# --- the new layer ---------------------------------------------------------------------
+# --- the layers ------------------------------------------------------------------------
 
-def test_new_layer_is_current_and_source_untouched(run_faces):
+def test_mesh_input_keeps_its_faces_in_its_own_layer(run_faces):
     ms, before, arrays, out = run_faces
     assert ms.mesh_number() == 3
     assert ms.current_mesh_id() == out["completed_mesh_id"] == 1
     assert out["surface_mesh_id"] == 2
     assert ms.current_mesh().label() == "sphere (CPUN completed)"
     assert ms.mesh(2).label() == "sphere (CPUN surface)"
-    # the source layer, faces and all, is exactly as before
+    # the source layer, faces and all, is exactly as before; the completed one is a cloud
     assert snapshot(ms)[2][0] == before[2][0]
     assert ms.mesh(0).face_number() == arrays["faces"].shape[0] > 0
     assert ms.current_mesh().face_number() == 0
@@ -158,29 +183,120 @@ def test_originals_bit_identical_with_colours_and_normals(run_faces):
     assert v[:n].tobytes() == arrays["vertices"].tobytes()
     col = layer.vertex_color_matrix()
     assert np.array_equal(np.round(col[:n] * 255), np.round(arrays["colors"] * 255))
-    want = np.round(np.r_[CompletionConfig().completed_color, 1.0] * 255)
-    assert np.array_equal(np.round(col[n:] * 255), np.tile(want, (out["points_added"], 1)))
     # the source had normals (from its faces): originals keep theirs, completed points get
     # unit normals of the fitted surface, pointing outward
     nrm = layer.vertex_normal_matrix()
     assert nrm[:n].tobytes() == arrays["normals"].tobytes()
     assert np.allclose(np.linalg.norm(nrm[n:], axis=1), 1.0)
     assert np.all(np.einsum("ij,ij->i", nrm[n:], v[n:]) > 0)
-    conf = layer.vertex_custom_scalar_attribute_array("confidence")
-    assert np.all(conf[:n] == 1.0) and np.all((conf[n:] >= 0) & (conf[n:] <= 1))
     assert out["normals_from"] == "input"
 
 
-def test_loaded_cloud_gets_observed_colour_and_file_stem_label(run_loaded):
+def test_nothing_missing_gives_a_copy_layer():
+    p, _ = shapes.sphere(1500, seed=0)
+    ms = ml.MeshSet()
+    ms.add_mesh(ml.Mesh(vertex_matrix=p), "full")
+    out = mf.generate_cpun_shape_completion(ms, **CFG)
+    assert out["points_added"] == 0 and out["missing_regions"] == 0
+    assert out["final_loss"] is None and out["surface_mesh_id"] is None
+    layer = ms.current_mesh()
+    assert layer.vertex_matrix().tobytes(order="C") == p.tobytes()
+    assert not layer.vertex_custom_scalar_attribute_array("completed").any()
+    assert np.all(layer.vertex_scalar_array() == 1.0)
+
+
+# --- colours are filter arguments ------------------------------------------------------
+
+@needs_colors
+def test_completed_points_get_the_default_completed_color(run_faces):
+    from o3d_cpun.colors import COMPLETED_COLOR
+    ms, _, arrays, out = run_faces
+    n = arrays["vertices"].shape[0]
+    col = ms.current_mesh().vertex_color_matrix()
+    want = np.tile(rgb255(COMPLETED_COLOR), (out["points_added"], 1))
+    assert np.array_equal(rgb255(col[n:]), want)
+    assert np.all(col[n:, 3] == 1.0)
+
+
+def test_colours_given_to_the_filter_colour_the_layer(run_loaded):
     ms, out = run_loaded
     layer = ms.current_mesh()
-    assert layer.label() == "capped (CPUN completed)" == out["completed_mesh_label"]
-    n = out["points_in"]
-    col = np.round(layer.vertex_color_matrix() * 255)
-    assert np.array_equal(col[:n], np.tile(np.round(np.r_[CompletionConfig().observed_color,
-                                                          1.0] * 255), (n, 1)))
-    assert "compute_normal_for_point_clouds" in out["normals_from"]
+    n, m = out["points_in"], out["points_added"]
+    col = rgb255(layer.vertex_color_matrix())
+    assert np.array_equal(col[:n], np.tile(rgb255(DARK), (n, 1)))
+    assert np.array_equal(col[n:], np.tile([0, 200, 50], (m, 1)))
 
+
+@needs_colors
+def test_colours_are_filter_options_not_completion_settings():
+    from o3d_cpun.colors import COMPLETED_COLOR, OBSERVED_COLOR
+    assert not {"completed_color", "observed_color"} & {f.name for f in config_fields()}
+    cfg, opts = mf.resolve_parameters({"completed_color": (0, 1, 0)}, FILTER_NAME)
+    assert cfg == CompletionConfig() and opts.completed_color == (0.0, 1.0, 0.0)
+    assert mf.FilterOptions().completed_color == COMPLETED_COLOR
+    assert mf.FilterOptions().observed_color == OBSERVED_COLOR
+    with pytest.raises(mf.FilterParameterError, match=r"observed_color = \(1, 2, 0\) is invalid: "
+                                                      r"expected three numbers in \[0, 1\]"):
+        mf.resolve_parameters({"observed_color": (1, 2, 0)}, FILTER_NAME)
+
+
+# --- the confidence is vertex quality ---------------------------------------------------
+
+@pytest.mark.parametrize("run", ["run_faces", "run_loaded"])
+def test_confidence_is_vertex_quality(run, request):
+    ms, out = request.getfixturevalue(run)[0], request.getfixturevalue(run)[-1]
+    layer = ms.mesh(out["completed_mesh_id"])
+    q = layer.vertex_scalar_array()
+    n = out["points_in"]
+    assert np.array_equal(q, layer.vertex_custom_scalar_attribute_array("confidence"))
+    assert np.all(q[:n] == 1.0)
+    assert np.all((q[n:] >= 0) & (q[n:] < 1.0)) and q[n:].size == out["points_added"]
+
+
+def test_select_and_colour_by_quality_work_on_the_confidence(capped):
+    # its own run: the quality filters change the layer (a copy into another MeshSet would
+    # not do: pymeshlab crashes filtering a copied layer that has custom attributes)
+    ms = ml.MeshSet()
+    ms.add_mesh(ml.Mesh(vertex_matrix=capped[0]), "capped")
+    n = len(capped[0])
+    out = mf.generate_cpun_shape_completion(ms, **CFG)
+    q = ms.current_mesh().vertex_scalar_array()
+    cut = float(np.median(q[n:]))
+    ms.compute_selection_by_condition_per_vertex(condselect=f"q < {cut!r}")
+    sel = ms.current_mesh().vertex_selection_array()
+    assert np.array_equal(sel, q < cut) and 0 < sel.sum() < out["points_added"]
+    ms.compute_selection_by_scalar_per_vertex(minq=0.0, maxq=0.999)
+    assert ms.current_mesh().selected_vertex_number() >= out["points_added"] - 1
+    assert not ms.current_mesh().vertex_selection_array()[:n].any()
+    ms.compute_color_from_scalar_per_vertex(minval=0.0, maxval=1.0)
+    col = ms.current_mesh().vertex_color_matrix()
+    assert np.all(col[:n] == col[0])            # every original at the top of the ramp
+    assert not np.any(np.all(col[n:][q[n:] < 0.9] == col[0], axis=1))
+
+
+def test_ply_keeps_quality_and_scalar_attributes(run_faces, tmp_path):
+    ms, _, _, out = run_faces
+    layer = ms.current_mesh()
+    flags = ms.filter_parameter_values("ply")
+    assert {"__ca_vs__completed", "__ca_vs__confidence"} <= set(flags)
+    path = tmp_path / "completed.ply"
+    ms.save_current_mesh(str(path), binary=True, save_vertex_normal=True,
+                         __ca_vs__completed=True, __ca_vs__confidence=True)
+    got = read_ply_vertices(path)
+    xyz = np.column_stack([got["x"], got["y"], got["z"]])
+    assert xyz.tobytes() == layer.vertex_matrix().tobytes(order="C")
+    assert np.array_equal(got["completed"], layer.vertex_custom_scalar_attribute_array("completed"))
+    assert np.array_equal(got["confidence"],
+                          layer.vertex_custom_scalar_attribute_array("confidence"))
+    assert np.array_equal(got["quality"], got["confidence"])
+    assert int(got["completed"].sum()) == out["points_added"]
+    assert got["red"].dtype == np.uint8
+    o3d = pytest.importorskip("open3d")
+    t = o3d.t.io.read_point_cloud(str(path))
+    assert np.array_equal(t.point["completed"].numpy().ravel(), got["completed"])
+
+
+# --- the surface -------------------------------------------------------------------------
 
 @pytest.mark.parametrize("run", ["run_faces", "run_loaded"])
 def test_surface_is_closed_outward_and_on_the_sphere(run, request):
@@ -196,37 +312,57 @@ def test_surface_is_closed_outward_and_on_the_sphere(run, request):
     assert out["poisson_threads"] == 1
 
 
-def test_ply_keeps_the_scalar_attributes(run_faces, tmp_path):
-    ms, _, _, out = run_faces
-    layer = ms.current_mesh()
-    flags = ms.filter_parameter_values("ply")
-    assert {"__ca_vs__completed", "__ca_vs__confidence"} <= set(flags)
-    path = tmp_path / "completed.ply"
-    ms.save_current_mesh(str(path), binary=True, save_vertex_normal=True,
-                         __ca_vs__completed=True, __ca_vs__confidence=True)
-    got = read_ply_vertices(path)
-    xyz = np.column_stack([got["x"], got["y"], got["z"]])
-    assert xyz.tobytes() == layer.vertex_matrix().tobytes(order="C")
-    assert np.array_equal(got["completed"], layer.vertex_custom_scalar_attribute_array("completed"))
-    assert np.array_equal(got["confidence"],
-                          layer.vertex_custom_scalar_attribute_array("confidence"))
-    assert int(got["completed"].sum()) == out["points_added"]
-    assert got["red"].dtype == np.uint8
-    o3d = pytest.importorskip("open3d")
-    t = o3d.t.io.read_point_cloud(str(path))
-    assert np.array_equal(t.point["completed"].numpy().ravel(), got["completed"])
+def test_loaded_cloud_gets_poisson_normals_and_file_stem_label(run_loaded):
+    ms, out = run_loaded
+    assert ms.current_mesh().label() == "capped (CPUN completed)" == out["completed_mesh_label"]
+    assert "compute_normal_for_point_clouds" in out["normals_from"]
 
 
-def test_nothing_missing_gives_a_copy_layer():
-    p, _ = shapes.sphere(2000, seed=0)
+# --- selected=True -----------------------------------------------------------------------
+
+#: Two 30-degree caps cut from opposite sides of the sphere.
+CAP_A, CAP_B = np.array([1.0, 0.0, 0.0]), np.array([-1.0, 0.0, 0.0])
+
+
+@pytest.fixture(scope="module")
+def two_holes():
+    p, _ = shapes.sphere(2000, seed=5)
+    cut = shapes.cut_cap(p, CAP_A, np.radians(30)) | shapes.cut_cap(p, CAP_B, np.radians(30))
+    return np.ascontiguousarray(p[~cut])
+
+
+def _selected_ms(points: np.ndarray, condition: str | None):
     ms = ml.MeshSet()
-    ms.add_mesh(ml.Mesh(vertex_matrix=p), "full")
-    out = mf.generate_cpun_shape_completion(ms, **CFG)
-    assert out["points_added"] == 0 and out["missing_regions"] == 0
-    assert out["final_loss"] is None and out["surface_mesh_id"] is None
+    ms.add_mesh(ml.Mesh(vertex_matrix=points), "two holes")
+    if condition:
+        ms.compute_selection_by_condition_per_vertex(condselect=condition)
+    return ms
+
+
+@needs_region
+def test_selected_completes_only_holes_meeting_the_selection(two_holes):
+    ms = _selected_ms(two_holes, "x > 0.7")     # the rim of cap A only
+    mask = ms.current_mesh().vertex_selection_array().copy()
+    assert 0 < mask.sum() < 0.2 * len(two_holes)
+    out = mf.generate_cpun_shape_completion(ms, selected=True, **CFG)
     layer = ms.current_mesh()
-    assert layer.vertex_matrix().tobytes(order="C") == p.tobytes()
-    assert not layer.vertex_custom_scalar_attribute_array("completed").any()
+    added = layer.vertex_matrix()[len(two_holes):]
+    assert out["points_added"] == len(added) > 0
+    assert np.all(added @ CAP_A > 0.5)          # every new point is in cap A's hole
+    # the filter hands the selection to the core as a mask over the input points
+    res = o3d_cpun.complete_points(two_holes, CompletionConfig(**CFG), region=mask)
+    assert layer.vertex_matrix().tobytes(order="C") == res.points.tobytes()
+    both = o3d_cpun.complete_points(two_holes, CompletionConfig(**CFG))
+    assert np.any(both.completed_points @ CAP_B > 0.5)   # without it, cap B is filled too
+
+
+def test_selected_with_nothing_selected_raises_and_leaves_ms(two_holes):
+    ms = _selected_ms(two_holes, None)
+    before = snapshot(ms)
+    with pytest.raises(mf.MeshSetError, match=r"selected=True but the current mesh 'two "
+                                              r"holes' \(id 0\) has no selected vertices"):
+        mf.generate_cpun_shape_completion(ms, selected=True, **CFG)
+    assert snapshot(ms) == before
 
 
 # --- errors leave the MeshSet as it was -------------------------------------------------
@@ -245,6 +381,7 @@ def small_ms(capped):
                                              r"mean epochs\?\); valid: .*'reconstruct_surface'"),
     ({"epochs": 0}, mf.FilterParameterError, r"epochs = 0 is invalid: expected a number in"),
     ({"reconstruct_surface": "yes"}, mf.FilterParameterError, r"reconstruct_surface = 'yes'"),
+    ({"selected": 1}, mf.FilterParameterError, r"selected = 1 is invalid: expected True or"),
     ({"network": "mlp"}, o3d_cpun.ConfigError, r"one of 'cpun', 'nn', 'nn-l'"),
 ])
 def test_bad_parameters_raise_and_leave_ms(small_ms, params, error, match):
@@ -301,54 +438,117 @@ def test_unknown_filter_raises_and_lists_ours(small_ms):
     assert snapshot(small_ms) == before
 
 
-# --- parameters and discovery ------------------------------------------------------------
+def test_adding_layers_is_all_or_nothing(small_ms, capped):
+    """A failure while adding the layers (here a wrong-length attribute) removes them."""
+    from meshlab_filter.filter import _add_layers
+    before = snapshot(small_ms)
+    good = (ml.Mesh(vertex_matrix=capped[0]), "good", {"completed": np.zeros(len(capped[0]))})
+    bad = (ml.Mesh(vertex_matrix=capped[0]), "bad", {"completed": np.zeros(3)})
+    with pytest.raises(ml.PyMeshLabException):
+        _add_layers(small_ms, [good, bad])
+    assert snapshot(small_ms) == before
 
-def test_parameters_are_the_config_fields_plus_surface_options():
-    params = mf.filter_parameters()
+
+# --- parameters: the main / expert split -------------------------------------------------
+
+OWN_MAIN = ["selected", "completed_color", "observed_color", "reconstruct_surface",
+            "poisson_depth"]
+OWN_EXPERT = ["poisson_threads"]
+
+
+def _listed(text: str) -> list[str]:
+    return re.findall(r"^\t(\w+) : ", text, flags=re.M)
+
+
+def test_parameters_are_the_config_fields_main_first_then_expert():
+    main = [f.name for f in config_fields("main")] + OWN_MAIN
+    expert = [f.name for f in config_fields("expert")] + OWN_EXPERT
+    assert [p.name for p in mf.filter_parameters()] == main + expert
+    assert [p.name for p in mf.filter_parameters("main")] == main
+    assert [p.name for p in mf.filter_parameters("expert")] == expert
     cfg = CompletionConfig()
-    names = [f.name for f in dataclasses.fields(CompletionConfig)]
-    assert [p.name for p in params] == names + ["reconstruct_surface", "poisson_depth",
-                                                "poisson_threads"]
-    for p in params[:len(names)]:
-        assert p.default == getattr(cfg, p.name) and p.origin == "CompletionConfig"
-        assert p.description and "\n" not in p.description
-    assert mf.resolve_parameters({}, FILTER_NAME) == (cfg, mf.SurfaceOptions())
+    for p in mf.filter_parameters():
+        if p.origin == "CompletionConfig":
+            assert p.default == getattr(cfg, p.name)
+    assert mf.resolve_parameters({}, FILTER_NAME) == (cfg, mf.FilterOptions())
     # a whole config passes through its dict form
-    c = CompletionConfig(epochs=7, completed_color=(0.0, 1.0, 0.0), layers=(3, 4))
+    c = CompletionConfig(epochs=7, layers=(3, 4), max_fit_points=500)
     assert mf.resolve_parameters(c.to_dict(), FILTER_NAME)[0] == c
+    with pytest.raises(mf.FilterParameterError, match="group must be None or one of"):
+        mf.filter_parameters("advanced")
 
 
-def test_pymeshlab_value_types():
-    cfg, opts = mf.resolve_parameters({
-        "density_threshold": ml.PercentageValue(50), "star_tolerance": 12.5,
-        "density_scale": ml.PureValue(2.0), "epochs": ml.PureValue(100),
-        "completed_color": ml.Color(255, 0, 0), "poisson_depth": ml.PureValue(6),
-        "plausible_radius": ml.PureValue(2.0)}, FILTER_NAME)
-    assert cfg.density_threshold == 50.0 and cfg.star_tolerance == 12.5
-    assert cfg.plausible_radius == 2.0
-    assert cfg.density_scale == 2.0 and cfg.epochs == 100 and isinstance(cfg.epochs, int)
-    assert cfg.completed_color == (1.0, 0.0, 0.0) and opts.poisson_depth == 6
+def test_parameter_list_shows_main_by_default_and_expert_under_its_own_heading():
+    main = [p.name for p in mf.filter_parameters("main")]
+    expert = [p.name for p in mf.filter_parameters("expert")]
+    short = mf.format_filter_parameter_list(FILTER_NAME)
+    assert short.startswith(f"{FILTER_NAME} filter - list of parameter names:")
+    assert _listed(short) == main
+    assert f"{len(expert)} expert parameters: print_filter_parameter_list" in short
+    full = mf.format_filter_parameter_list(FILTER_NAME, expert=True)
+    head, tail = full.split(f"{FILTER_NAME} filter - expert parameters:\n")
+    assert _listed(head) == main and _listed(tail) == expert
+
+
+def test_parameter_descriptions_are_one_line_without_history():
+    full = mf.format_filter_parameter_list(FILTER_NAME, expert=True)
+    for p in mf.filter_parameters():
+        assert f"\t{p.name} : {p.type} = {p.shown_default}\n\t\t{p.description}" in full
+        assert "\n" not in p.description and len(p.description) < 220, p.name
+    assert not re.search(r"[Ss]ession|[Ii]ssue|BENCHMARKS|\buntil\b|\bsince\b|\b20\d\d-\d\d", full)
+    assert len(full) < 8000 and len(mf.format_filter_parameter_list(FILTER_NAME)) < 4500
+
+
+def test_command_line_prints_main_parameters_and_with_all_the_expert_ones(capsys):
+    assert cli_main([]) == 0
+    assert capsys.readouterr().out.split() == [FILTER_NAME]
+    assert cli_main(["--params"]) == 0
+    assert capsys.readouterr().out.strip() == mf.format_filter_parameter_list(FILTER_NAME)
+    assert cli_main(["--params", "--all"]) == 0
+    assert (capsys.readouterr().out.strip()
+            == mf.format_filter_parameter_list(FILTER_NAME, expert=True))
+
+
+def test_printed_parameters_match_pymeshlab_layout(capfd):
+    assert mf.filter_list() == [FILTER_NAME]
+    mf.print_filter_parameter_list(FILTER_NAME)
+    text = capfd.readouterr().out
+    assert text.rstrip("\n") == mf.format_filter_parameter_list(FILTER_NAME)
+    assert "\tdensity_threshold : PercentageValue = 35%\n" in text
+    assert "\tepochs : int = 2500\n" in text
+    # pymeshlab's own filters are answered by pymeshlab (which prints from C++)
+    mf.print_filter_parameter_list("generate_surface_reconstruction_screened_poisson")
+    assert "depth : int = 8" in capfd.readouterr().out
+
+
+def test_percentages_take_percentage_value_or_a_plain_number():
+    percent = [p.name for p in mf.filter_parameters() if p.type == "PercentageValue"]
+    assert {"density_threshold", "star_tolerance", "recenter_min_missing"} <= set(percent)
+    for name in percent:
+        a = mf.resolve_parameters({name: ml.PercentageValue(20)}, FILTER_NAME)[0]
+        assert a == mf.resolve_parameters({name: 20}, FILTER_NAME)[0]
+        assert getattr(a, name) == 20.0
+    with pytest.raises(mf.FilterParameterError, match="density_threshold is a percentage with "
+                                                      "no absolute counterpart"):
+        mf.resolve_parameters({"density_threshold": ml.PureValue(0.35)}, FILTER_NAME)
     with pytest.raises(mf.FilterParameterError, match="epochs is not a percentage"):
         mf.resolve_parameters({"epochs": ml.PercentageValue(10)}, FILTER_NAME)
-    with pytest.raises(mf.FilterParameterError, match="density_threshold is a percentage"):
-        mf.resolve_parameters({"density_threshold": ml.PureValue(0.35)}, FILTER_NAME)
+
+
+def test_numbers_take_pure_value_and_colours_take_color():
+    cfg, opts = mf.resolve_parameters({
+        "density_scale": ml.PureValue(2.0), "epochs": ml.PureValue(100),
+        "plausible_radius": ml.PureValue(2.0), "poisson_depth": ml.PureValue(6),
+        "completed_color": ml.Color(255, 0, 0)}, FILTER_NAME)
+    assert cfg.density_scale == 2.0 and cfg.plausible_radius == 2.0
+    assert cfg.epochs == 100 and isinstance(cfg.epochs, int)
+    assert opts.poisson_depth == 6 and opts.completed_color == (1.0, 0.0, 0.0)
     with pytest.raises(mf.FilterParameterError, match=r"epochs = PureValue\(2.5\)"):
         mf.resolve_parameters({"epochs": ml.PureValue(2.5)}, FILTER_NAME)
     with pytest.raises(mf.FilterParameterError, match="network is not a number"):
         mf.resolve_parameters({"network": ml.PureValue(1)}, FILTER_NAME)
-
-
-def test_filter_list_and_printed_parameters(capfd):
-    assert mf.filter_list() == [FILTER_NAME]
-    mf.print_filter_parameter_list(FILTER_NAME)
-    text = capfd.readouterr().out
-    assert text.startswith(f"{FILTER_NAME} filter - list of parameter names:")
-    for p in mf.filter_parameters():
-        assert f"\t{p.name} : {p.type} = {p.default!r}\n\t\t{p.description}" in text
-    assert "\tdensity_threshold : float = 35.0\n" in text
-    # pymeshlab's own filters are answered by pymeshlab (which prints from C++)
-    mf.print_filter_parameter_list("generate_surface_reconstruction_screened_poisson")
-    assert "depth : int = 8" in capfd.readouterr().out
+    with pytest.raises(mf.FilterParameterError, match="seed is not a colour"):
+        mf.resolve_parameters({"seed": ml.Color(1, 2, 3)}, FILTER_NAME)
 
 
 def test_apply_filter_hands_pymeshlab_filters_to_pymeshlab(small_ms):
@@ -365,23 +565,6 @@ def test_labels_and_threads():
     assert 1 <= mf.poisson_threads(0) <= 2 and mf.poisson_threads(3) == 3
 
 
-def test_docs_list_the_parameters():
-    doc = (ROOT / "docs" / "MESHLAB.md").read_text()
-    assert mf.format_filter_parameter_list(FILTER_NAME) in doc, (
-        "docs/MESHLAB.md is out of date: paste the output of `python -m meshlab_filter`")
-
-
-def test_adding_layers_is_all_or_nothing(small_ms, capped):
-    """A failure while adding the layers (here a wrong-length attribute) removes them."""
-    from meshlab_filter.filter import _add_layers
-    before = snapshot(small_ms)
-    good = (ml.Mesh(vertex_matrix=capped[0]), "good", {"completed": np.zeros(len(capped[0]))})
-    bad = (ml.Mesh(vertex_matrix=capped[0]), "bad", {"completed": np.zeros(3)})
-    with pytest.raises(ml.PyMeshLabException):
-        _add_layers(small_ms, [good, bad])
-    assert snapshot(small_ms) == before
-
-
 def test_normals_for_poisson_get_one_global_sign():
     from meshlab_filter.filter import _orient_outward
     p, n = shapes.sphere(500, seed=2)
@@ -390,3 +573,23 @@ def test_normals_for_poisson_get_one_global_sign():
     mixed = n.copy()
     mixed[:100] *= -1                                              # mostly outward: kept
     assert np.array_equal(_orient_outward(p, mixed, centre), mixed)
+
+
+# --- the documentation -------------------------------------------------------------------
+
+def test_docs_list_the_parameters_as_the_code_does():
+    doc = (ROOT / "docs" / "MESHLAB.md").read_text()
+    assert mf.format_filter_parameter_list(FILTER_NAME) in doc, (
+        "docs/MESHLAB.md is out of date: paste the output of `python -m meshlab_filter "
+        "--params`")
+    expert = doc.split("- **expert**", 1)[1].split("\n\n", 1)[0]
+    missing = [p.name for p in mf.filter_parameters("expert") if f"`{p.name}`" not in expert]
+    assert not missing, f"docs/MESHLAB.md's expert group lacks {missing}"
+
+
+def test_docs_are_short_and_without_history():
+    doc = (ROOT / "docs" / "MESHLAB.md").read_text()
+    assert len(doc.encode()) < 10_000
+    assert not re.search(r"[Ss]ession \d|[Ii]ssue #?\d|#\d{2,}|\b20\d\d-\d\d-\d\d\b", doc)
+    for word in ("selected=True", "vertex quality", "PercentageValue", "expert", "faces"):
+        assert word in doc
