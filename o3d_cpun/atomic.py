@@ -1,14 +1,21 @@
-"""Atomic file writes: a temporary file in the target's folder, renamed into place."""
+"""Atomic file writes: a temporary file in the target's folder, renamed into place.
+
+A reader never sees a half-written file: it sees the old file or the new one. A writer
+killed mid-way leaves only its temporary file (``.STEM.XXXXXXXX.SUFFIX``), never a cut
+target.
+"""
 
 from __future__ import annotations
 
 import contextlib
+import json
+import math
 import os
 import tempfile
 from pathlib import Path
-from typing import Iterator
+from typing import Any, Iterator
 
-__all__ = ["atomic_path", "write_text"]
+__all__ = ["atomic_path", "write_text", "write_json", "to_jsonable"]
 
 
 def _umask() -> int:
@@ -57,3 +64,34 @@ def write_text(path: str | os.PathLike, text: str) -> None:
     with atomic_path(path) as tmp:
         with open(tmp, "w", encoding="utf-8", newline="") as f:
             f.write(text)
+
+
+def to_jsonable(x: Any) -> Any:
+    """``x`` as plain JSON values: NumPy scalars and arrays become Python numbers and lists,
+    tuples lists, paths strings, and non-finite floats None (strict JSON has no NaN).
+
+    Raises TypeError naming the type of a value JSON cannot hold."""
+    if x is None or isinstance(x, (bool, str)):
+        return x
+    if isinstance(x, int):
+        return int(x)                       # an int subclass (IntEnum) as a plain int
+    if isinstance(x, float):
+        return float(x) if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {str(k): to_jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [to_jsonable(v) for v in x]
+    if isinstance(x, os.PathLike):
+        return os.fspath(x)
+    item = getattr(x, "item", None)         # NumPy / torch scalars and 0-d arrays
+    tolist = getattr(x, "tolist", None)     # NumPy arrays, torch tensors
+    if tolist is not None and getattr(x, "ndim", 0) > 0:
+        return to_jsonable(tolist())
+    if item is not None:
+        return to_jsonable(item())
+    raise TypeError(f"a {type(x).__name__} value cannot be written as JSON: {x!r:.80}")
+
+
+def write_json(path: str | os.PathLike, data: Any) -> None:
+    """Write ``data`` as strict JSON (:func:`to_jsonable`, indented) atomically."""
+    write_text(path, json.dumps(to_jsonable(data), indent=1, allow_nan=False) + "\n")
