@@ -5,7 +5,7 @@
 >>> ms.load_new_mesh("bunny.ply")
 >>> out = meshlab_filter.generate_cpun_shape_completion(ms, epochs=1000)
 >>> ms.current_mesh().label()                  # 'bunny (CPUN completed)'
->>> ms.compute_selection_by_scalar_per_vertex(minq=0, maxq=0.5)   # the least confident
+>>> ms.compute_selection_by_condition_per_vertex(condselect="q < 0.5")  # least confident
 >>> meshlab_filter.print_filter_parameter_list("generate_cpun_shape_completion")
 
 pymeshlab itself is imported on first use (``pip install 'o3d-cpun[meshlab]'``).

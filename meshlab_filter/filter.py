@@ -291,7 +291,7 @@ def generate_cpun_shape_completion(ms: "pymeshlab.MeshSet", **params: Any) -> di
     if work is not None:
         surface["surface_mesh_id"] = ids[1]
     report = dict(res.report)
-    fit = report["fit"]
+    fit = report["fit"] or {}         # None when nothing was missing
     return {
         "points_in": int(src.points.shape[0]),
         "points_added": int(res.n_completed),

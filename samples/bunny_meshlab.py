@@ -3,12 +3,13 @@ holes, completed in a MeshSet and closed by screened Poisson; every layer is sav
 
     python samples/bunny_meshlab.py                     # the paper's 2500 epochs
     python samples/bunny_meshlab.py --epochs 300 --out out/bunny_meshlab
+    python samples/bunny_meshlab.py --below 0.0         # only the holes on the underside
 
 Reads ../shared/data/scans/stanford_bunny.ply (relative to the project root; it is not
 copied into the repository) and skips with a message when it is absent. Writes
-``<out>/stanford_bunny_cpun_completed.ply`` (the completed layer, with the vertex
-properties ``completed`` and ``confidence``), ``<out>/stanford_bunny_cpun_surface.ply``
-and ``<out>/report.json``.
+``<out>/stanford_bunny_cpun_completed.ply`` (the completed layer: the confidence as vertex
+quality and as the property ``confidence``, beside ``completed``),
+``<out>/stanford_bunny_cpun_surface.ply`` and ``<out>/report.json``.
 """
 
 from __future__ import annotations
@@ -18,6 +19,8 @@ import json
 import re
 import sys
 from pathlib import Path
+
+import numpy as np
 
 import meshlab_filter
 import o3d_cpun
@@ -45,7 +48,11 @@ def main() -> int:
     ap.add_argument("--epochs", type=int, default=cfg.epochs)
     ap.add_argument("--seed", type=int, default=cfg.seed)
     ap.add_argument("--poisson-depth", type=int, default=8)
+    ap.add_argument("--poisson-threads", type=int, default=1,
+                    help="threads of the Poisson surface (no more than the free cores)")
     ap.add_argument("--no-surface", action="store_true", help="skip the Poisson surface")
+    ap.add_argument("--below", type=float, default=None,
+                    help="complete only the holes meeting vertices with y below this")
     args = ap.parse_args()
     if not args.scan.exists():
         print(f"skipped: {args.scan} is absent (this sample reads the shared scans folder "
@@ -58,9 +65,13 @@ def main() -> int:
     src = ms.current_mesh()
     print(f"{src.label()}: {src.vertex_number()} vertices, {src.face_number()} faces")
 
+    if args.below is not None:       # MeshLab's own selection, handed over by selected=True
+        ms.compute_selection_by_condition_per_vertex(condselect=f"y < {args.below!r}")
+        print(f"{ms.current_mesh().selected_vertex_number()} vertices selected (y < {args.below})")
     out = meshlab_filter.generate_cpun_shape_completion(
-        ms, epochs=args.epochs, seed=args.seed, reconstruct_surface=not args.no_surface,
-        poisson_depth=args.poisson_depth)
+        ms, epochs=args.epochs, seed=args.seed, selected=args.below is not None,
+        reconstruct_surface=not args.no_surface, poisson_depth=args.poisson_depth,
+        poisson_threads=args.poisson_threads)
     print(f"{out['points_added']} points added in {out['missing_regions']} missing region(s) "
           f"in {out['seconds']:.1f} s (completion {out['completion_seconds']:.1f} s); "
           f"final loss {out['final_loss']}, train MSE {out['train_mse']}")
@@ -68,6 +79,13 @@ def main() -> int:
         print(f"  region {r['label']}: {r['cells']} cells, "
               f"{100 * r['solid_angle_fraction']:.1f} % of directions, towards "
               f"{[round(v, 2) for v in r['direction']]}")
+
+    layer = ms.mesh(out["completed_mesh_id"])
+    q = layer.vertex_scalar_array()[out["points_in"]:]    # the confidence is vertex quality
+    if q.size:
+        print(f"confidence of the completed points: median {float(np.median(q)):.3f}, "
+              f"{int((q < 0.5).sum())} below 0.5 (select them: "
+              "ms.compute_selection_by_condition_per_vertex(condselect='q < 0.5'))")
 
     args.out.mkdir(parents=True, exist_ok=True)
     stem = re.sub(r"\W+", "_", Path(src.label()).stem)
