@@ -1,14 +1,11 @@
 """The batch runner: many files through one configuration, on local processes or Dask.
 
-Each input becomes one :class:`Job`; :func:`run_job` does the work of one file (read,
-complete, write the cloud, write the report) and never raises for a bad file: it returns an
-:class:`Outcome` with the error. :func:`run_batch` runs the jobs on local worker processes
-or on a Dask cluster and writes the summary CSV.
-
-Nothing is half-written: the cloud, the preview and the report each go to a temporary file
-in the same folder and are renamed into place, and the report is written last. A report
-that parses and names its output is the mark of a finished file, so ``resume=True`` skips
-exactly the inputs whose output and report are both complete.
+:func:`plan_jobs` maps every input to its own outputs (the input tree mirrored under the
+output folder); :func:`run_batch` checks the whole plan before the first fit (no output
+replaces an input, no two outputs share a path, every output folder is writable), runs
+each file through the job runner shared with ``o3d-cpun complete``
+(:func:`o3d_cpun.jobs.run_job`) on local worker processes or on a Dask cluster, and
+writes the summary CSV. A file that fails is a failed row, never the end of the batch.
 
 Every file uses the configuration's seed, and the torch thread count per worker is fixed
 by the number of workers per machine (not by scheduling), so the same inputs give the same
@@ -19,110 +16,66 @@ outputs on ``jobs=1``, ``jobs=2`` or Dask whenever the thread count per worker i
 from __future__ import annotations
 
 import csv
-import hashlib
+import ctypes
 import io as _io
 import json
-import math
 import multiprocessing
 import os
 import re
 import signal
 import sys
+import threading
 import time
-import warnings
 from collections import deque
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import asdict, dataclass, field
-from pathlib import Path
+from dataclasses import dataclass, field
+from pathlib import Path, PurePosixPath
 from typing import Any, Callable, Iterable, Sequence
 
-from .atomic import write_text
+from .atomic import write_json, write_text
 from .config import CompletionConfig
 from .errors import CompletionError
 from .io import INPUT_SUFFIXES, OUTPUT_SUFFIXES
+from .jobs import (Color, Job, JobOptions, Outcome, OutputPathError, check_outputs,
+                   is_complete, one_line, run_job, sha256)
 
-__all__ = ["Job", "JobOptions", "Outcome", "BatchResult", "NoInputsError", "plan_jobs",
-           "run_job", "run_batch", "is_complete", "write_summary", "write_json",
-           "threads_per_worker", "SUMMARY_FIELDS"]
+__all__ = ["Job", "JobOptions", "Outcome", "BatchResult", "NoInputsError", "OutputPathError",
+           "plan_jobs", "check_plan", "run_job", "run_batch", "is_complete", "write_summary",
+           "write_json", "threads_per_worker", "available_cores", "exit_status", "sha256",
+           "SUMMARY_FIELDS"]
 
 SUMMARY_FIELDS = ("input", "output", "status", "points_in", "points_added", "seconds",
-                  "error", "warnings")
+                  "error", "warnings", "note")
 #: A running batch rewrites its summary this often (unfinished files "pending").
 SUMMARY_EVERY_S = 30.0
 #: How often a waiting batch checks that no worker died unnoticed (seconds).
 WEDGE_CHECK_S = 5.0
+#: How often a worker checks that the batch that started it is still alive (seconds).
+PARENT_CHECK_S = 1.0
 #: Executor manager threads still alive after their pool was torn down (see exit_status).
 WEDGED_MANAGERS: list = []
 _MAGIC = re.compile(r"[*?\[]")
+#: A spreadsheet reads a cell starting with one of these as a formula.
+_FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
+_PR_SET_PDEATHSIG = 1
 
 
 class NoInputsError(CompletionError, ValueError):
     """The batch inputs name nothing to process (a missing path, a glob without matches)."""
 
 
-@dataclass(frozen=True)
-class Job:
-    """One input file and where its results go.
-
-    ``input`` is the path as the user gave it (for messages and the summary), ``path`` the
-    absolute one that is read (a Dask worker's working folder is not the client's), ``rel``
-    the posix path in the mirrored tree; ``output``, ``report`` and ``preview`` are absolute.
-    """
-
-    input: str
-    rel: str
-    output: str
-    report: str
-    preview: str | None = None
-    path: str = ""
-
-    @property
-    def source(self) -> str:
-        return self.path or self.input
-
-
-@dataclass(frozen=True)
-class JobOptions:
-    """What every job of a batch shares (picklable: it travels to the workers)."""
-
-    config: CompletionConfig
-    sample: int | None = None
-    threads: int = 0            # torch threads for the whole job; 0 = leave torch's setting
-
-
-@dataclass
-class Outcome:
-    """The result of one job: ``status`` is "done", "skipped", "failed" or "interrupted"
-    (and "pending" in the summary a running batch rewrites every SUMMARY_EVERY_S)."""
-
-    input: str
-    output: str
-    status: str
-    points_in: int | None = None
-    points_added: int | None = None
-    seconds: float | None = None
-    error: str = ""
-    warnings: str = ""
-
-    def row(self) -> dict[str, Any]:
-        d = asdict(self)
-        if self.status not in ("done", "skipped"):
-            d["output"] = ""                        # nothing was written for it
-        if d["seconds"] is not None:
-            d["seconds"] = f"{d['seconds']:.3f}"
-        return {k: ("" if d[k] is None else d[k]) for k in SUMMARY_FIELDS}
-
-
 @dataclass
 class BatchResult:
-    """Every job's outcome in input order, and where the summary went."""
+    """Every job's outcome in input order, and where the summary went (``summary`` None and
+    ``summary_error`` set when the final summary could not be written)."""
 
     outcomes: list[Outcome]
     summary: Path | None
     interrupted: bool = False
     seconds: float = 0.0
     counts: dict[str, int] = field(default_factory=dict)
+    summary_error: str = ""
 
     def count(self, status: str) -> int:
         return sum(o.status == status for o in self.outcomes)
@@ -130,6 +83,11 @@ class BatchResult:
     @property
     def n_failed(self) -> int:
         return self.count("failed")
+
+    @property
+    def n_nothing(self) -> int:
+        """Files done (or skipped) with nothing to complete."""
+        return sum(bool(o.note) and o.status in ("done", "skipped") for o in self.outcomes)
 
 
 # --- planning ---------------------------------------------------------------------------
@@ -139,274 +97,180 @@ def plan_jobs(inputs: Sequence[str | os.PathLike], out_dir: str | os.PathLike,
     """One job per input file; the output tree mirrors the input tree.
 
     ``inputs`` are files, folders (searched recursively for the types in
-    :data:`~o3d_cpun.io.INPUT_SUFFIXES`, hidden files and folders skipped) or globs
-    (``**`` allowed). Paths are made relative to the deepest folder that holds every
-    input's root (a folder itself, a file's folder, a glob's fixed part), so
-    ``batch scans/ --out done/`` writes ``done/a/b.ply`` for ``scans/a/b.pcd``. Each
-    output ``X.ply`` has its report ``X.report.json`` (and preview ``X.png``) beside it.
-    Two inputs that would share an output (``a.xyz``, ``a.pcd``) keep their suffix in the
-    name (``a.xyz.ply``, ``a.pcd.ply``). Files under ``out_dir`` are never inputs.
+    :data:`~o3d_cpun.io.INPUT_SUFFIXES`; hidden files and folders skipped, links to
+    folders not followed) or globs (``**`` allowed). Each input is named by its path
+    relative to the deepest folder that holds every input's root (a folder itself, a
+    file's folder, a glob's fixed part), as spelt, never by where a symbolic link points:
+    ``batch scans/ --out done/`` writes ``done/a/b.ply`` for ``scans/a/b.pcd``. An output
+    is the relative path without its suffix plus ``.ply`` (or ``.pcd``); inputs that would
+    share an output keep their whole name (``a.xyz`` and ``a.pcd`` give ``a.xyz.ply`` and
+    ``a.pcd.ply``), and so on until every output is distinct. Each output ``X.ply`` has its
+    report ``X.report.json`` (and preview ``X.png``) beside it.
+
+    Files under ``out_dir`` (also through a link) are never inputs, so ``out_dir`` may lie
+    inside an input folder; an input folder at or inside ``out_dir``, or a file named
+    explicitly there, is refused.
 
     Raises NoInputsError for a path that does not exist, a glob that matches nothing, or
-    no input file at all.
+    no input file at all; OutputPathError for an input at or inside ``out_dir``.
     """
     suffix = "." + fmt.lower().lstrip(".")
     if suffix not in OUTPUT_SUFFIXES:
         raise NoInputsError(f"unsupported output format {fmt!r}; use one of "
                             f"{', '.join(s[1:] for s in OUTPUT_SUFFIXES)}")
-    out = Path(out_dir).resolve()
-    found: dict[Path, str] = {}          # resolved file -> the path as the user spelt it
-    roots: list[Path] = []
-    for arg in map(str, inputs):
-        p = Path(arg)
+    outs = {os.path.abspath(out_dir), os.path.realpath(out_dir)}
+
+    def in_out(p: str) -> bool:
+        return any(_inside(q, o) for q in (os.path.abspath(p), os.path.realpath(p))
+                   for o in outs)
+
+    found: dict[str, str] = {}            # absolute path (links kept) -> as spelt
+    roots: list[str] = []
+    for arg in map(os.fspath, inputs):
         if _MAGIC.search(arg):
             import glob
-            hits = [Path(h) for h in sorted(glob.glob(arg, recursive=True))]
-            hits = [h for h in hits if h.is_file() and h.suffix.lower() in INPUT_SUFFIXES]
+            hits = [h for h in sorted(glob.glob(arg, recursive=True))
+                    if os.path.isfile(h) and Path(h).suffix.lower() in INPUT_SUFFIXES]
             if not hits:
                 raise NoInputsError(f"{arg}: the pattern matches no {'/'.join(INPUT_SUFFIXES)}"
                                     " file")
+            hits = [h for h in hits if not in_out(h)]
             roots.append(_glob_root(arg))
-        elif p.is_dir():
-            hits = sorted(h for h in _walk(p) if not _under(h.resolve(), out))
-            roots.append(p.resolve())
-        elif p.exists() or p.is_symlink():
-            hits = [p]
-            roots.append(p.resolve().parent)
+        elif os.path.isdir(arg):
+            if in_out(arg):
+                raise OutputPathError(f"{arg}: the input folder is --out {out_dir} or lies "
+                                      "inside it; choose an output folder outside the inputs")
+            hits = sorted(h for h in _walk(arg) if not in_out(h))
+            roots.append(os.path.abspath(arg))
+        elif os.path.lexists(arg):
+            if in_out(arg):
+                raise OutputPathError(f"{arg}: the input lies inside --out {out_dir}; choose "
+                                      "an output folder outside the inputs")
+            hits = [arg]
+            roots.append(os.path.dirname(os.path.abspath(arg)))
         else:
             raise NoInputsError(f"{arg}: no such file or folder")
         for h in hits:
-            r = h.resolve()
-            if not _under(r, out):
-                found.setdefault(r, str(h))
+            found.setdefault(os.path.abspath(h), h)
     if not found:
-        raise NoInputsError("no input files: the folders hold no "
-                            f"{' '.join(INPUT_SUFFIXES)} file")
-    base = Path(os.path.commonpath([str(r) for r in roots]))
-    rels = {f: f.relative_to(base) if _under(f, base) else Path(f.name) for f in found}
-    stems: dict[Path, int] = {}
-    for f, rel in rels.items():
-        stems[rel.with_suffix("")] = stems.get(rel.with_suffix(""), 0) + 1
+        raise NoInputsError("no input files: the inputs hold no "
+                            f"{' '.join(INPUT_SUFFIXES)} file outside --out")
+    try:
+        base = os.path.commonpath(roots)
+    except ValueError:                    # different drives: names alone
+        base = ""
+    rels: dict[str, PurePosixPath] = {}
+    for f in found:
+        rel = os.path.relpath(f, base) if base else os.path.basename(f)
+        if rel.startswith(".."):
+            rel = os.path.basename(f)
+        rels[f] = PurePosixPath(Path(rel).as_posix())
+    names = _output_names(list(rels.values()))
+    out = Path(os.path.abspath(out_dir))
     jobs = []
     for f in sorted(found, key=lambda f: rels[f].as_posix()):
-        rel = rels[f]
-        stem = rel.with_suffix("")
-        name = rel if stems[stem] > 1 else stem          # keep the suffix when names clash
-        o = out / (str(name) + suffix)
-        jobs.append(Job(input=found[f], rel=rel.as_posix(), output=str(o),
-                        report=str(o.with_name(o.stem + ".report.json")),
-                        preview=str(o.with_suffix(".png")) if previews else None,
-                        path=str(f)))
+        name = names[rels[f]]
+        o = out / (name + suffix)
+        jobs.append(Job(input=found[f], rel=rels[f].as_posix(), output=str(o),
+                        report=str(out / (name + ".report.json")),
+                        preview=str(out / (name + ".png")) if previews else None, path=f))
     return jobs
 
 
-def _walk(folder: Path) -> Iterable[Path]:
+def _output_names(rels: list[PurePosixPath]) -> dict[PurePosixPath, str]:
+    """Each relative path's output name without the suffix: the path less its suffix, or
+    the whole path where that name is claimed by another input (repeated until no name is
+    claimed twice; whole paths are distinct, so this ends)."""
+    whole: set[PurePosixPath] = set()
+    while True:
+        claims: dict[str, list[PurePosixPath]] = {}
+        for r in rels:
+            name = r.as_posix() if r in whole else r.with_suffix("").as_posix()
+            claims.setdefault(name, []).append(r)
+        shared = [rs for rs in claims.values() if len(rs) > 1]
+        if not shared:
+            return {rs[0]: name for name, rs in claims.items()}
+        promote = {r for rs in shared for r in rs} - whole
+        if not promote:                     # cannot happen: whole paths are distinct
+            raise OutputPathError(f"inputs {[r.as_posix() for r in shared[0]]} would share "
+                                  "one output")
+        whole |= promote
+
+
+def _walk(folder: str) -> Iterable[str]:
     for dirpath, dirnames, filenames in os.walk(folder):
         dirnames[:] = sorted(d for d in dirnames if not d.startswith("."))
         for f in filenames:
             if not f.startswith(".") and Path(f).suffix.lower() in INPUT_SUFFIXES:
-                yield Path(dirpath) / f
+                yield os.path.join(dirpath, f)
 
 
-def _glob_root(pattern: str) -> Path:
+def _glob_root(pattern: str) -> str:
     parts = Path(pattern).parts
     fixed = []
     for part in parts[:-1]:
         if _MAGIC.search(part):
             break
         fixed.append(part)
-    return Path(*fixed).resolve() if fixed else Path.cwd()
+    return os.path.abspath(os.path.join(*fixed)) if fixed else os.getcwd()
 
 
-def _under(p: Path, folder: Path) -> bool:
+def _inside(p: str, folder: str) -> bool:
+    """``p`` is ``folder`` or lies below it (lexically)."""
     try:
-        p.relative_to(folder)
-        return True
+        return os.path.commonpath([p, folder]) == folder
     except ValueError:
         return False
 
 
-# --- one job ----------------------------------------------------------------------------
-
-def run_job(job: Job, options: JobOptions) -> Outcome:
-    """Read, complete and write one file; a bad file gives a "failed" Outcome, never raises.
-
-    The order is: stale temporary files and the old report removed, the cloud written, the
-    preview, the report last; so an interrupted job leaves no report, and therefore no
-    output that counts as complete.
-    """
-    if not options.threads:
-        return _run_job(job, options)
-    import torch
-    before = torch.get_num_threads()
-    torch.set_num_threads(options.threads)
-    try:
-        return _run_job(job, options)
-    finally:
-        torch.set_num_threads(before)        # the caller's setting, with workers=0
+def check_plan(jobs: Sequence[Job], summary: str | os.PathLike | None = None,
+               also_inputs: Iterable[str | os.PathLike] = ()) -> None:
+    """Everything :func:`run_batch` checks before the first fit: no output, report,
+    preview or summary replaces an input (or ``also_inputs``: a configuration file), no
+    two share a path, and every one of their folders is (or can be made) a writable
+    folder. Raises OutputPathError naming the first problem."""
+    inputs = [j.source for j in jobs] + [os.fspath(p) for p in also_inputs]
+    outputs = [(what, p) for j in jobs for what, p in j.outputs()]
+    if summary is not None:
+        outputs.append(("--summary", os.fspath(summary)))
+    check_outputs(inputs, outputs, probe=True)
 
 
-def _run_job(job: Job, options: JobOptions) -> Outcome:
-    t0 = time.perf_counter()
-    cfg = options.config
-    out = Outcome(input=job.input, output=job.output, status="failed")
-    try:
-        for p in (job.output, job.report, job.preview):
-            if p:
-                _remove_stale_temps(Path(p))
-        _unlink(job.report)
-        from .io import read_cloud
-        from .open3d_adapter import complete, write_completed
-        t = time.perf_counter()
-        cloud = read_cloud(job.source, sample=options.sample, seed=cfg.seed)
-        read_s = time.perf_counter() - t
-        out.points_in = int(cloud.point.positions.shape[0])
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            result = complete(cloud, cfg)
-        notes = [str(w.message) for w in caught]
-        out.warnings = " | ".join(notes)
-        t = time.perf_counter()
-        write_completed(job.output, result)
-        if job.preview:
-            from .preview import save_preview
-            save_preview(result, job.preview, title=job.rel)
-        write_s = time.perf_counter() - t
-        report = dict(result.report)
-        report["seconds"] = {**report.get("seconds", {}), "read": read_s, "write": write_s,
-                             "job": time.perf_counter() - t0}
-        report.update(completion_record(job, options, notes))
-        write_json(Path(job.report), report)
-        out.status = "done"
-        out.points_in = report["points_in"]
-        out.points_added = report["points_added"]
-    except Exception as e:  # a bad file (or a bug) fails this job, not the batch
-        out.error = one_line(e, job.input, job.source)
-        for p in (job.output, job.preview):
-            _unlink(p)              # no stale result from an earlier run beside a failure
-    out.seconds = time.perf_counter() - t0
-    return out
+# --- the summary ------------------------------------------------------------------------
+
+def _cell(v: Any) -> Any:
+    """A spreadsheet never runs a cell as a formula: text starting with = + - @ (or a tab
+    or carriage return) gets a leading single quote."""
+    if isinstance(v, str) and v.startswith(_FORMULA_START):
+        return "'" + v
+    return v
 
 
-def completion_record(job: Job, options: JobOptions, notes: Sequence[str]) -> dict[str, Any]:
-    """The report keys that tie a report to its input and output (checked on resume)."""
-    import torch
-    o = Path(job.output)
-    return {
-        "input": job.rel,
-        "input_bytes": os.path.getsize(job.source),
-        "sample": options.sample,
-        "output": o.name,
-        "output_bytes": o.stat().st_size,
-        "output_sha256": sha256(o),
-        "warnings": list(notes),
-        "threads": torch.get_num_threads(),
-    }
-
-
-def is_complete(job: Job, options: JobOptions) -> bool:
-    """True when the job's output and report (and preview, if wanted) exist, the report
-    parses, names the output, matches its size and input, and was made with the same
-    configuration (threads aside)."""
-    o, r = Path(job.output), Path(job.report)
-    if job.preview and not os.path.exists(job.preview):
-        return False
-    try:
-        rep = json.loads(r.read_text())
-        return (isinstance(rep, dict) and rep.get("output") == o.name
-                and rep.get("output_bytes") == o.stat().st_size
-                and rep.get("input_bytes") == os.path.getsize(job.source)
-                and rep.get("sample") == options.sample
-                and _same_config(rep.get("config"), options.config))
-    except (OSError, ValueError):
-        return False
-
-
-def _same_config(saved: Any, cfg: CompletionConfig) -> bool:
-    """Whether a report's ``config`` is ``cfg`` (threads aside). A field the report lacks
-    was added after it was written and counts at its default, the behaviour of the code
-    that wrote it; a field the report has and ``cfg`` lacks makes them differ."""
-    if not isinstance(saved, dict):
-        return False
-    now = json.loads(json.dumps(_finite(cfg.to_dict())))
-    defaults = json.loads(json.dumps(_finite(CompletionConfig().to_dict())))
-    saved = {**{k: v for k, v in defaults.items() if k not in saved}, **saved}
-    saved.pop("threads", None)
-    now.pop("threads", None)
-    return saved == now
-
-
-def one_line(e: BaseException, path: str, source: str | None = None) -> str:
-    """``Type: message`` on one line, naming the file (as ``path``, where the message has
-    the absolute ``source``) when the message does not."""
-    msg = " ".join(str(e).split()) or type(e).__name__
-    if source and source != path:
-        msg = msg.replace(source, path)
-    if path not in msg:
-        msg = f"{path}: {msg}"
-    return f"{type(e).__name__}: {msg}"
-
-
-def sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
-def _unlink(p: str | None) -> None:
-    if p:
-        try:
-            os.unlink(p)
-        except FileNotFoundError:
-            pass
-
-
-def _remove_stale_temps(path: Path) -> None:
-    """Temporary files of an earlier, killed writer of ``path`` (``.{stem}.XXXXXXXX{suffix}``,
-    the names ``tempfile.mkstemp`` gives in the atomic writers)."""
-    pat = re.compile(rf"^\.{re.escape(path.stem)}\.[a-z0-9_]{{8}}{re.escape(path.suffix)}$")
-    try:
-        names = os.listdir(path.parent)
-    except FileNotFoundError:
-        return
-    for n in names:
-        if pat.match(n):
-            _unlink(str(path.parent / n))
-
-
-def _finite(x: Any) -> Any:
-    """JSON-safe: non-finite floats become None (strict JSON has no NaN)."""
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    if isinstance(x, dict):
-        return {k: _finite(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_finite(v) for v in x]
-    return x
-
-
-def write_json(path: str | os.PathLike, data: Any) -> None:
-    """Write JSON through a temporary file in the same folder, then rename it into place."""
-    write_text(path, json.dumps(_finite(data), indent=1, allow_nan=False) + "\n")
+def _row(o: Outcome, here: Path) -> dict[str, Any]:
+    d = o.as_dict()
+    if o.status not in ("done", "skipped"):
+        d["output"] = ""                        # nothing was written for it
+    elif d["output"]:
+        out = Path(d["output"])
+        if out.is_absolute() and _inside(str(out), str(here)):
+            d["output"] = out.relative_to(here).as_posix()
+    if d["seconds"] is not None:
+        d["seconds"] = f"{d['seconds']:.3f}"
+    return {k: _cell("" if d[k] is None else d[k]) for k in SUMMARY_FIELDS}
 
 
 def write_summary(path: str | os.PathLike, outcomes: Iterable[Outcome]) -> Path:
     """The summary CSV (columns :data:`SUMMARY_FIELDS`), written atomically.
 
-    ``output`` is relative to the summary's folder when it lies below it."""
+    ``output`` is relative to the summary's folder when it lies below it; text cells
+    that a spreadsheet would read as a formula start with a single quote."""
     path = Path(path)
-    here = path.parent.resolve()
+    here = Path(os.path.abspath(path.parent))
     buf = _io.StringIO()
     w = csv.DictWriter(buf, fieldnames=list(SUMMARY_FIELDS), lineterminator="\n")
     w.writeheader()
     for o in outcomes:
-        row = o.row()
-        out = Path(o.output)
-        if row["output"] and out.is_absolute() and _under(out, here):
-            row["output"] = out.relative_to(here).as_posix()
-        w.writerow(row)
+        w.writerow(_row(o, here))
     write_text(path, buf.getvalue())
     return path
 
@@ -427,24 +291,69 @@ def threads_per_worker(workers: int, cores: int | None = None) -> int:
     return max(1, cores // max(1, workers))
 
 
-def _init_worker(threads: int) -> None:
+
+def _init_worker(threads: int, parent: int) -> None:
     # Ctrl-C goes to the whole process group: the parent decides, workers carry on until
-    # it stops them. SIGTERM exits through SystemExit so temporary files are removed.
+    # it stops them. SIGTERM ends the job through SystemExit so temporary files are removed.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _exit_on_term)
+    _die_with(parent)
     if threads:
         import torch
         torch.set_num_threads(threads)
 
 
+def _die_with(parent: int) -> None:
+    """End this worker when the batch process ``parent`` ends, even by SIGKILL: on Linux
+    the kernel sends SIGKILL (PR_SET_PDEATHSIG); everywhere a watchdog thread sees the
+    parent process id change (the orphan is adopted) and exits."""
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent:                # it died before the line above
+        os._exit(1)
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True,
+                     name="o3d-cpun-parent-watch").start()
+
+
+def _watch_parent(parent: int) -> None:
+    while True:
+        time.sleep(PARENT_CHECK_S)
+        if os.getppid() != parent:
+            os._exit(1)
+
+
+_IN_JOB = False
+
+
 def _exit_on_term(signum: int, frame: Any) -> None:
-    raise SystemExit(128 + signum)
+    if _IN_JOB:
+        raise SystemExit(128 + signum)        # through the job's cleanup, then _pool_job
+    os._exit(128 + signum)
+
+
+def _pool_job(job: Job, options: JobOptions) -> Outcome:
+    """:func:`run_job` in a worker process; a SIGTERM (the batch stopping it) ends the
+    process once the job's temporary files are removed, instead of the pool's worker loop
+    carrying on."""
+    global _IN_JOB
+    _IN_JOB = True
+    try:
+        return run_job(job, options)
+    except SystemExit as e:
+        os._exit(e.code if isinstance(e.code, int) else 1)
+    finally:
+        _IN_JOB = False
 
 
 def _dask_job(job: Job, options: JobOptions, threads: dict[str, int]) -> Outcome:
     from distributed import get_worker
     t = options.config.threads or threads.get(get_worker().address, options.threads)
-    return run_job(job, JobOptions(options.config, options.sample, t))
+    return run_job(job, JobOptions(options.config, options.sample, t,
+                                   options.completed_color, options.observed_color))
 
 
 # --- the batch --------------------------------------------------------------------------
@@ -452,7 +361,9 @@ def _dask_job(job: Job, options: JobOptions, threads: dict[str, int]) -> Outcome
 def run_batch(jobs: Sequence[Job], config: CompletionConfig | None = None, *,
               workers: int = 1, scheduler: Any = None, resume: bool = False,
               sample: int | None = None, summary: str | os.PathLike | None = None,
-              progress: str | Callable[[Outcome, int, int], None] = "auto") -> BatchResult:
+              progress: str | Callable[[Outcome, int, int], None] = "auto",
+              completed_color: Color | None = None, observed_color: Color | None = None,
+              also_inputs: Iterable[str | os.PathLike] = ()) -> BatchResult:
     """Run ``jobs`` and write the summary CSV.
 
     Parameters
@@ -466,21 +377,28 @@ def run_batch(jobs: Sequence[Job], config: CompletionConfig | None = None, *,
     summary : path of the summary CSV (None = none)
     progress : "auto" (a bar on a terminal, log lines otherwise), "bar", "log", "none", or
         a callable(outcome, finished, total)
+    completed_color, observed_color : the writer's colours (None = the defaults)
+    also_inputs : other files the run reads (a configuration file): never replaced
 
     Returns
     -------
     BatchResult, also when interrupted by Ctrl-C (``interrupted=True``; the unfinished
     jobs are "interrupted"). A worker process that dies (killed, crashed) fails only the
     file it was working on: the files in flight with it are retried one at a time.
+
+    Raises
+    ------
+    OutputPathError : before any work, when :func:`check_plan` refuses the plan.
     """
     t0 = time.perf_counter()
     cfg = config if config is not None else CompletionConfig()
-    base = JobOptions(cfg, sample)
+    check_plan(jobs, summary, also_inputs)
+    base = JobOptions(cfg, sample, 0, completed_color, observed_color)
     outcomes: dict[int, Outcome] = {}
     todo: list[int] = []
     for i, j in enumerate(jobs):
         if resume and is_complete(j, base):
-            outcomes[i] = _skipped(j)
+            outcomes[i] = _from_report(j, "skipped")
         else:
             todo.append(i)
     report = _reporter(progress, len(jobs), len(outcomes))
@@ -493,8 +411,14 @@ def run_batch(jobs: Sequence[Job], config: CompletionConfig | None = None, *,
         outcomes[i] = o
         report(o, len(outcomes), len(jobs))
         if summary is not None and time.monotonic() - last_write[0] > SUMMARY_EVERY_S:
-            write_summary(summary, table("pending"))     # a long batch shows its state
             last_write[0] = time.monotonic()
+            try:
+                write_summary(summary, table("pending"))     # a long batch shows its state
+            except OSError:
+                pass                # the final write reports it; the work goes on
+
+    def with_threads(threads: int) -> JobOptions:
+        return JobOptions(cfg, sample, threads, completed_color, observed_color)
 
     interrupted = False
     try:
@@ -503,13 +427,13 @@ def run_batch(jobs: Sequence[Job], config: CompletionConfig | None = None, *,
         elif scheduler is not None:
             _run_dask(jobs, todo, base, scheduler, finished)
         elif workers <= 0:
-            opts = JobOptions(cfg, sample, cfg.threads)
+            opts = with_threads(cfg.threads)
             for i in todo:
                 finished(i, run_job(jobs[i], opts))
         else:
             # threads from the worker count, not from what is left to do: a resumed batch
             # computes exactly as the first run did
-            opts = JobOptions(cfg, sample, cfg.threads or threads_per_worker(workers))
+            opts = with_threads(cfg.threads or threads_per_worker(workers))
             _run_local(jobs, todo, opts, min(workers, len(todo)), finished)
     except KeyboardInterrupt:
         interrupted = True
@@ -524,23 +448,28 @@ def run_batch(jobs: Sequence[Job], config: CompletionConfig | None = None, *,
             if i not in outcomes and is_complete(jobs[i], base):
                 outcomes[i] = _from_report(jobs[i], "done")
     final = table("interrupted")
-    path = write_summary(summary, final) if summary is not None else None
-    res = BatchResult(final, path, interrupted, time.perf_counter() - t0)
+    path, problem = None, ""
+    if summary is not None:
+        try:
+            path = write_summary(summary, final)
+        except OSError as e:
+            problem = f"{summary}: the summary cannot be written ({e.strerror or e})"
+    res = BatchResult(final, path, interrupted, time.perf_counter() - t0,
+                      summary_error=problem)
     res.counts = {s: res.count(s) for s in ("done", "skipped", "failed", "interrupted")}
     return res
 
 
-def _skipped(job: Job) -> Outcome:
-    return _from_report(job, "skipped")
-
-
 def _from_report(job: Job, status: str) -> Outcome:
     """The outcome of a job whose complete output and report are on disk."""
-    rep = json.loads(Path(job.report).read_text())
+    try:
+        rep = json.loads(Path(job.report).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        rep = {}
     secs = rep.get("seconds", {})
     return Outcome(job.input, job.output, status, rep.get("points_in"),
                    rep.get("points_added"), secs.get("job", secs.get("total")),
-                   warnings=" | ".join(rep.get("warnings", [])))
+                   warnings=" | ".join(rep.get("warnings", [])), note=rep.get("note", ""))
 
 
 def _run_local(jobs: Sequence[Job], todo: list[int], opts: JobOptions, n: int,
@@ -562,14 +491,15 @@ def _pool_pass(jobs: Sequence[Job], queue: deque, opts: JobOptions, n: int,
     lost: list[int] = []
     while queue:
         pool = ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"),
-                                   initializer=_init_worker, initargs=(opts.threads,))
+                                   initializer=_init_worker,
+                                   initargs=(opts.threads, os.getpid()))
         running: dict[Future, int] = {}
         broken = False
         try:
             while queue or running:
                 while queue and len(running) < n:
                     i = queue.popleft()
-                    running[pool.submit(run_job, jobs[i], opts)] = i
+                    running[pool.submit(_pool_job, jobs[i], opts)] = i
                 done, _ = wait(running, timeout=WEDGE_CHECK_S, return_when=FIRST_COMPLETED)
                 if not done and _a_worker_died(pool):
                     # the executor normally fails the futures of a dead worker within
@@ -723,8 +653,10 @@ def _reporter(progress: str | Callable, total: int, skipped: int) -> Callable:
 def _describe(o: Outcome) -> str:
     if o.status == "failed":
         return f"{o.input}: failed: {o.error}"
-    return (f"{o.input}: {o.status}: {o.points_in} points + {o.points_added} completed, "
-            f"{o.seconds or 0:.2f} s" + (f" (warning: {o.warnings})" if o.warnings else ""))
+    what = (f"{o.points_in} points, {o.note}" if o.note else
+            f"{o.points_in} points + {o.points_added} completed")
+    return (f"{o.input}: {o.status}: {what}, {o.seconds or 0:.2f} s"
+            + (f" (warning: {o.warnings})" if o.warnings else ""))
 
 
 class _Log:
