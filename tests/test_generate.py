@@ -1,0 +1,156 @@
+"""New points inside the missing cells at the observed density (core/generate.py)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from o3d_cpun import CompletionConfig
+from o3d_cpun.core.detect import detect_missing, make_grid
+from o3d_cpun.core.generate import (cell_areas, generate_directions, generate_points,
+                                    surface_frame)
+from o3d_cpun.core.spherical import unit_directions
+
+from .conftest import QUICK, capped, fitted_stages
+
+
+def _radius(value):
+    def predict(theta, phi):
+        return np.full(np.shape(theta), float(value))
+    return predict
+
+
+@pytest.fixture(scope="module")
+def holed_directions():
+    """20,000 uniform directions with a 30-degree cap around +x removed, and their
+    detection: the hole in a sphere sampled at 20,000 / (4 pi r^2) points per unit area."""
+    v = np.random.default_rng(0).normal(size=(20000, 3))
+    u = v / np.linalg.norm(v, axis=1, keepdims=True)
+    th, ph = np.arccos(u[:, 2]), np.arctan2(u[:, 1], u[:, 0])
+    keep = u[:, 0] < math.cos(math.radians(30))
+    th, ph = th[keep], ph[keep]
+    det = detect_missing(th, ph, make_grid(th.shape[0]), 0.35, 2)
+    assert len(det.regions) == 1
+    return th, ph, det
+
+
+def test_area_factor_and_normals_of_a_sphere_and_of_a_surface_of_revolution():
+    rng = np.random.default_rng(1)
+    th, ph = np.arccos(rng.uniform(-0.95, 0.95, 200)), rng.uniform(-np.pi, np.pi, 200)
+    r, af, nrm = surface_frame(_radius(2.0), th, ph)
+    np.testing.assert_allclose(r, 2.0)
+    np.testing.assert_allclose(af, 4.0, rtol=1e-9)              # dA / dOmega = r^2
+    np.testing.assert_allclose(nrm, unit_directions(th, ph), atol=1e-9)
+
+    def bulge(theta, phi):                                      # r = 1 + 0.3 cos(theta)
+        return 1.0 + 0.3 * np.cos(theta)
+
+    r, af, nrm = surface_frame(bulge, th, ph)
+    r_t = -0.3 * np.sin(th)
+    np.testing.assert_allclose(af, r * np.sqrt(r ** 2 + r_t ** 2), rtol=1e-5)
+    # the normal is perpendicular to the surface's theta tangent, and points outwards
+    u = unit_directions(th, ph)
+    e_t = np.stack([np.cos(th) * np.cos(ph), np.cos(th) * np.sin(ph), -np.sin(th)], 1)
+    tangent = r_t[:, None] * u + r[:, None] * e_t
+    np.testing.assert_allclose(np.einsum("ij,ij->i", nrm, tangent), 0.0, atol=1e-5)
+    assert np.all(np.einsum("ij,ij->i", nrm, u) > 0)
+
+
+def test_cell_areas_of_a_sphere_add_up_to_its_surface(holed_directions):
+    _, _, det = holed_directions
+    g = det.grid
+    cells = np.argwhere(np.ones(g.shape, dtype=bool))
+    np.testing.assert_allclose(cell_areas(_radius(3.0), det, cells).sum(),
+                               4 * math.pi * 9.0, rtol=1e-9)
+    assert cell_areas(_radius(3.0), det, cells[:0]).shape == (0,)
+
+
+def test_generated_counts_follow_density_times_area(holed_directions):
+    """On a unit sphere the observed density is n / (4 pi) per unit area; the hole gets
+    that density times its cells' area, less the rim's part that is observed already. A
+    sphere of radius 2 has a quarter of the density on four times the area: the same
+    count."""
+    th, ph, det = holed_directions
+    rho = 20000 / (4 * math.pi)
+    area = det.n_missing_cells * det.grid.cell_solid_angle
+    gen = generate_directions(_radius(1.0), det, th, ph, np.random.default_rng(0))
+    assert gen.density[1] == pytest.approx(rho, rel=0.1)
+    assert 0.7 * rho * area < gen.theta.shape[0] <= 1.05 * rho * area
+    big = generate_directions(_radius(2.0), det, th, ph, np.random.default_rng(0))
+    assert big.density[1] == pytest.approx(gen.density[1] / 4, rel=1e-9)
+    assert big.theta.shape[0] == pytest.approx(gen.theta.shape[0], rel=0.05)
+    double = generate_directions(_radius(1.0), det, th, ph, np.random.default_rng(0),
+                                 density_scale=2.0)
+    assert double.theta.shape[0] == pytest.approx(2 * gen.theta.shape[0], rel=0.15)
+    few = generate_directions(_radius(1.0), det, th, ph, np.random.default_rng(0),
+                              max_points=10)
+    assert few.theta.shape[0] == 10
+
+
+def test_generated_directions_lie_in_the_missing_cells_away_from_observed_ones(
+        holed_directions):
+    th, ph, det = holed_directions
+    gen = generate_directions(_radius(1.0), det, th, ph, np.random.default_rng(1))
+    i, j = det.grid.cell_of(gen.theta, gen.phi)
+    assert det.missing[i, j].all()
+    assert np.all(gen.region == 1)
+    # no closer to an observed direction than the observed spacing 1 / (r sqrt(rho))
+    spacing = 1.0 / math.sqrt(gen.density[1])
+    assert gen.nearest_observed.min() >= 0.99 * spacing
+    u = unit_directions(gen.theta, gen.phi)
+    assert np.degrees(np.arccos(u[:, 0])).max() < 40      # in the cap, give or take a cell
+
+
+def test_the_same_rng_draws_the_same_directions(holed_directions):
+    th, ph, det = holed_directions
+    a = generate_directions(_radius(1.0), det, th, ph, np.random.default_rng(5))
+    b = generate_directions(_radius(1.0), det, th, ph, np.random.default_rng(5))
+    np.testing.assert_array_equal(a.theta, b.theta)
+    np.testing.assert_array_equal(a.phi, b.phi)
+
+
+def test_nothing_missing_generates_nothing():
+    v = np.random.default_rng(2).normal(size=(5000, 3))
+    u = v / np.linalg.norm(v, axis=1, keepdims=True)
+    th, ph = np.arccos(u[:, 2]), np.arctan2(u[:, 1], u[:, 0])
+    det = detect_missing(th, ph, make_grid(5000), 0.35, 2)
+    gen = generate_directions(_radius(1.0), det, th, ph, np.random.default_rng(0))
+    assert det.regions == [] and gen.theta.shape == (0,) and gen.density == {}
+
+
+@pytest.fixture(scope="module")
+def ellipsoid_stages():
+    obs, _, _ = capped("ellipsoid", 2000, seed=1, direction=(0.7, -0.5, 0.5), angle_deg=40)
+    cfg = CompletionConfig(**{**QUICK, "epochs": 20, "pose": "none"})
+    return (*fitted_stages(obs, cfg), cfg)
+
+
+def test_generated_points_lie_on_the_completed_surface_and_take_its_normals(ellipsoid_stages):
+    from o3d_cpun.core.pose import missing_cell_samples
+    from o3d_cpun.core.rim import CompletedSurface
+    sph, det, model, cfg = ellipsoid_stages
+    centre = np.array([0.5, -1.0, 2.0])
+    new = generate_points(model, sph, det, cfg, np.random.default_rng(0), centre)
+    d = new.directions
+    m = d.theta.shape[0]
+    assert m > 20 and new.points.shape == new.normals.shape == (m, 3)
+    surface = CompletedSurface(model, sph, missing_cell_samples(det))
+    np.testing.assert_allclose(new.r, surface(d.theta, d.phi), rtol=1e-9)
+    np.testing.assert_allclose(new.points, centre + unit_directions(d.theta, d.phi)
+                               * new.r[:, None], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(new.normals, surface_frame(surface, d.theta, d.phi)[2],
+                               atol=1e-9)
+    pred = model.predict_details(d.theta, d.phi)
+    np.testing.assert_array_equal(new.r_model, pred.r)
+    np.testing.assert_array_equal(new.spread, pred.spread)
+    assert new.capped == int(pred.capped.sum()) and new.rim_report["model"] == "spline"
+
+
+def test_without_the_rim_the_points_lie_on_the_models_surface(ellipsoid_stages):
+    sph, det, model, cfg = ellipsoid_stages
+    new = generate_points(model, sph, det, cfg, np.random.default_rng(0), np.zeros(3),
+                          rim=False)
+    d = new.directions
+    assert d.theta.shape[0] > 20 and new.rim_report is None
+    np.testing.assert_array_equal(new.r, new.r_model)
+    np.testing.assert_allclose(new.r, model.predict(d.theta, d.phi), rtol=1e-12)

@@ -1,0 +1,50 @@
+"""How far a cloud is from star-shaped about its centre (core/star.py)."""
+
+import numpy as np
+
+from o3d_cpun.core import shapes
+from o3d_cpun.core.spherical import to_spherical
+from o3d_cpun.core.star import non_star_share
+
+
+def _share(points, **kw):
+    s = to_spherical(points, centre=np.zeros(3))
+    return non_star_share(s.theta, s.phi, s.r, **kw)
+
+
+def test_a_sphere_is_star_shaped():
+    p, _ = shapes.sphere(5000, seed=0)
+    assert _share(p) == 0.0
+
+
+def test_a_convex_box_seen_at_grazing_angles_is_star_shaped():
+    p, _ = shapes.cuboid(8000, seed=1)
+    assert _share(p) < 0.02
+
+
+def test_two_nested_spheres_are_not_star_shaped():
+    a, _ = shapes.sphere(4000, seed=2)
+    b, _ = shapes.sphere(4000, seed=3, radius=0.4)
+    assert _share(np.vstack([a, b])) > 0.9         # every direction sees two surfaces
+
+
+def test_the_share_counts_only_the_directions_that_see_two_surfaces():
+    a, _ = shapes.sphere(6000, seed=4)
+    b, _ = shapes.sphere(6000, seed=5, radius=0.5)
+    inner = b[b[:, 2] > 0.25]                       # a second wall over a quarter of the sky
+    share = _share(np.vstack([a, inner]))
+    assert 0.15 < share < 0.4, share
+
+
+def test_a_gap_below_the_threshold_is_one_surface():
+    a, _ = shapes.sphere(4000, seed=6)
+    b, _ = shapes.sphere(4000, seed=7, radius=0.9)
+    both = np.vstack([a, b])
+    assert _share(both, gap=0.2) < 0.05             # 10 % apart: one thick surface
+    assert _share(both, gap=0.05) > 0.9
+
+
+def test_an_empty_or_sparse_cloud_has_no_share():
+    assert non_star_share(np.zeros(0), np.zeros(0), np.zeros(0)) == 0.0
+    p, _ = shapes.sphere(30, seed=8)
+    assert _share(p, points_per_cell=2.0) == 0.0    # no cell with min_count points
