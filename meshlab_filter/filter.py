@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from o3d_cpun import CompletionResult, complete_points
+from o3d_cpun.colors import result_colors  # the adapter's colouring, shared on purpose
 from o3d_cpun.optional import require
 
 from .errors import MeshSetError
@@ -138,13 +139,14 @@ def _vertex_colors(res: CompletionResult, src: _Source, opts: FilterOptions) -> 
     """(n + m, 4) RGBA in [0, 1]: the originals' own colours and alpha (``observed_color``
     where the layer has none), then ``completed_color`` (alpha 1)."""
     n = res.source_index.shape[0]
-    rgba = np.ones((res.points.shape[0], 4))
-    if src.colors is not None:
-        rgba[:n] = src.colors[res.source_index]
-    else:
-        rgba[:n, :3] = opts.observed_color
-    rgba[n:, :3] = opts.completed_color
-    return rgba
+    orig = src.colors[res.source_index] if src.colors is not None else None
+    rgb = result_colors(res, n, orig[:, :3] if orig is not None else None,
+                        completed_color=opts.completed_color,
+                        observed_color=opts.observed_color)
+    alpha = np.ones((rgb.shape[0], 1))
+    if orig is not None:
+        alpha[:n, 0] = orig[:, 3]
+    return np.hstack([rgb, alpha])
 
 
 def _completed_mesh(ml: Any, res: CompletionResult, src: _Source, opts: FilterOptions

@@ -11,22 +11,17 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
-import math
 import numbers
 import sys
 from dataclasses import dataclass, field
 from typing import Any, Iterator, Mapping
 
 from o3d_cpun import CompletionConfig
+from o3d_cpun.colors import COMPLETED_COLOR, OBSERVED_COLOR, check_color
 from o3d_cpun.config import GROUPS, allowed, config_fields
 from o3d_cpun.errors import ConfigError
 
 from .errors import FilterParameterError
-
-try:
-    from o3d_cpun.colors import COMPLETED_COLOR, OBSERVED_COLOR
-except ImportError:  # pragma: no cover - temporary, until colors.py defines the constants
-    COMPLETED_COLOR, OBSERVED_COLOR = (1.0, 0.55, 0.0), (0.55, 0.6, 0.68)
 
 __all__ = ["FilterParameter", "FilterOptions", "filter_parameters", "resolve_parameters"]
 
@@ -38,14 +33,6 @@ def _opt(default: Any, doc: str, *, lo: float | None = None, hi: float | None = 
     """A field with the same metadata keys as CompletionConfig's, so one lister serves both."""
     return field(default=default, metadata={"doc": doc, "lo": lo, "hi": hi, "lo_open": False,
                                             "choices": None, "kind": kind, "group": group})
-
-
-def _is_color(v: Any) -> bool:
-    try:
-        return (len(v) == 3 and all(isinstance(c, numbers.Real) and not isinstance(c, bool)
-                                    and math.isfinite(c) and 0.0 <= c <= 1.0 for c in v))
-    except TypeError:
-        return False
 
 
 @dataclass(frozen=True)
@@ -70,10 +57,12 @@ class FilterOptions:
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
             if f.metadata["kind"] == "color":
-                ok = _is_color(v)
-                if ok:
-                    object.__setattr__(self, f.name, tuple(float(c) for c in v))
-            elif isinstance(f.default, bool):
+                try:
+                    object.__setattr__(self, f.name, check_color(f.name, v))
+                except ConfigError as e:
+                    raise FilterParameterError(str(e)) from None
+                continue
+            if isinstance(f.default, bool):
                 ok = isinstance(v, bool)
             else:
                 ok = (isinstance(v, numbers.Integral) and not isinstance(v, bool)

@@ -3,7 +3,6 @@ selection, colours, the main / expert parameter split, errors."""
 
 from __future__ import annotations
 
-import inspect
 import re
 from pathlib import Path
 
@@ -11,8 +10,8 @@ import numpy as np
 import pytest
 
 import o3d_cpun
-import o3d_cpun.colors
 from o3d_cpun import CompletionConfig
+from o3d_cpun.colors import COMPLETED_COLOR, OBSERVED_COLOR
 from o3d_cpun.config import config_fields
 from o3d_cpun.core import shapes
 
@@ -28,11 +27,6 @@ SURFACE = dict(reconstruct_surface=True, poisson_depth=5, poisson_threads=1)
 #: Colours other than the defaults, for the run that passes its own.
 GREEN = ml.Color(0, 200, 50)
 DARK = (0.2, 0.4, 0.6)
-HAS_REGION = "region" in inspect.signature(o3d_cpun.complete_points).parameters
-needs_region = pytest.mark.skipif(not HAS_REGION,
-                                  reason="o3d_cpun.complete_points has no region= yet")
-needs_colors = pytest.mark.skipif(not hasattr(o3d_cpun.colors, "COMPLETED_COLOR"),
-                                  reason="o3d_cpun.colors has no COMPLETED_COLOR yet")
 
 
 # --- helpers ---------------------------------------------------------------------------
@@ -207,9 +201,7 @@ def test_nothing_missing_gives_a_copy_layer():
 
 # --- colours are filter arguments ------------------------------------------------------
 
-@needs_colors
 def test_completed_points_get_the_default_completed_color(run_faces):
-    from o3d_cpun.colors import COMPLETED_COLOR
     ms, _, arrays, out = run_faces
     n = arrays["vertices"].shape[0]
     col = ms.current_mesh().vertex_color_matrix()
@@ -227,16 +219,14 @@ def test_colours_given_to_the_filter_colour_the_layer(run_loaded):
     assert np.array_equal(col[n:], np.tile([0, 200, 50], (m, 1)))
 
 
-@needs_colors
 def test_colours_are_filter_options_not_completion_settings():
-    from o3d_cpun.colors import COMPLETED_COLOR, OBSERVED_COLOR
     assert not {"completed_color", "observed_color"} & {f.name for f in config_fields()}
     cfg, opts = mf.resolve_parameters({"completed_color": (0, 1, 0)}, FILTER_NAME)
     assert cfg == CompletionConfig() and opts.completed_color == (0.0, 1.0, 0.0)
     assert mf.FilterOptions().completed_color == COMPLETED_COLOR
     assert mf.FilterOptions().observed_color == OBSERVED_COLOR
-    with pytest.raises(mf.FilterParameterError, match=r"observed_color = \(1, 2, 0\) is invalid: "
-                                                      r"expected three numbers in \[0, 1\]"):
+    with pytest.raises(mf.FilterParameterError, match=r"observed_color must be three numbers "
+                                                      r"in \[0, 1\] .*got \(1, 2, 0\)"):
         mf.resolve_parameters({"observed_color": (1, 2, 0)}, FILTER_NAME)
 
 
@@ -339,7 +329,6 @@ def _selected_ms(points: np.ndarray, condition: str | None):
     return ms
 
 
-@needs_region
 def test_selected_completes_only_holes_meeting_the_selection(two_holes):
     ms = _selected_ms(two_holes, "x > 0.7")     # the rim of cap A only
     mask = ms.current_mesh().vertex_selection_array().copy()
