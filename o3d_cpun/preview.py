@@ -1,4 +1,5 @@
-"""Headless figures in the style of the paper's Fig. 5: observed blue, completed orange."""
+"""Headless figures in the style of the paper's Fig. 5: observed blue-grey, completed orange
+(the colours of :mod:`o3d_cpun.colors`)."""
 
 from __future__ import annotations
 
@@ -9,13 +10,11 @@ from typing import Sequence
 import numpy as np
 
 from .atomic import atomic_path
-from .core.pipeline import CompletionResult
+from .colors import COMPLETED_COLOR, OBSERVED_COLOR, check_color
+from .core.result import CompletionResult
 from .optional import require
 
 __all__ = ["save_preview"]
-
-OBSERVED = (0.12, 0.35, 0.75)
-COMPLETED = (1.0, 0.55, 0.0)
 
 
 def _pyplot():
@@ -26,13 +25,19 @@ def _pyplot():
 
 def save_preview(result: CompletionResult, path: str | os.PathLike, title: str = "",
                  views: Sequence[tuple[float, float]] = ((20, -60), (20, 120)),
-                 max_points: int = 30000, truth: np.ndarray | None = None) -> Path:
+                 max_points: int = 30000, truth: np.ndarray | None = None, *,
+                 completed_color: Sequence[float] = COMPLETED_COLOR,
+                 observed_color: Sequence[float] = OBSERVED_COLOR) -> Path:
     """Write a PNG with one 3-D scatter per view (elevation, azimuth), atomically.
+
+    ``completed_color`` / ``observed_color``: (r, g, b) in [0, 1] of the two layers.
 
     ``truth`` (k, 3), when given, is drawn faint grey (the removed ground truth). Layers
     are drawn in order, observed, truth, completed, so completed points are never hidden
     behind observed ones: a review figure, not a depth-correct rendering.
     """
+    done = check_color("completed_color", completed_color)
+    seen = check_color("observed_color", observed_color)
     plt = _pyplot()
     pts = np.asarray(result.points, dtype=np.float64)
     mask = result.completed_mask
@@ -50,7 +55,7 @@ def save_preview(result: CompletionResult, path: str | os.PathLike, title: str =
     for k, (elev, azim) in enumerate(views):
         ax = fig.add_subplot(1, len(views), k + 1, projection="3d")
         ax.computed_zorder = False      # draw in call order: completed points on top
-        ax.scatter(*obs.T, s=0.4, c=[OBSERVED], label=f"observed ({(~mask).sum()})",
+        ax.scatter(*obs.T, s=0.4, c=[seen], label=f"observed ({(~mask).sum()})",
                    depthshade=False)
         if truth is not None and len(truth):
             # faint and sparse, so the completed points stay visible through it
@@ -58,7 +63,7 @@ def save_preview(result: CompletionResult, path: str | os.PathLike, title: str =
                        c=[(0.55, 0.55, 0.55)], alpha=0.25, label="removed (truth)",
                        depthshade=False)
         if new.shape[0]:
-            ax.scatter(*new.T, s=0.8, c=[COMPLETED], label=f"completed ({mask.sum()})",
+            ax.scatter(*new.T, s=0.8, c=[done], label=f"completed ({mask.sum()})",
                        depthshade=False)
         for setlim, m in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), mid):
             setlim(m - half, m + half)

@@ -240,8 +240,10 @@ def test_meshes_with_no_vertices(tmp_path):
         "property float z\nelement face 0\nproperty list uchar int vertex_indices\n"
         "end_header\n")
     _raises(tmp_path / "none.ply", "no points")
+    # vertices without faces are a cloud; sampling them needs triangles
     (tmp_path / "nof.off").write_text("OFF\n3 0 0\n0 0 0\n1 0 0\n0 1 0\n")
-    _raises(tmp_path / "nof.off", "Open3D read no vertices, the file declares 3")
+    assert read_cloud(tmp_path / "nof.off").point.positions.shape == (3, 3)
+    _raises(tmp_path / "nof.off", "no triangles to sample", sample=10)
     (tmp_path / "none.stl").write_bytes(b"\0" * 84)        # a binary STL of 0 triangles
     _raises(tmp_path / "none.stl", "no vertices")
 
