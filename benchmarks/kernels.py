@@ -1,4 +1,4 @@
-"""Per-call timings behind the fast engine's design (docs/BENCHMARKS.md, speed section).
+"""Per-call timings behind the fast engine's design (docs/RESULTS.md, speed section).
 
 On the product-unit tensors of a default fit (4 restarts, 1,080 points, 120 units,
 float32) it times, best of several repeats, in one process:
@@ -9,7 +9,10 @@ float32) it times, best of several repeats, in one process:
 * in a fresh interpreter that has imported torch, the time ``torch.optim.Adam``'s first use
   takes (it imports ``torch._dynamo``), which ``train.FlatAdam`` avoids.
 
-    python benchmarks/kernels.py [--threads 2] [--json out/kernels.json]
+Prints one line per measure (name and milliseconds, the last in seconds).
+
+    python -m benchmarks.kernels [--threads 2] [--json out/kernels.json]
+        [--calls 30] [--repeats 10]
 """
 
 from __future__ import annotations
@@ -55,11 +58,15 @@ def first_adam_s() -> float:
                                 text=True, check=True).stdout.split()[-1])
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--json", default=None)
-    args = ap.parse_args()
+def main(argv: list[str] | None = None) -> dict:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.kernels",
+                                 description=__doc__.splitlines()[0])
+    ap.add_argument("--threads", type=int, default=2, help="torch threads")
+    ap.add_argument("--calls", type=int, default=30, help="calls per timed repeat")
+    ap.add_argument("--repeats", type=int, default=10, help="repeats; the best is kept")
+    ap.add_argument("--json", default=None, help="write the timings here")
+    args = ap.parse_args(argv)
+    best = lambda f: best_ms(f, args.calls, args.repeats)  # noqa: E731
     torch.set_num_threads(args.threads)
     g = torch.Generator().manual_seed(0)
     p = pu.init_params(g, R, 2, H1, H2, dtype=torch.float32)
@@ -70,18 +77,19 @@ def main() -> None:
     stacked = torch.randn(R, N, 2 * H2, generator=g)
     out = {
         "threads": args.threads,
-        "loss_and_grad_ms": best_ms(lambda: pu.loss_and_grad_pairs(p, x, y)),
-        "exp_real_ms": best_ms(lambda: torch.exp(s)),
-        "exp_complex64_ms": best_ms(lambda: torch.exp(sc)),
-        "polar_ms": best_ms(lambda: torch.polar(s.abs(), s)),
-        "sin_contiguous_ms": best_ms(lambda: torch.sin(s)),
-        "sin_strided_half_ms": best_ms(lambda: torch.sin(stacked[..., H2:])),
+        "loss_and_grad_ms": best(lambda: pu.loss_and_grad_pairs(p, x, y)),
+        "exp_real_ms": best(lambda: torch.exp(s)),
+        "exp_complex64_ms": best(lambda: torch.exp(sc)),
+        "polar_ms": best(lambda: torch.polar(s.abs(), s)),
+        "sin_contiguous_ms": best(lambda: torch.sin(s)),
+        "sin_strided_half_ms": best(lambda: torch.sin(stacked[..., H2:])),
         "first_torch_optim_adam_s": first_adam_s(),
     }
     for k, v in out.items():
         print(f"{k:22s} {v:.3f}" if isinstance(v, float) else f"{k:22s} {v}")
     if args.json:
         write_text(args.json, json.dumps(out, indent=1))
+    return out
 
 
 if __name__ == "__main__":

@@ -1,10 +1,10 @@
 """The real-scan task of paper section 3.2, CPUN against what users would pick instead.
 
 For each object (the YCB mustard bottle, the Stanford bunny; ../shared/data/scans) and each
-removed box of benchmarks/scans.py (5 % to 25 % of the surface), the same incomplete
+removed box of benchmarks/common.py (5 % to 25 % of the surface), the same incomplete
 50,000-point cloud goes to every method:
 
-- ``cpun``, ``nn-l``, ``sh``, ``auto``: ``o3d_cpun.complete`` with that ``network``
+- ``cpun``, ``nn-l``, ``sh``, ``spline``, ``auto``: ``o3d_cpun.complete`` with that ``network``
   (detection, fitting, generation at the observed density), defaults otherwise; its
   completed points are the prediction. ``auto`` chooses among cpun, nn, nn-l and sh per
   cloud on a pseudo-hole of observed points (``core/select.py``).
@@ -24,17 +24,20 @@ truth), completeness (truth -> prediction), F-score at tau, seconds (the whole m
 normals and orientation included for Poisson; detection and generation for the radial
 models). Writes a Fig. 5 style figure per object (one column per method, the largest box).
 
-    python benchmarks/real_scans.py [--objects bottle bunny] [--boxes 0 1 2]
-        [--methods cpun nn-l sh auto o3d-poisson-8 o3d-poisson-9 o3d-poisson-9-untrimmed
-                   meshlab-poisson]
-        [--epochs N] [--json out/real_scans.json] [--figures out]
+Prints one line per case and method, then a markdown table of all of them and, where
+both ran, complete()'s wall time over Open3D Poisson depth 9's. Prints "skipped" without
+../shared/data/scans.
+
+    python -m benchmarks.real_scans [--objects bottle bunny] [--boxes 0 1 2]
+        [--methods cpun nn-l sh spline auto o3d-poisson-8 o3d-poisson-9
+                   o3d-poisson-9-untrimmed meshlab-poisson]
+        [--epochs N] [--set restarts=2] [--json out/real_scans.json] [--figures out]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import platform
 import sys
 import time
 from pathlib import Path
@@ -47,16 +50,13 @@ from o3d_cpun.core import shapes
 from o3d_cpun.core.metrics import completion_metrics, detection_metrics
 from o3d_cpun.optional import require
 
-try:
-    from benchmarks.scans import BOXES, SCANS, FILES, incomplete_scan, load_mesh
-except ImportError:  # run as a script from benchmarks/
-    from scans import BOXES, SCANS, FILES, incomplete_scan, load_mesh
+from benchmarks.common import (BOXES, FILES, SCANS, incomplete_scan, machine, open3d_poisson,
+                               parse_set)
 
 RADIAL = ("cpun", "nn", "nn-l", "sh", "spline", "auto")
 PEERS = ("o3d-poisson-8", "o3d-poisson-9", "o3d-poisson-9-untrimmed", "meshlab-poisson")
 #: Run by default (NN, the paper's same-size ReLU network, on request: ``--methods nn``).
 METHODS = ("cpun", "nn-l", "sh", "spline", "auto") + PEERS
-TRIM_QUANTILE = 0.01
 
 
 def mesh_area(v: np.ndarray, t: np.ndarray) -> float:
@@ -78,20 +78,6 @@ def surface_in_box(v: np.ndarray, t: np.ndarray, box, density: float, seed: int)
     return p[in_box(p, box)]
 
 
-def open3d_poisson(obs: np.ndarray, depth: int, trim: bool = True
-                   ) -> tuple[np.ndarray, np.ndarray]:
-    o3d = require("open3d", "open3d", "open3d-cpu")
-    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(obs))
-    diag = float(np.linalg.norm(obs.max(0) - obs.min(0)))
-    pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=0.02 * diag, max_nn=30))
-    pcd.orient_normals_consistent_tangent_plane(15)
-    mesh, dens = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(pcd, depth=depth)
-    dens = np.asarray(dens)
-    if trim:
-        mesh.remove_vertices_by_mask(dens < np.quantile(dens, TRIM_QUANTILE))
-    return np.asarray(mesh.vertices), np.asarray(mesh.triangles)
-
-
 def meshlab_poisson(obs: np.ndarray, depth: int = 9) -> tuple[np.ndarray, np.ndarray]:
     ml = require("pymeshlab", "meshlab", "pymeshlab")
     from meshlab_filter import poisson_threads
@@ -108,11 +94,17 @@ def meshlab_poisson(obs: np.ndarray, depth: int = 9) -> tuple[np.ndarray, np.nda
     return m.vertex_matrix(), m.face_matrix()
 
 
-def run_case(name: str, box: int, methods, seed: int = 0, **overrides) -> dict:
-    case = incomplete_scan(name, box=box, seed=seed)
+def run_case(name: str, box: int, methods, seed: int = 0, points: int = 50000,
+             **overrides) -> tuple[dict, np.ndarray, dict]:
+    """Every method of ``methods`` on the scan ``name`` with box ``box`` removed
+    (:func:`~benchmarks.common.incomplete_scan` of ``points`` points); ``overrides`` go to
+    the radial models' CompletionConfig. Returns the row (``object``, ``box``,
+    ``removed_fraction``, ``points_in``, ``methods``: method -> metrics and seconds), the
+    observed points and each method's predicted points."""
+    case = incomplete_scan(name, box=box, n=points, seed=seed)
     obs, truth, diag = case["observed"], case["truth"], case["diag"]
-    v, t = load_mesh(name)
-    density = 50000 / mesh_area(v, t)       # the input's points per unit area
+    v, t = case["mesh"]
+    density = points / mesh_area(v, t)      # the input's points per unit area
     out = {"object": name, "box": box, "removed_fraction": case["fraction"],
            "points_in": int(obs.shape[0]), "methods": {}}
     preds = {}
@@ -189,28 +181,35 @@ def figure(name: str, box: int, fraction: float, obs: np.ndarray, preds: dict, p
 VIEWS = {"bottle": (15, -90), "bunny": (20, -60)}
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.real_scans",
+                                 description=__doc__.splitlines()[0])
     ap.add_argument("--objects", nargs="+", default=list(FILES), choices=list(FILES))
     ap.add_argument("--boxes", nargs="+", type=int, default=None,
-                    help="box indices (default: all of benchmarks/scans.py)")
+                    help="box indices (default: all of benchmarks/common.py's BOXES)")
     ap.add_argument("--methods", nargs="+", default=list(METHODS),
                     choices=list(RADIAL + PEERS))
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--epochs", type=int, default=None)
-    ap.add_argument("--json", default=None)
+    ap.add_argument("--epochs", type=int, default=None, help="the radial models' epochs")
+    ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
+                    help="CompletionConfig overrides for the radial models (not network)")
+    ap.add_argument("--points", type=int, default=50000, help="points sampled per scan")
+    ap.add_argument("--json", default=None, help="write the rows here")
     ap.add_argument("--figures", default=None, help="folder for real_scans_<object>.png")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
+    kw = {"epochs": args.epochs} if args.epochs else {}
+    kw.update(parse_set(args.set))
+    if "network" in kw or "seed" in kw:
+        ap.error("--set may not change network (use --methods) or seed (use --seed)")
     if not SCANS.exists():
         print(f"skipped: {SCANS} is absent (the shared scans beside the project)")
         return 0
-    kw = {"epochs": args.epochs} if args.epochs else {}
     rows = []
     for name in args.objects:
         boxes = args.boxes if args.boxes is not None else range(len(BOXES[name]))
         biggest = None
         for b in boxes:
-            row, obs, preds = run_case(name, b, args.methods, args.seed, **kw)
+            row, obs, preds = run_case(name, b, args.methods, args.seed, args.points, **kw)
             rows.append(row)
             if biggest is None or row["removed_fraction"] > biggest[0]["removed_fraction"]:
                 biggest = (row, obs, preds)
@@ -225,15 +224,14 @@ def main() -> int:
             print(f"| {row['object']} | {row['box']} | {100 * row['removed_fraction']:.1f} % | "
                   f"{method} | {100 * m['accuracy_rel']:.2f} | {100 * m['completeness_rel']:.2f}"
                   f" | {m['fscore']:.3f} | {m['seconds']:.1f} |")
-    # the end-to-end target of the speed issue: complete() against Poisson depth 9
+    # end to end: complete() against Open3D Poisson depth 9
     for row in rows:
         ms = row["methods"]
         if "cpun" in ms and "o3d-poisson-9" in ms:
             print(f"{row['object']} box {row['box']}: complete() / Open3D Poisson depth 9 "
                   f"wall time = {ms['cpun']['seconds'] / ms['o3d-poisson-9']['seconds']:.2f}")
     if args.json:
-        out = {"machine": platform.processor() or platform.machine(),
-               "python": platform.python_version(), "rows": rows}
+        out = {"machine": machine(), "points": args.points, "overrides": kw, "rows": rows}
         write_text(args.json, json.dumps(out, indent=1))
     return 0
 

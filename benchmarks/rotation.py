@@ -1,13 +1,14 @@
 """Rotation robustness (pose normalisation): the bottle with a removed box, under random
 rotations, completed with ``pose="none"`` (the paper's) and ``pose="auto"``.
 
-The same incomplete 50,000-point cloud (benchmarks/scans.py) is turned by each of
+The same incomplete 50,000-point cloud (benchmarks/common.py) is turned by each of
 ``--rotations`` random rotations (seeded, uniform on SO(3)); the truth turns with it and
 the diagonal is the unrotated one. Prints mean, spread (standard deviation) and range of
 the accuracy (mean distance of the completed points to the removed surface, % of the
-diagonal) per mode, the unrotated case for both, and the ratio of the spreads.
+diagonal) per mode, the unrotated case for both, and the ratio of the spreads (after one
+line per rotation and mode). Prints "skipped" without ../shared/data/scans.
 
-    python benchmarks/rotation.py [--box 0] [--rotations 20] [--epochs N] [--json out.json]
+    python -m benchmarks.rotation [--box 0] [--rotations 20] [--epochs N] [--json out.json]
         [--baseline-seeds 5]     # with --rotations 0: only the seed spread, unrotated
         [--set network=spline]   # CompletionConfig overrides (not pose or seed)
 """
@@ -25,15 +26,13 @@ from o3d_cpun.atomic import write_text
 from o3d_cpun.core.metrics import completion_metrics, detection_metrics
 from o3d_cpun.core.spherical import random_rotation
 
-try:
-    from benchmarks.protocol import parse_set
-    from benchmarks.scans import incomplete_scan
-except ImportError:
-    from protocol import parse_set
-    from scans import incomplete_scan
+from benchmarks.common import FILES, SCANS, incomplete_scan, parse_set
 
 
 def run_one(case: dict, R: np.ndarray, pose: str, seed: int, **kw) -> dict:
+    """Complete ``case`` (:func:`~benchmarks.common.incomplete_scan`'s dict) turned by the
+    rotation ``R`` (3, 3) with ``pose`` and ``seed`` (``kw``: other CompletionConfig
+    fields); its accuracy, coverage, F-score, detection, points added and seconds."""
     obs, truth = case["observed"] @ R.T, case["truth"] @ R.T
     t = time.perf_counter()
     res = o3d_cpun.complete(obs, pose=pose, seed=seed, **kw)
@@ -46,25 +45,32 @@ def run_one(case: dict, R: np.ndarray, pose: str, seed: int, **kw) -> dict:
             "clearance_deg": res.report["pose"].get("clearance_deg")}
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--object", default="bottle")
+def main(argv: list[str] | None = None) -> dict | None:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.rotation",
+                                 description=__doc__.splitlines()[0])
+    ap.add_argument("--object", default="bottle", choices=list(FILES))
     ap.add_argument("--box", type=int, default=0)
-    ap.add_argument("--rotations", type=int, default=20)
+    ap.add_argument("--rotations", type=int, default=20, help="random rotations beside none")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--epochs", type=int, default=None)
+    ap.add_argument("--points", type=int, default=50000, help="points sampled of the scan")
     ap.add_argument("--baseline-seeds", type=int, default=0,
                     help="also complete the unrotated cloud with seeds 0..N-1 in both modes "
                          "(the seed-to-seed spread of one orientation)")
-    ap.add_argument("--json", default=None)
+    ap.add_argument("--json", default=None, help="write the runs and summary here")
     ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
                     help="CompletionConfig overrides for every completion")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     kw = {"epochs": args.epochs} if args.epochs else {}
     kw.update(parse_set(args.set))
     if "pose" in kw or "seed" in kw:
         ap.error("--set may not change pose (both are run) or seed (use --seed)")
-    case = incomplete_scan(args.object, box=args.box, seed=args.seed)
+    if args.rotations < 1 and not args.baseline_seeds:
+        ap.error("--rotations 0 needs --baseline-seeds (nothing to compare otherwise)")
+    if not SCANS.exists():
+        print(f"skipped: {SCANS} is absent (the shared scans beside the project)")
+        return None
+    case = incomplete_scan(args.object, box=args.box, n=args.points, seed=args.seed)
     rng = np.random.default_rng(12345)
     rotations = [np.eye(3)] + [random_rotation(rng) for _ in range(args.rotations)]
     out = {"object": args.object, "box": args.box, "removed_fraction": case["fraction"],
@@ -93,7 +99,7 @@ def main() -> None:
         if args.rotations == 0:
             if args.json:
                 write_text(args.json, json.dumps(out, indent=1))
-            return
+            return out
     summary = {}
     for pose, rows in out["runs"].items():
         acc = np.array([r["accuracy_rel"] for r in rows[1:]]) * 100
@@ -114,6 +120,7 @@ def main() -> None:
           f"{summary['none']['unrotated']:.2f} %")
     if args.json:
         write_text(args.json, json.dumps(out, indent=1))
+    return out
 
 
 if __name__ == "__main__":

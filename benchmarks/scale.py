@@ -2,21 +2,27 @@
 
 Each size runs in a fresh subprocess (an ellipsoid with a 35-degree cap removed, default
 settings), so the peak RSS is that of one completion, interpreter and libraries included.
+Prints a markdown table: points in, points added, seconds, peak RSS [MB].
 
-    python benchmarks/scale.py [--sizes 10000 100000 1000000] [--set network=spline]
+    python -m benchmarks.scale [--sizes 10000 100000 1000000] [--set network=spline]
+        [--json out/scale.json]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
+from pathlib import Path
 
-try:
-    from benchmarks.protocol import parse_set
-except ImportError:  # run as a script from benchmarks/
-    from protocol import parse_set
+from o3d_cpun import CompletionConfig
+from o3d_cpun.atomic import write_text
+
+from benchmarks.common import machine, parse_set
+
+ROOT = Path(__file__).resolve().parents[1]
 
 CHILD = r"""
 import json, resource, sys, time
@@ -36,21 +42,43 @@ print(json.dumps({"points": int(obs.shape[0]), "added": res.n_completed, "second
 """
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sizes", type=int, nargs="+", default=[10000, 100000, 1000000])
+def run_size(n: int, overrides: dict) -> dict:
+    """One completion of about ``n`` points in a fresh interpreter: ``points``, ``added``,
+    ``seconds``, ``peak_rss_mb`` and the report's ``stages`` seconds."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p))
+    proc = subprocess.run([sys.executable, "-c", CHILD, str(n), json.dumps(overrides)],
+                          capture_output=True, text=True, env=env)
+    if proc.returncode != 0:
+        raise SystemExit(f"the completion of {n} points failed ({proc.returncode}):\n"
+                         f"{proc.stderr}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def main(argv: list[str] | None = None) -> list[dict]:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.scale",
+                                 description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[10000, 100000, 1000000],
+                    help="points sampled per run (the cap removes about 9 %%)")
     ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
                     help="CompletionConfig overrides for every size")
-    args = ap.parse_args()
-    overrides = json.dumps(parse_set(args.set))
+    ap.add_argument("--json", default=None, help="write the rows here")
+    args = ap.parse_args(argv)
+    overrides = parse_set(args.set)
+    CompletionConfig(**overrides)           # a bad value fails here, not in each child
+    print(f"machine: {machine()}")
     print("| points in | points added | seconds | peak RSS [MB] |")
     print("| --- | --- | --- | --- |")
+    rows = []
     for n in args.sizes:
-        out = subprocess.run([sys.executable, "-c", CHILD, str(n), overrides],
-                             capture_output=True, text=True, check=True)
-        r = json.loads(out.stdout.strip().splitlines()[-1])
+        r = run_size(n, overrides)
+        rows.append(r)
         print(f"| {r['points']:,} | {r['added']:,} | {r['seconds']:.1f} | {r['peak_rss_mb']:.0f} |",
               flush=True)
+    if args.json:
+        write_text(args.json, json.dumps({"machine": machine(), "overrides": overrides,
+                                          "rows": rows}, indent=1))
+    return rows
 
 
 if __name__ == "__main__":
