@@ -30,7 +30,7 @@ def main() -> int:
     ap.add_argument("--network", default="cpun", choices=list(o3d_cpun.config.NETWORKS))
     ap.add_argument("--out", type=Path, default=Path("out/bottle"))
     args = ap.parse_args()
-    from benchmarks.scans import incomplete_scan
+    from benchmarks.common import incomplete_scan
     try:
         case = incomplete_scan("bottle", box=args.box)
     except FileNotFoundError as e:
@@ -52,7 +52,7 @@ def main() -> int:
                           title=f"mustard bottle, {args.network.upper()}: observed (blue), "
                           "completed (orange), removed truth (grey)",
                           views=((15, -90), (15, 0)))
-    write_text(args.out / "report.json", json.dumps(res.report, indent=1))
+    write_text(args.out / "report.json", json.dumps(res.report.to_dict(), indent=1))
     print(f"wrote {args.out}/bottle_completed.ply, bottle_fig5.png, report.json")
     return 0
 

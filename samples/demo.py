@@ -65,7 +65,7 @@ def main() -> None:
     ply = o3d_cpun.write_completed(args.out / "demo_completed.ply", res)
     png = o3d_cpun.save_preview(res, args.out / "demo_completed.png",
                                 title="ellipsoid: observed (blue), completed (orange)")
-    write_text(args.out / "demo_report.json", json.dumps(res.report, indent=2))
+    write_text(args.out / "demo_report.json", json.dumps(res.report.to_dict(), indent=2))
     print(f"wrote {ply}, {png}, {args.out / 'demo_report.json'}")
     fit = res.report["fit"]
     print(json.dumps({k: res.report[k] for k in ("points_in", "points_added", "cells_missing",
