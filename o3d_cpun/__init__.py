@@ -10,9 +10,10 @@ from .config import CompletionConfig
 from .core.complete import complete_points
 from .core.regressor import RadialRegressor
 from .core.result import CompletionReport, CompletionResult
-from .errors import (CloudFileError, CompletionError, ConfigError, DegenerateCloudError,
-                     InputError, InvalidPointsError, NotFittedError, NotStarShapedError,
-                     NotStarShapedWarning, TooFewPointsError, TrainingDivergedError)
+from .errors import (CloudFileError, CompletionError, CompletionWarning, ConfigError,
+                     DegenerateCloudError, InputError, InvalidPointsError, NotFittedError,
+                     NotStarShapedError, NotStarShapedWarning, SeparatePiecesError,
+                     TooFewPointsError, TrainingDivergedError)
 from .open3d_adapter import complete, import_open3d, show, to_tensor_cloud, write_completed
 
 __version__ = _version()
@@ -28,6 +29,7 @@ __all__ = [
     "CompletionConfig", "CompletionResult", "CompletionReport", "RadialRegressor", "complete", "complete_points",
     "write_completed", "to_tensor_cloud", "show", "save_preview", "import_open3d",
     "CompletionError", "ConfigError", "InputError", "TooFewPointsError", "InvalidPointsError",
-    "DegenerateCloudError", "NotStarShapedError", "NotStarShapedWarning", "NotFittedError",
+    "DegenerateCloudError", "NotStarShapedError", "NotStarShapedWarning",
+    "CompletionWarning", "SeparatePiecesError", "NotFittedError",
     "TrainingDivergedError", "CloudFileError", "__version__",
 ]

@@ -14,6 +14,8 @@ __all__ = [
     "TrainingDivergedError",
     "CloudFileError",
     "NotStarShapedWarning",
+    "CompletionWarning",
+    "SeparatePiecesError",
 ]
 
 
@@ -45,6 +47,10 @@ class NotStarShapedError(InputError):
     """Too many directions from the centre cross the surface more than once."""
 
 
+class SeparatePiecesError(InputError):
+    """The cloud is made of separate pieces, which no single radial function describes."""
+
+
 class NotFittedError(CompletionError, RuntimeError):
     """A model was used before ``fit``."""
 
@@ -57,5 +63,9 @@ class CloudFileError(CompletionError, OSError):
     """A point-cloud file is missing, unreadable, corrupt or of an unsupported type."""
 
 
-class NotStarShapedWarning(UserWarning):
+class CompletionWarning(UserWarning):
+    """Base class of the warnings a completion gives (also listed in its report)."""
+
+
+class NotStarShapedWarning(CompletionWarning):
     """The cloud is not star-shaped about its centre beyond ``star_tolerance``."""

@@ -14,10 +14,10 @@ from typing import Any, Callable
 import numpy as np
 
 from ..config import CompletionConfig
-from ..errors import CompletionError, NotStarShapedError, NotStarShapedWarning, \
-    TooFewPointsError
+from ..errors import (CompletionError, CompletionWarning, NotStarShapedError,
+                      NotStarShapedWarning, SeparatePiecesError, TooFewPointsError)
 from .confidence import completed_confidence
-from .detect import Detection, detect_holes, missing_share
+from .detect import Detection, detect_holes, missing_share, restrict_regions
 from .fit import fit_model, fit_report
 from .frame import Frame, auto_pose, unit_frame
 from .generate import GeneratedPoints, generate_points
@@ -25,8 +25,8 @@ from .merge import check_result, merge
 from .regressor import RadialRegressor
 from .result import CompletionReport, CompletionResult
 from .spherical import to_spherical
-from .star import non_star_share
-from .validate import check_points
+from .star import non_star_share, separate_pieces
+from .validate import Region, check_points, check_region
 
 __all__ = ["complete_points"]
 
@@ -48,11 +48,12 @@ class _Pass:
     fit_report: dict = field(default_factory=dict)
     seconds: dict = field(default_factory=dict)
     extra: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)
 
 
-def _check_star(sph, cfg: CompletionConfig) -> float:
-    """The share of occupied directions that see more than one surface; warns or raises
-    (``on_not_star``) above ``star_tolerance``."""
+def _check_star(sph, cfg: CompletionConfig) -> tuple[float, str | None]:
+    """The share of occupied directions that see more than one surface, and the warning
+    above ``star_tolerance`` (raised instead with ``on_not_star="raise"``)."""
     star = non_star_share(sph.theta, sph.phi, sph.r)
     if star * 100.0 > cfg.star_tolerance:
         msg = (f"{100 * star:.1f} % of occupied directions see more than one surface from the "
@@ -60,13 +61,32 @@ def _check_star(sph, cfg: CompletionConfig) -> float:
                "completion along those directions is unreliable")
         if cfg.on_not_star == "raise":
             raise NotStarShapedError(msg)
-        warnings.warn(msg, NotStarShapedWarning, stacklevel=5)
-    return star
+        return star, msg
+    return star, None
+
+
+def _restrict(det: Detection, sph, region: Region | None, frame_of) -> tuple[Detection,
+                                                                               dict | None]:
+    """The detection with only the holes ``region`` touches (``frame_of`` turns input
+    points into this pass's spherical coordinates, for the box's directions)."""
+    if region is None:
+        return det, None
+    extra = None
+    if region.box is not None:
+        lo, hi = region.box
+        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                            for z in (lo[2], hi[2])] + [0.5 * (lo + hi)])
+        d = frame_of(corners)
+        extra = np.stack([d.theta, d.phi], axis=1)
+    out, kept = restrict_regions(det, sph.theta, sph.phi, region.selected[sph.index], extra)
+    return out, {"kind": region.kind, "selected_points": int(region.selected.sum()),
+                 "regions_found": len(det.regions), "regions_kept": kept}
 
 
 def _complete_about(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig,
                     progress: Progress | None, check_star: bool,
-                    with_confidence: bool = True, rim: bool = True) -> _Pass:
+                    with_confidence: bool = True, rim: bool = True,
+                    region: Region | None = None, frame_of=None) -> _Pass:
     """Detect, fit, generate (and score) about the centre ``c_q`` of the unit-frame
     points ``q``; the new points in the unit frame (relative to its origin)."""
     seconds: dict[str, float] = {}
@@ -75,10 +95,14 @@ def _complete_about(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig,
         raise TooFewPointsError(f"{len(sph)} point(s) with a direction from the centre, fewer"
                                 f" than min_points={cfg.min_points}")
     t = time.perf_counter()
-    star = _check_star(sph, cfg) if check_star else non_star_share(sph.theta, sph.phi, sph.r)
-    det = detect_holes(sph, cfg)
+    star, star_msg = (_check_star(sph, cfg) if check_star
+                      else (non_star_share(sph.theta, sph.phi, sph.r), None))
+    det, region_info = _restrict(detect_holes(sph, cfg), sph, region, frame_of)
     seconds["detect"] = time.perf_counter() - t
     ps = _Pass(sph=sph, det=det, star=star, seconds=seconds)
+    ps.extra["region"] = region_info
+    if star_msg:
+        ps.warnings.append((star_msg, NotStarShapedWarning))
     if not det.regions:
         return ps
     rng = np.random.default_rng(cfg.seed)
@@ -87,6 +111,15 @@ def _complete_about(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig,
     seconds["fit"] = time.perf_counter() - t
     t = time.perf_counter()
     new = generate_points(model, sph, det, cfg, rng, c_q, rim=rim)
+    if new.directions.limited:
+        msg = (f"the holes asked for {new.directions.expected:.0f} new points for "
+               f"{len(sph)} observed ones, out of all proportion to their "
+               f"{100 * missing_share(det):.1f} % of the directions: the surface is no "
+               "radial function about the centre (not star-shaped?); fewer points were "
+               "added, at a lower density")
+        if cfg.on_not_star == "raise":
+            raise NotStarShapedError(msg)
+        ps.warnings.append((msg, CompletionWarning))
     estimate = None
     conf_new = np.zeros(new.points.shape[0])
     if new.points.shape[0] and with_confidence:
@@ -114,15 +147,16 @@ def _quick_fill(q: np.ndarray, cfg: CompletionConfig) -> np.ndarray:
 RECENTER_TOLERANCE = 0.005
 
 
-def _passes(q_f: np.ndarray, cfg: CompletionConfig, progress: Progress | None
-            ) -> tuple[list[_Pass], np.ndarray]:
+def _passes(q_f: np.ndarray, cfg: CompletionConfig, progress: Progress | None,
+            region: Region | None = None, frame_of=None) -> tuple[list[_Pass], np.ndarray]:
     """One pass about the mean; with ``recenter_rounds``, again about the completed
     cloud's centre, which the missing part no longer pulls toward the observed side.
     Returns the passes and the last centre (unit frame)."""
     c_q = np.zeros(3)
     passes = []
     for rnd in range(cfg.recenter_rounds + 1):
-        ps = _complete_about(q_f, c_q, cfg, progress, check_star=(rnd == 0))
+        ps = _complete_about(q_f, c_q, cfg, progress, check_star=(rnd == 0), region=region,
+                             frame_of=(lambda p, c=c_q: frame_of(p, c)) if frame_of else None)
         passes.append(ps)
         if rnd == cfg.recenter_rounds or not ps.new_q.shape[0]:
             break
@@ -144,6 +178,10 @@ def _nothing_completed(ps: _Pass) -> str | None:
         return None
     det = ps.det
     cells = det.grid.n_theta * det.grid.n_phi
+    info = ps.extra.get("region")
+    if info is not None and not det.regions:
+        return (f"no missing region touches the given region ({info['regions_found']} "
+                f"found elsewhere; {info['selected_points']} observed point(s) selected)")
     if not det.regions:
         return (f"no missing region found: no grid cell of {cells} is below the density "
                 "threshold (the cloud looks complete at this grid and threshold)")
@@ -153,7 +191,7 @@ def _nothing_completed(ps: _Pass) -> str | None:
 
 def complete_points(points: Any, config: CompletionConfig | None = None,
                     normals: np.ndarray | None = None,
-                    progress: Progress | None = None) -> CompletionResult:
+                    progress: Progress | None = None, region: Any = None) -> CompletionResult:
     """Complete a cloud given as arrays.
 
     Parameters
@@ -162,6 +200,11 @@ def complete_points(points: Any, config: CompletionConfig | None = None,
     config : CompletionConfig, optional
     normals : (n, 3) float, optional. When given, completed points get normals too.
     progress : callable(epoch, epochs, loss), optional, called during training.
+    region : optional; complete only the holes that touch it: an axis-aligned box
+        ``(min, max)`` (two 3-vectors in the input's units, or an Open3D
+        AxisAlignedBoundingBox), a boolean mask over the input points, or their row
+        indices (a hole is touched when a selected point lies on its rim, within two grid
+        cells, or the box reaches into it). The whole cloud still informs the fit.
 
     Returns
     -------
@@ -179,9 +222,16 @@ def complete_points(points: Any, config: CompletionConfig | None = None,
                                   f"{np.asarray(points).shape}")
         normals = normals[chk.source_index]
     n = pts_in.shape[0]
+    reg = check_region(region, pts_in, int(np.asarray(points).shape[0]), chk.source_index)
 
     # frame: centred, unit scale; with pose="auto" detect and fit in a canonical frame
     mean, scale, q = unit_frame(pts_in)
+    pieces = separate_pieces(q, cfg.seed)
+    if len(pieces) > 1:
+        raise SeparatePiecesError(
+            f"the cloud is made of {len(pieces)} separate pieces (of {pieces} points in a "
+            "subsample): no single radial function describes them; complete each piece on "
+            "its own (split it first, for example with Open3D's cluster_dbscan)")
     seconds["prepare"] = time.perf_counter() - t_start
     rot, pose_info = np.eye(3), {}
     if cfg.pose == "auto":
@@ -190,13 +240,21 @@ def complete_points(points: Any, config: CompletionConfig | None = None,
         seconds["pose"] = time.perf_counter() - t
     q_f = q @ rot.T if cfg.pose == "auto" else q
 
-    passes, c_q = _passes(q_f, cfg, progress)
+    def frame_of(p: np.ndarray, c: np.ndarray):
+        """Input points -> spherical coordinates about the unit-frame centre ``c``."""
+        return to_spherical(((np.asarray(p, dtype=np.float64) - mean) / scale) @ rot.T,
+                            centre=c)
+
+    passes, c_q = _passes(q_f, cfg, progress, reg, frame_of)
     ps = passes[-1]
+    messages = [m_ for p_ in passes for m_ in p_.warnings]
+    for msg, kind in dict.fromkeys(messages):
+        warnings.warn(msg, kind, stacklevel=2)
     for key in ("detect", "fit", "generate", "confidence"):
         seconds[key] = sum(p_.seconds.get(key, 0.0) for p_ in passes)
     det, model, fit_rep = ps.det, ps.model, ps.fit_report
     if fit_rep:
-        fit_rep["train_mse"] = fit_rep["train_mse"] * scale ** 2
+        fit_rep["train_mse"] = _in_units(fit_rep["train_mse"], scale, 2)
     frame = Frame(centre=mean + (c_q @ rot) * scale, scale=scale, rotation=rot)
     regions = [dataclasses.replace(r, direction=r.direction @ rot) for r in det.regions]
 
@@ -225,11 +283,13 @@ def complete_points(points: Any, config: CompletionConfig | None = None,
         cells_missing=det.n_missing_cells, cells_total=int(grid.n_theta * grid.n_phi),
         regions=[r.to_dict() for r in regions],
         pose={"mode": cfg.pose, "rotation": rot.tolist(), **pose_info},
-        region_density={str(k): v / scale ** 2 for k, v in (gen.density.items() if gen
-                                                             else [])},
+        region_density={str(k): _in_units(v, scale, -2) for k, v in (gen.density.items()
+                                                                     if gen else [])},
         max_extrapolation_deg=math.degrees(max_angle), fit=fit_rep,
         seconds=seconds, seed=cfg.seed, config=cfg.to_dict(), versions=_versions(),
-        nothing_completed=_nothing_completed(ps))
+        nothing_completed=_nothing_completed(ps),
+        warnings=list(dict.fromkeys(m_ for m_, _ in messages)),
+        region=ps.extra.get("region"))
     res = CompletionResult(points=all_pts, completed_mask=mask, confidence=conf,
                            normals=out_normals, source_index=chk.source_index,
                            missing_regions=regions, model=model, report=report, frame=frame,
@@ -237,6 +297,15 @@ def complete_points(points: Any, config: CompletionConfig | None = None,
     if cfg.strict:
         check_result(res, pts_in)
     return res
+
+
+def _in_units(value: float, scale: float, power: int) -> float | None:
+    """``value * scale ** power`` (a unit-frame figure in the input's units); None where
+    that is not a finite float (a cloud at 1e-200 has densities beyond float range)."""
+    with np.errstate(over="ignore", under="ignore", invalid="ignore", divide="ignore"):
+        v = float(np.float64(value) * np.float64(scale) ** power) if power > 0 else \
+            float(np.float64(value) / np.float64(scale) ** -power)
+    return v if math.isfinite(v) else None
 
 
 def _versions() -> dict:

@@ -22,7 +22,7 @@ import numpy as np
 from scipy import ndimage
 
 __all__ = ["Grid", "MissingRegion", "Detection", "make_grid", "detect_missing", "detect_holes",
-           "missing_share"]
+           "missing_share", "restrict_regions"]
 
 #: Cells next to a missing cell are missing below RIM_FACTOR * threshold of their
 #: neighbourhood mean (capped at 1): a cut through a cell leaves it partly observed.
@@ -324,3 +324,42 @@ def detect_holes(sph, cfg) -> Detection:
 def missing_share(det: Detection) -> float:
     """Share of all directions (solid angle / 4 pi) that the detected regions cover."""
     return float(sum(r.solid_angle for r in det.regions) / (4.0 * math.pi))
+
+
+#: A hole touches the points selected by ``region=`` when one of them lies within this
+#: many grid cells of it (its rim; the same ring the generation takes its density from).
+REGION_RING = 2
+
+
+def restrict_regions(det: Detection, theta: np.ndarray, phi: np.ndarray,
+                     selected: np.ndarray, extra_dirs: np.ndarray | None = None
+                     ) -> tuple[Detection, list[int]]:
+    """``det`` with only the regions that the selected observed directions touch.
+
+    ``theta, phi`` (n,): the observed directions, ``selected`` (n,) bool the ones the user
+    pointed at; a region is kept when a selected direction lies in its cells or within
+    ``REGION_RING`` cells of them, or when one of ``extra_dirs`` ((k, 2) theta, phi: the
+    directions of a box, say) falls in its cells. Returns the restricted detection (the
+    kept regions, their labels unchanged) and the kept labels."""
+    g = det.grid
+    i, j = g.cell_of(theta[selected], phi[selected])
+    hit = np.zeros(g.shape, dtype=bool)
+    hit[i, j] = True
+    inside = np.zeros(g.shape, dtype=bool)
+    if extra_dirs is not None and extra_dirs.shape[0]:
+        ei, ej = g.cell_of(extra_dirs[:, 0], extra_dirs[:, 1])
+        inside[ei, ej] = True
+    kept, missing = [], np.zeros(g.shape, dtype=bool)
+    for reg in det.regions:
+        mask = np.zeros(g.shape, dtype=bool)
+        mask[reg.cells[:, 0], reg.cells[:, 1]] = True
+        grown = mask.copy()
+        for _ in range(REGION_RING):        # dilate with phi wrap-around
+            grown = ndimage.binary_dilation(np.pad(grown, ((0, 0), (1, 1)), mode="wrap"),
+                                            structure=np.ones((3, 3)))[:, 1:-1]
+        if (grown & hit).any() or (mask & inside).any():
+            kept.append(reg)
+            missing |= mask
+    out = Detection(grid=g, counts=det.counts, reference=det.reference, missing=missing,
+                    regions=kept, iterations=det.iterations)
+    return out, [r.label for r in kept]

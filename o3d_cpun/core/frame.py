@@ -55,9 +55,18 @@ def unit_frame(points: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
     it and the points ``q`` (n, 3) centred and divided by it, in float64 (C order, so that
     the mean's rounding does not depend on the caller's layout)."""
     p64 = np.ascontiguousarray(points, dtype=np.float64)
-    centre = p64.mean(axis=0)
-    scale = float(np.sqrt(np.mean(np.sum((p64 - centre) ** 2, axis=1))))
-    return centre, scale, (p64 - centre) / scale
+    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+        centre = p64.mean(axis=0)
+        scale = float(np.sqrt(np.mean(np.sum((p64 - centre) ** 2, axis=1))))
+    if np.isfinite(centre).all() and 1e-150 < scale < 1e150:
+        return centre, scale, (p64 - centre) / scale
+    # far from 1 (1e-200 or 1e200) the squares underflow or overflow: work in units of the
+    # largest coordinate, then scale back
+    m = float(np.abs(p64).max())
+    pn = p64 / m
+    cn = pn.mean(axis=0)
+    sn = float(np.sqrt(np.mean(np.sum((pn - cn) ** 2, axis=1))))
+    return cn * m, sn * m, (pn - cn) / sn
 
 
 def auto_pose(q: np.ndarray, cfg: CompletionConfig,

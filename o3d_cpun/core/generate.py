@@ -89,6 +89,9 @@ class Generated:
     region : (m,) int64, label of the missing region each point completes.
     density : dict, region label -> observed points per unit area used for it.
     nearest_observed : (m,) float64, angle (radians) to the nearest observed direction.
+    expected : float, the count the densities and areas asked for (before any limit and
+        before the candidates next to observed directions were dropped).
+    limited : bool, the expected count was scaled down to ``max_expected``.
     """
 
     theta: np.ndarray
@@ -96,19 +99,23 @@ class Generated:
     region: np.ndarray
     density: dict
     nearest_observed: np.ndarray
+    expected: float = 0.0
+    limited: bool = False
 
 
 def generate_directions(predict: Predict, det: Detection, obs_theta: np.ndarray,
                         obs_phi: np.ndarray, rng: np.random.Generator, density_scale: float = 1.0,
                         max_points: int = 2_000_000, ring: int = 2,
-                        fill_predict: Predict | None = None) -> Generated:
+                        fill_predict: Predict | None = None,
+                        max_expected: float | None = None) -> Generated:
     """Directions for new points in the missing regions of ``det``.
 
     The density of each region is the median of count / area over the occupied, not
     missing cells within ``ring`` cells of it (the whole observed surface if none are),
     the areas from ``predict``. The missing cells' areas, and the radius that sets the
     spacing kept from observed directions, come from ``fill_predict`` (the surface the
-    new points will lie on; None: ``predict``).
+    new points will lie on; None: ``predict``). Where the expected count of all regions
+    exceeds ``max_expected``, every region's is scaled down to it (``limited``).
     """
     fill = predict if fill_predict is None else fill_predict
     g = det.grid
@@ -125,8 +132,10 @@ def generate_directions(predict: Predict, det: Detection, obs_theta: np.ndarray,
     obs_dirs = unit_directions(obs_theta, obs_phi)
     tree = cKDTree(obs_dirs)
 
-    thetas, phis, labels, dens = [], [], [], {}
-    budget = max_points
+    # first the expected count of every region, then the sampling: a count out of all
+    # proportion (a surface that is no radial function) is scaled down before any
+    # candidate is drawn, so generation stays bounded
+    planned, dens = [], {}
     for reg in det.regions:
         mask = np.zeros(g.shape, dtype=bool)
         mask[reg.cells[:, 0], reg.cells[:, 1]] = True
@@ -138,10 +147,18 @@ def generate_directions(predict: Predict, det: Detection, obs_theta: np.ndarray,
         near = near[np.isfinite(near)]
         rho = float(np.median(near)) if near.size else global_density
         dens[reg.label] = rho
-        if rho <= 0 or budget <= 0:
+        if rho <= 0:
             continue
-        areas = cell_areas(fill, det, reg.cells)
-        expect = rho * density_scale * areas
+        planned.append((reg, rho, rho * density_scale * cell_areas(fill, det, reg.cells)))
+    expected = float(sum(np.sum(e) for _, _, e in planned))
+    limited = max_expected is not None and expected > max_expected
+    if limited:
+        planned = [(reg, rho, e * (max_expected / expected)) for reg, rho, e in planned]
+    thetas, phis, labels = [], [], []
+    budget = max_points
+    for reg, rho, expect in planned:
+        if budget <= 0:
+            continue
         # stochastic rounding keeps the expected count exact
         k = np.floor(expect).astype(np.int64) + (rng.random(expect.shape[0]) < expect % 1)
         k = np.minimum(k, 10 * int(np.ceil(expect.max())) + 10)
@@ -167,11 +184,29 @@ def generate_directions(predict: Predict, det: Detection, obs_theta: np.ndarray,
         phis.append(ph)
         labels.append(np.full(th.shape[0], reg.label, dtype=np.int64))
     if not thetas:
-        return Generated(empty.theta, empty.phi, empty.region, dens, empty.nearest_observed)
+        return Generated(empty.theta, empty.phi, empty.region, dens, empty.nearest_observed,
+                         expected, limited)
     th = np.concatenate(thetas)
     ph = np.concatenate(phis)
     return Generated(theta=th, phi=ph, region=np.concatenate(labels), density=dens,
-                     nearest_observed=nearest_angle(tree, th, ph))
+                     nearest_observed=nearest_angle(tree, th, ph), expected=expected,
+                     limited=limited)
+
+
+#: The most points a completion adds, as a multiple of what a sphere with the same holes
+#: would get (``n_observed * share / (1 - share)``, share: the holes' solid angle): the
+#: surface's slope and distance make a real object's count differ from a sphere's by a
+#: few times at most; far beyond that the surface is no radial function about the centre.
+PROPORTION_LIMIT = 10.0
+
+
+def proportional_limit(n_observed: int, det: Detection, cfg) -> float:
+    """The expected count :func:`generate_points` allows (see ``PROPORTION_LIMIT``): at
+    least 1000 points times ``density_scale``."""
+    from .detect import missing_share
+    share = min(missing_share(det), 0.99)
+    sphere = n_observed * share / (1.0 - share)
+    return PROPORTION_LIMIT * max(sphere, 1000.0) * cfg.density_scale
 
 
 @dataclass(frozen=True)
@@ -216,7 +251,8 @@ def generate_points(model, sph, det: Detection, cfg, rng: np.random.Generator,
     surface = CompletedSurface(model, sph, missing_cell_samples(det)) if rim else None
     gen = generate_directions(model.predict, det, sph.theta, sph.phi, rng,
                               density_scale=cfg.density_scale, max_points=cfg.max_new_points,
-                              fill_predict=surface)
+                              fill_predict=surface,
+                              max_expected=proportional_limit(len(sph), det, cfg))
     zero = np.zeros((0, 3))
     if not gen.theta.size:
         return GeneratedPoints(gen, zero, zero, np.zeros(0), np.zeros(0), np.zeros(0), 0, 0,

@@ -22,9 +22,10 @@ class CompletionReport(Mapping):
 
     Counts are of points; ``centre``, ``mean`` and ``scale`` are in input units;
     ``seconds`` holds the time of each stage (prepare, pose, detect, fit, generate,
-    confidence, merge, total); ``fit`` what was fitted and how it trained (None when
+    confidence, merge, total); ``fit`` what was fitted and how it trained (empty when
     nothing was missing); ``nothing_completed`` says why no point was added (None when
-    points were added).
+    points were added); ``warnings`` the messages of the warnings the completion gave;
+    ``region`` which holes a ``region=`` restriction kept (None without one).
     """
 
     points_in: int
@@ -57,6 +58,8 @@ class CompletionReport(Mapping):
     config: dict
     versions: dict
     nothing_completed: str | None = None
+    warnings: list = field(default_factory=list)
+    region: dict | None = None
     _json: dict = field(default=None, repr=False, compare=False)  # type: ignore[assignment]
 
     def __post_init__(self) -> None:

@@ -6,7 +6,7 @@ import numpy as np
 
 from .detect import make_grid
 
-__all__ = ["non_star_share"]
+__all__ = ["non_star_share", "separate_pieces"]
 
 
 def non_star_share(theta: np.ndarray, phi: np.ndarray, r: np.ndarray,
@@ -42,3 +42,44 @@ def non_star_share(theta: np.ndarray, phi: np.ndarray, r: np.ndarray,
     med = rs[start + counts // 2]
     disagree = (max_gap > gap * med) & big
     return float(disagree.sum() / big.sum())
+
+
+#: :func:`separate_pieces` looks at a seeded subsample of at most this many points.
+PIECES_SAMPLE = 20_000
+#: Points closer than this many times the subsample's median spacing are connected.
+PIECES_GAP = 6.0
+#: A piece counts when it holds at least this share of the points (specks of outliers
+#: do not make a cloud two objects).
+PIECES_MIN_SHARE = 0.05
+#: Seed offset of the subsample (its own stream: the completion's draws are unchanged).
+PIECES_SEED = 0x91EC
+
+
+def separate_pieces(points: np.ndarray, seed: int = 0) -> list[int]:
+    """The sizes (in points of the subsample, largest first) of the cloud's separate pieces:
+    the connected components of the points at a few times their spacing that hold at
+    least ``PIECES_MIN_SHARE`` of them. One entry for a single object; two or more for a
+    cloud of separate objects, which no single radial function describes."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    p = np.asarray(points, dtype=np.float64)
+    if p.shape[0] > PIECES_SAMPLE:
+        rng = np.random.default_rng([seed, PIECES_SEED])
+        p = p[rng.choice(p.shape[0], PIECES_SAMPLE, replace=False)]
+    if p.shape[0] < 3:
+        return [int(p.shape[0])]
+    tree = cKDTree(p)
+    d, _ = tree.query(p, k=2)
+    spacing = float(np.median(d[:, 1]))
+    if not spacing > 0:
+        return [int(p.shape[0])]
+    pairs = tree.query_pairs(PIECES_GAP * spacing, output_type="ndarray")
+    n = p.shape[0]
+    graph = coo_matrix((np.ones(pairs.shape[0], dtype=np.int8), (pairs[:, 0], pairs[:, 1])),
+                       shape=(n, n))
+    _, labels = connected_components(graph, directed=False)
+    sizes = np.sort(np.bincount(labels))[::-1]
+    big = sizes[sizes >= PIECES_MIN_SHARE * n]
+    return [int(s) for s in big] if big.size else [int(sizes[0])]

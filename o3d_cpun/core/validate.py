@@ -8,7 +8,7 @@ import numpy as np
 
 from ..errors import DegenerateCloudError, InputError, InvalidPointsError, TooFewPointsError
 
-__all__ = ["CheckedPoints", "check_points", "check_degenerate"]
+__all__ = ["CheckedPoints", "check_points", "check_degenerate", "Region", "check_region"]
 
 #: A cloud whose second or third principal extent is below this fraction of its first is
 #: collinear or coplanar (float64 noise on exactly flat data is ~1e-16).
@@ -70,11 +70,21 @@ def check_points(points: object, *, min_points: int, on_invalid: str = "raise") 
 def check_degenerate(points: np.ndarray) -> np.ndarray:
     """Principal extents (3,) of the cloud; raises for identical, collinear or coplanar points."""
     p = np.asarray(points, dtype=np.float64)
-    d = p - p.mean(axis=0)
-    s = np.linalg.svd(d, compute_uv=False) / np.sqrt(max(p.shape[0], 1))
-    scale = np.abs(p).max() if p.size else 0.0
-    if s[0] <= 1e-12 * max(scale, 1e-300) or s[0] == 0.0:
+    if p.shape[0] == 0 or not np.ptp(p, axis=0).any():
         raise DegenerateCloudError(f"all {p.shape[0]} points are identical: no surface to fit")
+    # in units of the largest deviation from the first point, so that clouds at 1e-200 or
+    # 1e200 neither underflow nor overflow, and copies of one point that the mean's
+    # rounding spreads by 1e-16 of their size are still one point
+    d = p - p[0]
+    span = float(np.abs(d).max())
+    d = d / span
+    d -= d.mean(axis=0)
+    s = np.linalg.svd(d, compute_uv=False) / np.sqrt(max(p.shape[0], 1)) * span
+    scale = float(np.abs(p).max())
+    if s[0] <= 1e-12 * scale:
+        raise DegenerateCloudError(f"all {p.shape[0]} points are identical up to rounding "
+                                   f"(spread {s[0]:.3g} at coordinates of {scale:.3g}): "
+                                   "no surface to fit")
     if s[1] < FLAT_RATIO * s[0]:
         raise DegenerateCloudError(
             f"the points are collinear (principal extents {s[0]:.3g}, {s[1]:.3g}, {s[2]:.3g}):"
@@ -84,3 +94,55 @@ def check_degenerate(points: np.ndarray) -> np.ndarray:
             f"the points are coplanar (principal extents {s[0]:.3g}, {s[1]:.3g}, {s[2]:.3g}):"
             " a flat sheet cannot be described as r(theta, phi) about its own centre")
     return s
+
+
+@dataclass(frozen=True)
+class Region:
+    """A ``region=`` restriction, resolved: ``selected`` (n,) bool over the valid points,
+    ``box`` (2, 3) float64 [min, max] corners or None, ``kind`` "box", "mask" or
+    "indices"."""
+
+    selected: np.ndarray
+    box: np.ndarray | None
+    kind: str
+
+
+def check_region(region: object, points: np.ndarray, n_input: int,
+                 source_index: np.ndarray) -> Region | None:
+    """Resolve ``complete(..., region=...)`` for the valid ``points`` (n, 3) taken from
+    ``n_input`` input rows (``source_index``). ``region``: None; an axis-aligned box as
+    ``(min, max)`` (two 3-vectors, a (2, 3) array, or an object with ``get_min_bound`` and
+    ``get_max_bound`` such as Open3D's AxisAlignedBoundingBox); a boolean mask over the
+    input rows; or a 1-D array of input row indices. Raises InputError otherwise."""
+    if region is None:
+        return None
+    if hasattr(region, "get_min_bound") and hasattr(region, "get_max_bound"):
+        region = (np.asarray(region.get_min_bound()), np.asarray(region.get_max_bound()))
+    try:
+        a = np.asarray(region)
+    except (ValueError, TypeError) as exc:
+        raise InputError(f"region must be a box (min, max), a boolean mask or row indices: "
+                         f"{exc}") from exc
+    if a.dtype == bool:
+        if a.shape != (n_input,):
+            raise InputError(f"a region mask must have one entry per input point "
+                             f"({n_input}), got shape {a.shape}")
+        return Region(a[source_index], None, "mask")
+    if a.ndim == 2 and a.shape == (2, 3) and np.issubdtype(a.dtype, np.number):
+        box = a.astype(np.float64)
+        if not np.isfinite(box).all() or (box[0] > box[1]).any():
+            raise InputError(f"a region box must be finite with min <= max, got {box.tolist()}")
+        p = np.asarray(points, dtype=np.float64)
+        inside = ((p >= box[0]) & (p <= box[1])).all(axis=1)
+        return Region(inside, box, "box")
+    if a.ndim == 1 and (np.issubdtype(a.dtype, np.integer) or a.size == 0):
+        idx = a.astype(np.int64)
+        if idx.size and (idx.min() < -n_input or idx.max() >= n_input):
+            raise InputError(f"region indices must lie in [0, {n_input}), got "
+                             f"{int(idx.min())}..{int(idx.max())}")
+        mask = np.zeros(n_input, dtype=bool)
+        mask[idx] = True
+        return Region(mask[source_index], None, "indices")
+    raise InputError(f"region must be a box (min, max) of two 3-vectors, a boolean mask over "
+                     f"the {n_input} input points or a 1-D array of row indices; got an "
+                     f"array of shape {a.shape} and dtype {a.dtype}")
