@@ -1,0 +1,39 @@
+"""benchmarks/kernels.py with one call per measure."""
+
+import json
+from types import SimpleNamespace
+
+import pytest
+import torch
+
+from benchmarks import kernels
+
+MEASURES = ("loss_and_grad_ms", "exp_real_ms", "exp_complex64_ms", "polar_ms",
+            "sin_contiguous_ms", "sin_strided_half_ms", "first_torch_optim_adam_s")
+
+
+@pytest.fixture
+def torch_threads():
+    """kernels.main sets torch's thread count; the other tests keep theirs."""
+    before = torch.get_num_threads()
+    yield
+    torch.set_num_threads(before)
+
+
+def test_kernels_print_a_positive_time_for_every_measure(tmp_path, capsys, torch_threads):
+    path = tmp_path / "kernels.json"
+    out = kernels.main(["--threads", "1", "--calls", "1", "--repeats", "1",
+                        "--json", str(path)])
+    assert json.loads(path.read_text()) == out
+    assert out["threads"] == 1 and torch.get_num_threads() == 1
+    assert all(out[k] > 0 for k in MEASURES)
+    printed = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in printed] == ["threads", *MEASURES]
+
+
+def test_best_ms_keeps_the_fastest_repeats_mean_call(monkeypatch):
+    clock = iter([0.0, 10.0, 20.0, 22.0, 30.0, 36.0])    # repeats of 10, 2 and 6 s
+    monkeypatch.setattr(kernels, "time", SimpleNamespace(perf_counter=lambda: next(clock)))
+    calls = []
+    assert kernels.best_ms(lambda: calls.append(1), calls=2, repeats=3) == 1e3
+    assert len(calls) == 3 + 2 * 3                         # three warm-up calls first
