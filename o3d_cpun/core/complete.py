@@ -22,6 +22,7 @@ from .fit import fit_model, fit_report
 from .frame import Frame, auto_pose, unit_frame
 from .generate import GeneratedPoints, generate_points
 from .merge import check_result, merge
+from .progress import announce, as_progress
 from .regressor import RadialRegressor
 from .result import CompletionReport, CompletionResult
 from .spherical import to_spherical
@@ -97,6 +98,7 @@ def _complete_about(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig,
     t = time.perf_counter()
     star, star_msg = (_check_star(sph, cfg) if check_star
                       else (non_star_share(sph.theta, sph.phi, sph.r), None))
+    announce(progress, "detect")
     det, region_info = _restrict(detect_holes(sph, cfg), sph, region, frame_of)
     seconds["detect"] = time.perf_counter() - t
     ps = _Pass(sph=sph, det=det, star=star, seconds=seconds)
@@ -107,9 +109,11 @@ def _complete_about(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig,
         return ps
     rng = np.random.default_rng(cfg.seed)
     t = time.perf_counter()
+    announce(progress, "fit")
     model, selection = fit_model(sph, det, cfg, progress)
     seconds["fit"] = time.perf_counter() - t
     t = time.perf_counter()
+    announce(progress, "generate")
     new = generate_points(model, sph, det, cfg, rng, c_q, rim=rim)
     if new.directions.limited:
         msg = (f"the holes asked for {new.directions.expected:.0f} new points for "
@@ -124,6 +128,7 @@ def _complete_about(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig,
     conf_new = np.zeros(new.points.shape[0])
     if new.points.shape[0] and with_confidence:
         t2 = time.perf_counter()
+        announce(progress, "confidence")
         # the working frame's box: the principal axes with pose="auto" (the same for a
         # rotated copy), the input's axes with pose="none"
         diagonal = float(np.linalg.norm(q.max(axis=0) - q.min(axis=0)))
@@ -191,7 +196,7 @@ def _nothing_completed(ps: _Pass) -> str | None:
 
 def complete_points(points: Any, config: CompletionConfig | None = None,
                     normals: np.ndarray | None = None,
-                    progress: Progress | None = None, region: Any = None) -> CompletionResult:
+                    progress: Any = None, region: Any = None) -> CompletionResult:
     """Complete a cloud given as arrays.
 
     Parameters
@@ -199,7 +204,9 @@ def complete_points(points: Any, config: CompletionConfig | None = None,
     points : (n, 3) float32 or float64
     config : CompletionConfig, optional
     normals : (n, 3) float, optional. When given, completed points get normals too.
-    progress : callable(epoch, epochs, loss), optional, called during training.
+    progress : True for a tqdm bar over the stages; or a callable (epoch, epochs, loss)
+        called during training, which is also told each stage as it starts when it has a
+        ``stage(name)`` method (:mod:`.progress`).
     region : optional; complete only the holes that touch it: an axis-aligned box
         ``(min, max)`` (two 3-vectors in the input's units, or an Open3D
         AxisAlignedBoundingBox), a boolean mask over the input points, or their row
@@ -211,6 +218,17 @@ def complete_points(points: Any, config: CompletionConfig | None = None,
     CompletionResult
     """
     cfg = config if config is not None else CompletionConfig()
+    progress, bar = as_progress(progress)
+    try:
+        return _complete(points, cfg, normals, progress, region)
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+def _complete(points: Any, cfg: CompletionConfig, normals: np.ndarray | None,
+              progress: Progress | None, region: Any) -> CompletionResult:
+    """:func:`complete_points` with ``progress`` resolved."""
     t_start = time.perf_counter()
     seconds: dict[str, float] = {}
     chk = check_points(points, min_points=cfg.min_points, on_invalid=cfg.on_invalid)
@@ -236,6 +254,7 @@ def complete_points(points: Any, config: CompletionConfig | None = None,
     rot, pose_info = np.eye(3), {}
     if cfg.pose == "auto":
         t = time.perf_counter()
+        announce(progress, "pose")
         rot, pose_info = auto_pose(q, cfg, _quick_fill)
         seconds["pose"] = time.perf_counter() - t
     q_f = q @ rot.T if cfg.pose == "auto" else q
@@ -249,7 +268,7 @@ def complete_points(points: Any, config: CompletionConfig | None = None,
     ps = passes[-1]
     messages = [m_ for p_ in passes for m_ in p_.warnings]
     for msg, kind in dict.fromkeys(messages):
-        warnings.warn(msg, kind, stacklevel=2)
+        warnings.warn(msg, kind, stacklevel=3)
     for key in ("detect", "fit", "generate", "confidence"):
         seconds[key] = sum(p_.seconds.get(key, 0.0) for p_ in passes)
     det, model, fit_rep = ps.det, ps.model, ps.fit_report
@@ -259,6 +278,7 @@ def complete_points(points: Any, config: CompletionConfig | None = None,
     regions = [dataclasses.replace(r, direction=r.direction @ rot) for r in det.regions]
 
     t = time.perf_counter()
+    announce(progress, "merge")
     all_pts, mask, conf, out_normals = merge(pts_in, ps.new_q, ps.conf_new, frame, mean,
                                              normals, ps.new_n)
     m = int(mask.sum())
