@@ -20,7 +20,7 @@ from .colors import COMPLETED_COLOR, OBSERVED_COLOR, check_color, result_colors
 from .config import CompletionConfig
 from .core.complete import complete_points
 from .core.result import CompletionResult
-from .errors import CloudFileError, CompletionError, InputError
+from .errors import CloudFileError, CompletionError, CompletionWarning, InputError
 from .io import OUTPUT_SUFFIXES, check_attribute_name, storable_attribute, write_cloud
 from .optional import require
 
@@ -43,8 +43,9 @@ class DisplayError(CompletionError, RuntimeError):
     """:func:`show` was called where no window can open (no display)."""
 
 
-class AttributeRenamedWarning(UserWarning):
-    """An input attribute had the name of one the completion adds, and was renamed."""
+class AttributeRenamedWarning(CompletionWarning):
+    """An input attribute had the name of one the completion adds, and was renamed (the
+    message is also in the report's ``warnings``)."""
 
 
 def import_open3d():
@@ -96,7 +97,8 @@ def complete(cloud: Any, config: CompletionConfig | None = None,
         had normals. A tensor cloud also carries the (n, 1) attributes ``completed``
         (uint8, 1 for a completed point) and ``confidence`` (float32, 1 for an observed
         point); an input attribute of one of the names :data:`RESERVED_ATTRIBUTES` is kept
-        as ``<name>_input`` (an :class:`AttributeRenamedWarning` says so), so re-completing
+        as ``<name>_input`` (an :class:`AttributeRenamedWarning` and the report's
+        ``warnings`` say so), so re-completing
         a completed cloud keeps both generations' flags. Other attributes get zeros on the
         completed points.
 
@@ -146,17 +148,18 @@ def _free_name(name: str, taken: set[str]) -> str:
     return new
 
 
-def _input_attributes(cloud: Any) -> dict[str, np.ndarray]:
-    """The tensor cloud's attributes (copies) other than positions, reserved names renamed,
-    every one checked to be writable (so nothing fails after the fit)."""
+def _input_attributes(cloud: Any) -> tuple[dict[str, np.ndarray], list[str]]:
+    """The tensor cloud's attributes (copies) other than positions, reserved names renamed
+    (and the messages saying so), every one checked to be writable (so nothing fails
+    after the fit)."""
     n = cloud.point.positions.shape[0]
     attrs = {k: cloud.point[k].numpy().copy() for k in cloud.point if k != "positions"}
+    notes = []
     for name in RESERVED_ATTRIBUTES:
         if name in attrs:
             new = _free_name(name, set(attrs))
-            warnings.warn(f"the input cloud has an attribute {name!r}: kept as {new!r}, "
-                          f"since the completion adds its own {name!r}",
-                          AttributeRenamedWarning, stacklevel=4)
+            notes.append(f"the input cloud has an attribute {name!r}: kept as {new!r}, "
+                         f"since the completion adds its own {name!r}")
             attrs[new] = attrs.pop(name)
     for name, a in attrs.items():
         if a.shape[:1] != (n,):
@@ -171,7 +174,7 @@ def _input_attributes(cloud: Any) -> dict[str, np.ndarray]:
                              "(coordinates, normals, colours); rename it")
         check_attribute_name(name)
         storable_attribute(name, a[:0])           # the type check, before the fit
-    return attrs
+    return attrs, notes
 
 
 def _complete_tensor(cloud: Any, cfg: CompletionConfig, progress, done: tuple,
@@ -180,8 +183,13 @@ def _complete_tensor(cloud: Any, cfg: CompletionConfig, progress, done: tuple,
     if "positions" not in cloud.point:
         raise InputError("the tensor point cloud has no 'positions' attribute")
     pts = cloud.point.positions.numpy().copy()
-    attrs = _input_attributes(cloud)
+    attrs, notes = _input_attributes(cloud)
+    for msg in notes:
+        warnings.warn(msg, AttributeRenamedWarning, stacklevel=3)
     res = complete_points(pts, cfg, normals=attrs.get("normals"), progress=progress)
+    if notes:
+        res = dataclasses.replace(res, report=dataclasses.replace(
+            res.report, warnings=list(res.report.warnings) + notes))
     idx = res.source_index
     n, m = idx.shape[0], res.n_completed
     out = o3d.t.geometry.PointCloud(o3d.core.Tensor(res.points))

@@ -155,6 +155,7 @@ def test_an_input_attribute_named_completed_is_kept_as_completed_input(small, tm
         "the input cloud has an attribute 'completed'",
         "the input cloud has an attribute 'confidence'"}
     assert "kept as 'completed_input'" in str(record[0].message)
+    assert [str(w.message) for w in record] == res.report["warnings"][-2:]
     out = res.cloud.point
     assert np.array_equal(out["completed_input"].numpy()[:n], mine)
     assert np.array_equal(out["confidence_input"].numpy()[:n], conf)
