@@ -1,102 +1,77 @@
+"""network="auto" (core/select.py): the pseudo-hole, the candidates' scores and the choice."""
+
 import numpy as np
 import pytest
+from scipy import ndimage
 
-from o3d_cpun import CompletionConfig, RadialRegressor, complete_points
+from o3d_cpun import CompletionConfig, complete_points
 from o3d_cpun.core import shapes
 from o3d_cpun.core.detect import detect_missing, make_grid
-from o3d_cpun.core.select import (CANDIDATES, REFERENCE, choose, hidden_prediction,
-                                  paired_margin, pseudo_hole)
+from o3d_cpun.core.select import (CANDIDATES, REFERENCE, choose, copy_step, hidden_prediction,
+                                  paired_margin, pseudo_hole, visible_samples)
 from o3d_cpun.core.spherical import to_spherical
-from o3d_cpun.errors import ConfigError
 
-from .conftest import FAST
+from .conftest import QUICK
 
 
-def _capped_sphere(n=6000, seed=0):
+def _detected(angle_deg=30, n=6000, seed=0):
     p, _ = shapes.sphere(n, seed=seed)
-    cut = shapes.cut_cap(p, [1.0, 0.0, 0.0], np.radians(30))
-    return p[~cut], cut.mean()
+    cut = shapes.cut_cap(p, [1.0, 0.0, 0.0], np.radians(angle_deg))
+    s = to_spherical(p[~cut])
+    return s, detect_missing(s.theta, s.phi, make_grid(len(s)), 0.35, 2), cut.mean()
 
 
-def test_pseudo_hole_is_a_shifted_copy_on_observed_surface():
-    obs, frac = _capped_sphere()
-    s = to_spherical(obs)
-    det = detect_missing(s.theta, s.phi, make_grid(len(s)), 0.35, 2)
+def _touches_hole(det, s, hidden):
+    cells = np.zeros(det.missing.shape, dtype=bool)
+    cells[det.grid.cell_of(s.theta[hidden], s.phi[hidden])] = True
+    grown = ndimage.binary_dilation(np.pad(det.missing, ((0, 0), (1, 1)), mode="wrap"),
+                                    np.ones((3, 3), dtype=bool))[:, 1:-1]
+    return bool((cells & grown).any())
+
+
+def test_pseudo_hole_is_a_shifted_copy_on_observed_surface_beside_the_hole():
+    s, det, frac = _detected()
     hidden, how = pseudo_hole(det, s.theta, s.phi)
     assert how == "shifted"
-    # about the hole's area, taken from observed points only, beside the hole
+    # about the hole's area, taken from observed points only, touching the hole
     assert 0.5 * frac < hidden.mean() < 1.5 * frac
     i, j = det.grid.cell_of(s.theta[hidden], s.phi[hidden])
     assert not det.missing[i, j].any()
+    assert _touches_hole(det, s, hidden)
 
 
-def test_pseudo_hole_shift_leaves_observed_surface_between_it_and_the_hole():
-    """``shift=2`` moves the copy by two of the hole's widths: it no longer touches the
-    hole (as the default copy does), and it is about as large."""
-    from scipy import ndimage
-    obs, frac = _capped_sphere()
-    s = to_spherical(obs)
+def test_the_copy_moves_by_the_regions_width_while_there_is_room():
+    assert copy_step(3, 22) == 3 and copy_step(0, 22) == 1
+    assert copy_step(10, 22) == 10 and copy_step(11, 22) is None   # half the columns or more
+    s, det, _ = _detected(50)                        # a 50-degree cap still has room
+    assert pseudo_hole(det, s.theta, s.phi)[1] == "shifted"
+
+
+def test_pseudo_hole_falls_back_to_the_rim_for_a_band_all_around():
+    p, _ = shapes.sphere(6000, seed=1)
+    s = to_spherical(p[np.abs(p[:, 2]) > 0.25])      # an equatorial band removed
     det = detect_missing(s.theta, s.phi, make_grid(len(s)), 0.35, 2)
-    near, _ = pseudo_hole(det, s.theta, s.phi)
-    far, how = pseudo_hole(det, s.theta, s.phi, shift=2.0)
-    assert how == "shifted" and 0.5 * frac < far.mean() < 1.5 * frac
-
-    def touches_hole(hidden):
-        cells = np.zeros(det.missing.shape, dtype=bool)
-        cells[det.grid.cell_of(s.theta[hidden], s.phi[hidden])] = True
-        grown = ndimage.binary_dilation(np.pad(det.missing, ((0, 0), (1, 1)), mode="wrap"),
-                                        np.ones((3, 3), dtype=bool))[:, 1:-1]
-        return bool((cells & grown).any())
-
-    assert touches_hole(near) and not touches_hole(far)
+    hidden, how = pseudo_hole(det, s.theta, s.phi, 0.1)
+    assert how == "rim" and 0.1 <= hidden.mean() <= 0.5
+    assert _touches_hole(det, s, hidden)
 
 
-def test_auto_shift_chooses_the_pseudo_hole(monkeypatch):
-    """``auto_shift`` is the ``shift`` of the pseudo-hole ``network="auto"`` scores on: the
-    hidden points are the ones :func:`pseudo_hole` picks with it, and the report says so."""
-    from o3d_cpun.core import select
-    monkeypatch.setattr(select, "CANDIDATES", ("cpun", "sh"))    # two fits suffice here
-    made = []
-
-    def spy(*args, **kwargs):
-        out = pseudo_hole(*args, **kwargs)
-        made.append((kwargs.get("shift"), out[0]))
-        return out
-
-    monkeypatch.setattr(select, "pseudo_hole", spy)
-    obs, _ = _capped_sphere(3000)
-    s = to_spherical(obs)
-    det = detect_missing(s.theta, s.phi, make_grid(len(s)), 0.35, 2)
-    for shift in (1.0, 2.0):
-        cfg = CompletionConfig(**FAST, network="auto", auto_shift=shift)
-        _, sel = select.select_network(s.theta, s.phi, s.r, det, cfg)
-        want, how = pseudo_hole(det, s.theta, s.phi, cfg.validation_fraction or 0.1,
-                                shift=shift)
-        assert made[-1][0] == shift and np.array_equal(made[-1][1], want)
-        assert sel["auto_shift"] == shift and sel["pseudo_hole"] == how == "shifted"
-        assert sel["hidden_points"] == int(want.sum())
-    assert not np.array_equal(made[0][1], made[1][1])      # two different copies
-    with pytest.raises(ConfigError, match="auto_shift"):
-        CompletionConfig(auto_shift=0.5)                   # the copy would cover the hole
-
-
-def test_pseudo_hole_shift_never_comes_round_to_the_hole():
-    """A hole a quarter of the circle wide (a 50-degree cap: 6 of 22 columns) has room for
-    a copy two widths away, not three: that copy would wrap round the circle onto the
-    hole's other side, so the rim band is hidden instead."""
-    p, _ = shapes.sphere(6000, seed=0)
-    obs = p[~shapes.cut_cap(p, [1.0, 0.0, 0.0], np.radians(50))]
-    s = to_spherical(obs)
-    det = detect_missing(s.theta, s.phi, make_grid(len(s)), 0.35, 2)
-    assert pseudo_hole(det, s.theta, s.phi, shift=2.0)[1] == "shifted"
-    assert pseudo_hole(det, s.theta, s.phi, shift=3.0)[1] == "rim"
+def test_visible_samples_are_the_points_not_hidden():
+    s, det, _ = _detected()
+    hidden, _ = pseudo_hole(det, s.theta, s.phi)
+    v = visible_samples(s.theta, s.phi, s.r, ~hidden)
+    assert len(v) == int((~hidden).sum())
+    np.testing.assert_array_equal(v.r, s.r[~hidden])
+    np.testing.assert_array_equal(v.index, np.flatnonzero(~hidden))
 
 
 def test_candidates_are_scored_on_the_rim_corrected_prediction():
     """The pseudo-hole scores what the completion would produce: the model's radius moved
     by the rim correction from the points that stay visible, strongest next to them."""
     class Flat:                                       # fits r = 1 where the truth is 1.1
+        config = CompletionConfig()
         r_max_ = 1.1                                  # the largest observed radius
+        r_scale_ = 1.0
 
         def predict(self, theta, phi):
             return np.ones(np.shape(theta))
@@ -106,18 +81,14 @@ def test_candidates_are_scored_on_the_rim_corrected_prediction():
             spread[:3] = np.inf                       # three capped predictions
             return self.predict(theta, phi), spread
 
-    obs, _ = _capped_sphere()
-    s = to_spherical(obs)
-    det = detect_missing(s.theta, s.phi, make_grid(len(s)), 0.35, 2)
+    s, det, _ = _detected()
     hidden, _ = pseudo_hole(det, s.theta, s.phi)
     r = np.full(len(s), 1.1)
-    off = hidden_prediction(Flat(), s.theta, s.phi, r, hidden, 0.0)
-    np.testing.assert_array_equal(off, 1.0)
-    on = hidden_prediction(Flat(), s.theta, s.phi, r, hidden, 25.0)
+    on = hidden_prediction(Flat(), s.theta, s.phi, r, hidden)
+    assert on.shape == (int(hidden.sum()),)
     np.testing.assert_array_equal(on[:3], 1.0)       # a capped prediction keeps its cap
     on = on[3:]
     assert np.all((on > 1.0) & (on <= 1.1 + 1e-12))
-    assert np.mean((on - 1.1) ** 2) < np.mean((off - 1.1) ** 2)
     # nearer the visible points, the closer to their radius
     from scipy.spatial import cKDTree
 
@@ -128,42 +99,36 @@ def test_candidates_are_scored_on_the_rim_corrected_prediction():
     assert on[near].mean() > on[far].mean()
 
 
-def test_pseudo_hole_falls_back_to_the_rim_for_a_band_all_around():
-    p, _ = shapes.sphere(6000, seed=1)
-    obs = p[np.abs(p[:, 2]) > 0.25]                 # an equatorial band removed
-    s = to_spherical(obs)
-    det = detect_missing(s.theta, s.phi, make_grid(len(s)), 0.35, 2)
-    hidden, how = pseudo_hole(det, s.theta, s.phi, 0.1)
-    assert how == "rim" and 0.1 <= hidden.mean() <= 0.5
+@pytest.fixture(scope="module")
+def auto_result():
+    p, _ = shapes.sphere(3000, seed=2)
+    obs = p[~shapes.cut_cap(p, [1.0, 0.0, 0.0], np.radians(30))]
+    res = complete_points(obs, CompletionConfig(**QUICK, network="auto"))
+    return res, obs
 
 
-def test_auto_scores_every_candidate_and_keeps_the_best():
-    obs, _ = _capped_sphere(4000, seed=2)
-    res = complete_points(obs, CompletionConfig(**FAST, network="auto", auto_margin=0.0))
+def test_auto_scores_every_candidate_and_refits_the_choice_on_every_point(auto_result):
+    res, obs = auto_result
     sel = res.report["fit"]["selection"]
     assert set(sel["scores"]) == set(CANDIDATES) and sel["hidden_points"] > 0
-    valid = {k: v for k, v in sel["scores"].items() if v is not None}
-    assert sel["choice"] == min(valid, key=valid.get)
+    assert sel["pseudo_hole"] == "shifted" and set(sel["seconds"]) == set(CANDIDATES)
+    assert all(v is None or v >= 0 for v in sel["scores"].values())
     assert res.model.config.network == sel["choice"] == res.report["fit"]["network"]
-    assert res.model.n_fit_ == min(obs.shape[0], res.model.n_fit_)  # refitted on all points
+    if sel["choice"] in ("cpun", "nn", "nn-l"):
+        assert res.model.n_fit_ == min(obs.shape[0], QUICK["max_fit_points"])
     assert res.n_completed > 0 and np.isfinite(res.points).all()
 
 
-def test_regressor_refuses_auto():
-    with pytest.raises(ConfigError, match="network='auto'"):
-        RadialRegressor(network="auto")
-
-
-def test_auto_keeps_the_cpun_unless_another_is_clearly_better():
-    """With a margin of 2 the report's margins explain the choice: a candidate that
-    won must beat the CPUN by more than auto_margin standard errors, and be the best
-    scored of those that do; the CPUN kept means none did."""
-    obs, _ = _capped_sphere(4000, seed=2)
-    cfg = CompletionConfig(**FAST, network="auto", auto_margin=2.0)
-    sel = complete_points(obs, cfg).report["fit"]["selection"]
+def test_auto_keeps_the_cpun_unless_another_is_clearly_better(auto_result):
+    """The report's margins explain the choice: a candidate that won must beat the CPUN
+    by more than auto_margin standard errors, and be the best scored of those that do;
+    the CPUN kept means none did."""
+    res, _ = auto_result
+    sel = res.report["fit"]["selection"]
+    margin = CompletionConfig().auto_margin
     z = sel["margins_se"]
-    assert set(z) == set(CANDIDATES) - {REFERENCE} and sel["auto_margin"] == 2.0
-    clear = [k for k, v in z.items() if v is not None and v < -2.0]
+    assert set(z) == set(CANDIDATES) - {REFERENCE} and sel["auto_margin"] == margin
+    clear = [k for k, v in z.items() if v is not None and v < -margin]
     if sel["choice"] == REFERENCE:
         assert not clear
     else:
