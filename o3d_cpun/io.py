@@ -1433,6 +1433,12 @@ def write_cloud(path: str | os.PathLike, positions: np.ndarray, *,
     ------
     CloudFileError : an unsupported suffix (.ply or .pcd) or a failed write.
     InputError : wrong shapes, non-finite positions, an attribute that cannot be stored.
+
+    Notes
+    -----
+    A PCD is binary, except where positions or normals are float64: Open3D's legacy
+    reader reads binary float64 coordinates as zeros, so those files are ASCII with 17
+    significant digits (the same bits read back; larger and slower to write).
     """
     path = Path(path)
     suffix = path.suffix.lower()
@@ -1518,24 +1524,35 @@ def _write_ply(f: Any, n: int, cols: list[tuple[str, np.ndarray]]) -> None:
     f.write(out.tobytes())
 
 
+_PCD_LEGACY_FIELDS = ("x", "y", "z", "normal_x", "normal_y", "normal_z")
+
+
 def _write_pcd(f: Any, n: int, cols: list[tuple[str, np.ndarray]]) -> None:
-    fields = []
-    for name, a in cols:
-        a2 = a.reshape(n, -1)
-        fields.append((name, a2))
+    # Open3D's legacy reader (o3d.io.read_point_cloud) reads binary float64 coordinates
+    # as zeros, and PCL expects float32: float64 positions or normals go to an ASCII body
+    # with every digit needed to read back the same bits
+    ascii = any(a.dtype == np.float64 for name, a in cols if name in _PCD_LEGACY_FIELDS)
     tcode = {"f": "F", "i": "I", "u": "U"}
     head = ["# .PCD v0.7 - Point Cloud Data file format (written by o3d-cpun)",
             "VERSION 0.7",
-            "FIELDS " + " ".join(name for name, _ in fields),
-            "SIZE " + " ".join(str(a.dtype.itemsize) for _, a in fields),
-            "TYPE " + " ".join(tcode[a.dtype.kind] for _, a in fields),
-            "COUNT " + " ".join(str(a.shape[1]) for _, a in fields),
-            f"WIDTH {n}", "HEIGHT 1", "VIEWPOINT 0 0 0 1 0 0 0", f"POINTS {n}", "DATA binary"]
+            "FIELDS " + " ".join(name for name, _ in cols),
+            "SIZE " + " ".join(str(a.dtype.itemsize) for _, a in cols),
+            "TYPE " + " ".join(tcode[a.dtype.kind] for _, a in cols),
+            "COUNT " + " ".join("1" for _ in cols),
+            f"WIDTH {n}", "HEIGHT 1", "VIEWPOINT 0 0 0 1 0 0 0", f"POINTS {n}",
+            "DATA " + ("ascii" if ascii else "binary")]
     f.write(("\n".join(head) + "\n").encode("ascii"))
-    dt = np.dtype([(f"f{i}", "<" + a.dtype.str[1:], (a.shape[1],))
-                   for i, (_, a) in enumerate(fields)])
+    if ascii:
+        fmt = ["%.17g" if a.dtype == np.float64 else "%.9g" if a.dtype.kind == "f" else "%d"
+               for _, a in cols]
+        table = np.empty((n, len(cols)), dtype=object)
+        for j, (_, a) in enumerate(cols):
+            table[:, j] = a.tolist()
+        np.savetxt(f, table, fmt=fmt, delimiter=" ")
+        return
+    dt = np.dtype([(f"f{i}", "<" + a.dtype.str[1:]) for i, (_, a) in enumerate(cols)])
     out = np.empty(n, dt)
-    for i, (_, a) in enumerate(fields):
+    for i, (_, a) in enumerate(cols):
         out[f"f{i}"] = a
     f.write(out.tobytes())
 
