@@ -30,7 +30,8 @@ if [ ! -x "$VENV/bin/python" ]; then
 fi
 
 # 3. Packages. torch is pinned to the CPU wheel here (never a multi-gigabyte CUDA build);
-#    the package itself only asks for torch>=2.2.
+#    the package itself only asks for torch>=2.2. "all" leaves Open3D out (an existing
+#    open3d would get a second copy); a fresh machine takes the CPU-only build.
 STAMP="$VENV/.o3d_cpun_setup"
 WANT="$(cat "$ROOT/pyproject.toml" "$ROOT/scripts/bootstrap.sh" | sha256sum | cut -c1-16)"
 if [ "$(cat "$STAMP" 2>/dev/null)" != "$WANT" ]; then
@@ -39,7 +40,7 @@ if [ "$(cat "$STAMP" 2>/dev/null)" != "$WANT" ]; then
   if ! "$VENV/bin/python" -c "import torch" 2>/dev/null; then
     "${PIP[@]}" "torch==2.13.0"
   fi
-  "${PIP[@]}" -e "$ROOT[all,test]"
+  "${PIP[@]}" -e "$ROOT[all,open3d-cpu,test]"
   echo "$WANT" > "$STAMP"
 fi
 export PATH="$VENV/bin:$PATH"
