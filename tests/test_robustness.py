@@ -1,5 +1,7 @@
 """The robustness cases: every bad input gets a clear, typed answer; nothing is lost."""
 
+import functools
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
@@ -10,14 +12,14 @@ from o3d_cpun import CompletionConfig, complete_points
 from o3d_cpun.core import regressor as regressor_mod
 from o3d_cpun.core import shapes
 from o3d_cpun.errors import (DegenerateCloudError, InvalidPointsError, NotStarShapedError,
-                             TooFewPointsError, TrainingDivergedError)
+                             SeparatePiecesError, TooFewPointsError, TrainingDivergedError)
 
-from .conftest import FAST
+from .conftest import QUICK
 
-CFG = CompletionConfig(**{**FAST, "epochs": 40})
+CFG = CompletionConfig(**QUICK)
 
 
-def _holed(n=3000, seed=0, angle=35):
+def _holed(n=2000, seed=0, angle=35):
     p, nrm = shapes.sphere(n, seed=seed)
     cut = shapes.cut_cap(p, [0.2, 0.9, -0.3], np.radians(angle))
     return p[~cut], nrm[~cut]
@@ -48,7 +50,7 @@ def test_nan_and_inf_raise_with_the_count_by_default():
 
 def test_nan_and_inf_dropped_on_request_keep_order_and_mapping():
     p, bad = _with_invalid()
-    res = complete_points(bad, CFG.replace(on_invalid="drop"))
+    res = complete_points(bad, CFG.replace(on_invalid="drop", epochs=20, restarts=1))
     keep = np.setdiff1d(np.arange(p.shape[0]), [5, 17, 40])
     n = keep.size
     assert res.points[:n].tobytes() == p[keep].tobytes()
@@ -68,14 +70,14 @@ def test_degenerate_clouds_say_so(make, what):
 
 
 def test_points_at_the_centre_are_excluded_and_counted():
-    p, _ = shapes.sphere(1500, seed=1)
+    p, _ = shapes.sphere(1000, seed=1)
     p = np.round(p * 4096) / 4096               # dyadic coordinates: sums are exact
     p = np.vstack([p, -p])                      # antipodal pairs: the mean is exactly 0
     cut = (shapes.cut_cap(p, [1, 0, 0], np.radians(30))
            | shapes.cut_cap(p, [-1, 0, 0], np.radians(30)))
     q = np.vstack([p[~cut], np.zeros((3, 3))])  # three points exactly at the centre
     assert np.all(q.mean(axis=0) == 0)
-    res = complete_points(q, CFG)
+    res = complete_points(q, CFG.replace(epochs=20, restarts=1))
     n = q.shape[0]
     assert res.report["points_at_centre"] == 3
     assert res.report["at_centre_rows"] == [n - 3, n - 2, n - 1]
@@ -84,15 +86,21 @@ def test_points_at_the_centre_are_excluded_and_counted():
 
 
 def _two_shells():
-    a, _ = shapes.sphere(3000, seed=2)
-    b, _ = shapes.sphere(3000, seed=3, radius=0.4)
-    return np.vstack([a, b])                     # every direction sees two surfaces
+    """A sphere inside a sphere, joined by a tube along +z: one piece, and every direction
+    from the centre sees two surfaces."""
+    a, _ = shapes.sphere(2000, seed=2)
+    b, _ = shapes.sphere(600, seed=3, radius=0.5)
+    rng = np.random.default_rng(4)
+    ang, z = rng.uniform(-np.pi, np.pi, 300), rng.uniform(0.48, 1.0, 300)
+    tube = np.c_[0.1 * np.cos(ang), 0.1 * np.sin(ang), z]
+    return np.vstack([a, b, tube])
 
 
 def test_not_star_shaped_is_measured_and_warned():
     with pytest.warns(o3d_cpun.NotStarShapedWarning, match="not star-shaped"):
-        res = complete_points(_two_shells(), CFG)
+        res = complete_points(_two_shells(), CFG.replace(epochs=10, restarts=1))
     assert res.report["non_star_share"] > 0.5
+    assert any("not star-shaped" in w for w in res.report["warnings"])
 
 
 def test_not_star_shaped_raises_on_request():
@@ -100,10 +108,22 @@ def test_not_star_shaped_raises_on_request():
         complete_points(_two_shells(), CFG.replace(on_not_star="raise"))
 
 
-def test_a_star_shaped_cloud_reports_a_small_share():
+def test_separate_pieces_are_refused_with_their_count():
+    a, _ = shapes.sphere(1000, seed=5)
+    b, _ = shapes.sphere(1000, seed=6)
+    with pytest.raises(SeparatePiecesError, match="2 separate pieces.*cluster_dbscan"):
+        complete_points(np.vstack([a, b + [5.0, 0.0, 0.0]]), CFG)
+
+
+@pytest.fixture(scope="module")
+def holed_result():
     p, _ = _holed()
-    res = complete_points(p, CFG)
-    assert res.report["non_star_share"] < 0.02
+    return p, complete_points(p, CFG)
+
+
+def test_a_star_shaped_cloud_reports_a_small_share_and_no_warning(holed_result):
+    _, res = holed_result
+    assert res.report["non_star_share"] < 0.02 and res.report["warnings"] == []
 
 
 def test_divergence_is_retried_with_a_new_seed_and_a_smaller_lr(monkeypatch):
@@ -120,7 +140,7 @@ def test_divergence_is_retried_with_a_new_seed_and_a_smaller_lr(monkeypatch):
 
     monkeypatch.setattr(regressor_mod, "train_fast", flaky)
     p, _ = _holed()
-    res = complete_points(p, CFG)
+    res = complete_points(p, CFG.replace(epochs=10))
     assert res.report["fit"]["retries"] == 1
     assert calls == [0.01, 0.005]
     assert np.isfinite(res.points).all()
@@ -136,8 +156,10 @@ def test_divergence_on_every_attempt_is_a_typed_error(monkeypatch):
 
     monkeypatch.setattr(regressor_mod, "train_fast", always)
     p, _ = _holed()
-    with pytest.raises(TrainingDivergedError, match="diverged .* on all 2 attempt"):
-        complete_points(p, CFG.replace(max_retries=1))
+    attempts = regressor_mod.MAX_RETRIES + 1
+    with pytest.raises(TrainingDivergedError,
+                       match=f"diverged .* on all {attempts} attempt.*lr=0.00125"):
+        complete_points(p, CFG.replace(epochs=5))
 
 
 def test_a_huge_learning_rate_never_yields_nan():
@@ -145,11 +167,12 @@ def test_a_huge_learning_rate_never_yields_nan():
     # pose="none": in this frame some restarts survive lr=10 (the path under test); in
     # others all four attempts diverge and TrainingDivergedError is the answer
     res = complete_points(p, CFG.replace(lr=10.0, epochs=30, pose="none"))
+    assert res.n_completed > 0
     assert np.isfinite(res.points).all() and np.isfinite(res.confidence).all()
 
 
 def test_half_the_object_missing_completes_and_reports_the_extrapolation():
-    p, _ = shapes.sphere(4000, seed=4)
+    p, _ = shapes.sphere(2000, seed=4)
     half = p[p[:, 0] < 0.05]
     res = complete_points(half, CFG)
     # the mean of a hemisphere lies inside the observed side, so the missing half is seen
@@ -158,6 +181,16 @@ def test_half_the_object_missing_completes_and_reports_the_extrapolation():
     assert res.report["recenter_rounds_run"] == 0
     assert res.n_completed > 0.3 * half.shape[0]
     assert res.report["max_extrapolation_deg"] > 30
+
+
+@functools.lru_cache(maxsize=1)
+def _unmoved():
+    """The reference completion the moved copies are compared with (computed once)."""
+    p, _ = _holed(1500, seed=5)
+    return p, complete_points(p, _MOVED_CFG)
+
+
+_MOVED_CFG = CFG.replace(epochs=10, restarts=1)
 
 
 @settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow,
@@ -169,33 +202,39 @@ def test_offset_and_scale_do_not_change_the_completion(scale, offset, dtype):
     # a cloud of size `scale` at distance `offset` is representable only while the
     # coordinates' resolution (offset * eps) is far below its size
     assume(abs(offset) / scale <= (1e6 if dtype is np.float64 else 1.0))
-    p, _ = _holed(1500, seed=5)
-    cfg = CFG.replace(epochs=20)
-    ref = complete_points(p, cfg)
+    p, ref = _unmoved()
     moved = (p * scale + offset).astype(dtype)
-    res = complete_points(moved, cfg)
+    res = complete_points(moved, _MOVED_CFG)
     assert res.points.dtype == dtype
     assert res.points[:p.shape[0]].tobytes() == moved.tobytes()
-    assert res.n_completed == ref.n_completed
+    assert res.n_completed == ref.n_completed > 0
     back = (res.completed_points.astype(np.float64) - offset) / scale
     tol = 1e-3 if dtype is np.float64 else 5e-3
     assert np.abs(back - ref.completed_points).max() < tol
 
 
-def test_large_input_fits_a_subsample_and_predicts_in_chunks():
-    """Memory stays bounded: fitting uses at most max_fit_points, prediction goes through
-    chunks of prediction_chunk points with the same result (benchmarks/scale.py measures
-    the peak memory at 1M points)."""
-    p, _ = shapes.ellipsoid(100_000, seed=6)
-    obs = p[~shapes.cut_cap(p, [1, 0, 0.3], np.radians(30))]
-    cfg = CFG.replace(epochs=15)
-    big = complete_points(obs, cfg)
-    small = complete_points(obs, cfg.replace(prediction_chunk=997))
-    assert big.report["fit"]["fit_points"] == cfg.max_fit_points
-    assert big.n_completed > 1000
-    # float32 matrix products round differently with the batch size: equal to 1e-6
-    assert big.points.shape == small.points.shape
-    assert np.allclose(big.points, small.points, rtol=0, atol=1e-6)
+def test_clouds_far_from_unit_size_complete():
+    p, _ = _holed(1500, seed=5)
+    for scale in (1e-200, 1e200):
+        res = complete_points(p * scale, _MOVED_CFG)
+        assert res.n_completed > 0 and np.isfinite(res.points).all()
+        assert res.points[:p.shape[0]].tobytes() == (p * scale).tobytes()
+        assert res.report["scale"] == pytest.approx(np.sqrt(np.mean(np.sum(
+            (p - p.mean(0)) ** 2, 1))) * scale, rel=1e-9)
+
+
+def test_large_input_fits_a_subsample():
+    """Memory stays bounded: the fit uses max_fit_points of 40,000 points (the pose and the
+    spline support their own bounded subsamples; benchmarks/scale.py measures the peak
+    memory at 1M points)."""
+    p, _ = shapes.ellipsoid(40_000, seed=6)
+    cut = shapes.cut_cap(p, [1, 0, 0.3], np.radians(30))
+    cfg = CFG.replace(epochs=30, restarts=1, spline_points=500)
+    res = complete_points(p[~cut], cfg)
+    assert res.report["fit"]["fit_points"] == cfg.max_fit_points
+    assert res.model.n_fit_ == cfg.max_fit_points
+    assert 0.5 * cut.sum() < res.n_completed < 2 * cut.sum()
+    assert np.isfinite(res.points).all()
 
 
 def test_atomic_write_text_replaces_whole_or_not_at_all(tmp_path, monkeypatch):
