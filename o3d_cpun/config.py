@@ -143,6 +143,17 @@ class CompletionConfig:
                 v = tuple(v)
                 object.__setattr__(self, f.name, v)
             _validate(f, v)
+            # NumPy scalars (np.int64 from an array, say) become plain Python numbers, so
+            # the report stays JSON and hashing and equality behave
+            if isinstance(v, (int, float)) and not isinstance(v, bool) \
+                    and type(v) not in (int, float):
+                object.__setattr__(self, f.name, int(v) if isinstance(f.default, int)
+                                   else float(v))
+            elif type(v).__module__ == "numpy" and not isinstance(v, bool):
+                object.__setattr__(self, f.name, int(v) if isinstance(f.default, int)
+                                   else float(v))
+            elif f.metadata["kind"] == "layers" and v is not None:
+                object.__setattr__(self, f.name, tuple(int(c) for c in v))
 
     # convenience ---------------------------------------------------------------------
     @property
@@ -157,9 +168,9 @@ class CompletionConfig:
 
     def replace(self, **changes: Any) -> "CompletionConfig":
         """A copy with some fields changed (validated); unknown names raise ConfigError."""
-        unknown = sorted(set(changes) - set(field_names()))
+        unknown = set(changes) - set(field_names())
         if unknown:
-            raise ConfigError(f"unknown parameter(s) {unknown}; valid: {sorted(field_names())}")
+            raise _unknown(unknown)
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict[str, Any]:
@@ -174,6 +185,47 @@ class CompletionConfig:
     def from_mapping(cls, values: Mapping[str, Any]) -> "CompletionConfig":
         """Build from a mapping (a TOML table, a dict of CLI values); unknown keys raise."""
         return cls().replace(**dict(values))
+
+
+#: Settings of earlier versions that 1.0 removed, and what replaces each.
+REMOVED_FIELDS = {
+    **{k: "removed: its measured alternatives lost on every benchmark (docs/RESULTS.md, "
+          "'What did not work')"
+       for k in ("auto_shift", "restart_frames", "combine", "input_scale", "exponent_l1",
+                 "fit_sample", "validation", "checkpoint", "checkpoint_after", "confidence",
+                 "rim_model", "fill_surface", "bending_region", "bending_gap",
+                 "bending_points", "bending_step", "rim_correction")},
+    **{k: "removed: now a fixed constant of the library"
+       for k in ("lr_final_fraction", "max_retries", "recenter_tolerance",
+                 "prediction_chunk", "spline_smoothing")},
+    "completed_color": "removed from the configuration: pass completed_color= to the "
+                       "writer (write_completed, the CLI's --completed-color, the filter)",
+    "observed_color": "removed from the configuration: pass observed_color= to the writer "
+                      "(write_completed, the CLI's --observed-color, the filter)",
+}
+
+
+def _unknown(names: set[str] | list[str]) -> ConfigError:
+    """The error for parameter names the configuration does not have."""
+    parts = [f"{k!r} ({REMOVED_FIELDS[k]})" if k in REMOVED_FIELDS else repr(k)
+             for k in sorted(names)]
+    return ConfigError(f"unknown parameter(s) {', '.join(parts)}; valid: "
+                       f"{sorted(field_names())}")
+
+
+_dataclass_init = CompletionConfig.__init__
+
+
+def _init(self, *args: Any, **kwargs: Any) -> None:
+    unknown = set(kwargs) - set(field_names())
+    if unknown:
+        raise _unknown(unknown)
+    _dataclass_init(self, *args, **kwargs)
+
+
+_init.__doc__ = _dataclass_init.__doc__
+_init.__signature__ = __import__("inspect").signature(_dataclass_init)  # type: ignore
+CompletionConfig.__init__ = _init  # type: ignore[method-assign]
 
 
 def field_names() -> list[str]:
@@ -240,7 +292,8 @@ def _validate(f: dataclasses.Field, v: Any) -> None:
         raise bad(" (not an integer)")
     if not want_int and not _is_real(v):
         raise bad(" (not a number)")
-    x = float(v)
+    # integers are compared exactly (2**63 - 1 is no float)
+    x = int(v) if want_int else float(v)
     if not math.isfinite(x):
         raise bad(" (not finite)")
     lo, hi = m["lo"], m["hi"]
