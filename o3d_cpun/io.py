@@ -834,6 +834,10 @@ def _read_pcd(path: Path, data: bytes) -> CloudArrays:
                 continue
             if name in ("rgb", "rgba") and code == "f4" and k == 1:
                 cols[name] = _as_type(path, v, "f4", f"point {name!r}").view(np.uint32)
+            elif code in ("i8", "u8"):
+                # a double holds 53 bits: 64-bit integers are parsed as integers
+                cols[name] = _int64_columns(path, data[hdr.data_offset:], j - k, k, code,
+                                            name)
             else:
                 cols[name] = _as_type(path, v, code, f"point {name!r}")
     elif hdr.kind == "binary":
@@ -869,6 +873,31 @@ def _read_pcd(path: Path, data: bytes) -> CloudArrays:
                     .reshape(n, k)
             at += size
     return _pcd_cloud(cols)
+
+
+def _int64_columns(path: Path, body: bytes, start: int, k: int, code: str,
+                   name: str) -> np.ndarray:
+    """Columns ``start:start + k`` of a text table as exact 64-bit integers (slow: only
+    for I 8 / U 8 fields)."""
+    info = np.iinfo(code)
+    out = []
+    for r, line in enumerate(_nonblank_lines(body.replace(b"\r", b" "))):
+        row = []
+        for tok in line.split()[start:start + k]:
+            if re.fullmatch(rb"[+-]?[0-9]+", tok):
+                v = int(tok)
+            else:
+                f = float(_as_type(path, np.array([float(tok)]), "f8", "")[0])
+                if not (np.isfinite(f) and f == int(f) and abs(f) <= 2.0 ** 53):
+                    raise _err(path, f"point {name!r} row {r + 1}: {tok[:30]!r} is not an "
+                                     f"integer of type {np.dtype(code).name} (a corrupt file)")
+                v = int(f)
+            if not info.min <= v <= info.max:
+                raise _err(path, f"point {name!r} row {r + 1}: {tok[:30]!r} is not an integer "
+                                 f"of type {np.dtype(code).name} (a corrupt file)")
+            row.append(v)
+        out.append(row)
+    return np.array(out, dtype=code).reshape(-1, k)
 
 
 def _pcd_cloud(cols: dict[str, np.ndarray]) -> CloudArrays:
