@@ -6,7 +6,7 @@ from o3d_cpun.core import shapes
 from o3d_cpun.core.harmonics import fit_degree, n_coefficients, real_sph_basis
 from o3d_cpun.core.metrics import completion_metrics
 
-from .conftest import FAST
+from .conftest import QUICK
 
 
 def _sphere_dirs(n, seed=0):
@@ -55,9 +55,10 @@ def test_regressor_with_network_sh_has_estimator_manners():
 
 
 def test_sh_completes_an_ellipsoid_cap_through_the_pipeline():
-    p, _ = shapes.sample_shape("ellipsoid", 8000, 0)
+    p, _ = shapes.sample_shape("ellipsoid", 3000, 0)
     cut = shapes.cut_cap(p, [1, 0, 0], np.radians(35))
-    res = complete_points(p[~cut], CompletionConfig(**{**FAST, "network": "sh"}))
+    res = complete_points(p[~cut], CompletionConfig(**{**QUICK, "network": "sh",
+                                                       "sh_max_degree": 16}))
     assert res.n_completed > 0 and res.report["fit"]["sh_degree"] >= 2
     diag = float(np.linalg.norm(p.max(0) - p.min(0)))
     m = completion_metrics(res.completed_points, p[cut], diag)

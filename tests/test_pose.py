@@ -6,7 +6,7 @@ from o3d_cpun.core import pose, shapes
 from o3d_cpun.core.metrics import detection_metrics
 from o3d_cpun.core.spherical import random_rotation
 
-from .conftest import FAST
+from .conftest import QUICK
 
 
 def _rotation(seed):
@@ -49,10 +49,10 @@ def test_choice_moves_a_polar_hole_to_the_equator_away_from_the_seam():
 
 
 def test_pose_auto_fills_a_polar_hole_and_keeps_the_originals():
-    p, _ = shapes.sample_shape("ellipsoid", 8000, 1)
+    p, _ = shapes.sample_shape("ellipsoid", 5000, 1)
     cut = p[:, 2] > 0.22                       # the top of the ellipsoid: a hole at the pole
     obs = p[~cut] @ _rotation(3).T
-    res = complete_points(obs, CompletionConfig(**FAST, pose="auto"))
+    res = complete_points(obs, CompletionConfig(**QUICK, pose="auto"))
     assert res.points[:obs.shape[0]].tobytes() == obs.tobytes()
     assert res.report["pose"]["mode"] == "auto"
     R = res.rotation
@@ -67,10 +67,10 @@ def test_pose_auto_completion_turns_with_the_cloud():
     """A rotated copy gets the same canonical frame (the quick fill that the principal axes
     include is fitted in the observed points' own principal frame), so the same completion,
     turned: benchmarks/rotation.py measured the same accuracy for every rotation."""
-    p, _ = shapes.sample_shape("ellipsoid", 6000, 2)
+    p, _ = shapes.sample_shape("ellipsoid", 2000, 2)
     obs = p[p[:, 0] < 0.35]
     Q = _rotation(7)
-    cfg = CompletionConfig(**{**FAST, "epochs": 60})
+    cfg = CompletionConfig(**{**QUICK, "epochs": 20, "restarts": 1})
     a = complete_points(obs, cfg)
     b = complete_points(obs @ Q.T, cfg)
     np.testing.assert_allclose(b.rotation, a.rotation @ Q.T, atol=1e-9)
@@ -93,8 +93,9 @@ def test_probes_find_what_one_look_misses_at_its_poles():
 
 
 def test_pose_none_is_the_identity():
-    p, _ = shapes.sample_shape("sphere", 3000, 0)
-    res = complete_points(p[p[:, 0] < 0.3], CompletionConfig(**FAST, pose="none"))
+    p, _ = shapes.sample_shape("sphere", 2000, 0)
+    res = complete_points(p[p[:, 0] < 0.3], CompletionConfig(**{**QUICK, "epochs": 10},
+                                                             pose="none"))
     np.testing.assert_array_equal(res.rotation, np.eye(3))
     assert res.report["pose"] == {"mode": "none", "rotation": np.eye(3).tolist()}
 

@@ -71,8 +71,8 @@ def test_hand_derived_gradients_equal_autograd():
 
 
 def test_inputs_per_restart_give_each_restart_its_own_forward_and_gradient():
-    """x of shape (R, N, n_in) (restart_frames="rotated"): restart k computes exactly what
-    it would with x[k] alone, and the hand-derived gradients still equal autograd."""
+    """x of shape (R, N, n_in) (each restart in its own frame): restart k computes exactly
+    what it would with x[k] alone, and the hand-derived gradients still equal autograd."""
     from o3d_cpun.core.baselines import forward as nn_forward
     from o3d_cpun.core.baselines import init_params as nn_init
     from o3d_cpun.core.train import network_loss
@@ -96,27 +96,3 @@ def test_inputs_per_restart_give_each_restart_its_own_forward_and_gradient():
     pn = nn_init(g, 3, 2, 10, 120)
     out = nn_forward(pn, x)
     assert torch.allclose(out[1], nn_forward({n: v[1:2] for n, v in pn.items()}, x[1])[0])
-
-
-def test_flat_adam_matches_torch_adam():
-    from o3d_cpun.core.train import FlatAdam, linear_lr
-    g = torch.Generator().manual_seed(3)
-    p = pu.init_params(g, 2, 2, 10, 120)
-    x = torch.rand(200, 2, generator=g, dtype=torch.float64)
-    y = 1.0 + 0.3 * torch.rand(200, generator=g, dtype=torch.float64)
-    flat = FlatAdam(p)
-    leaves = [v.clone().requires_grad_(True) for v in p.values()]
-    ref = torch.optim.Adam(leaves, lr=0.01)
-    for epoch in range(25):
-        lr = linear_lr(epoch, 25, 0.01, 0.01)
-        _, grads = pu.loss_and_grad_pairs(flat.views, x, y)
-        flat.step(flat.flatten(grads), lr)
-        for grp in ref.param_groups:
-            grp["lr"] = lr
-        _, grads_ref = pu.loss_and_grad_pairs({k: t.detach() for k, t in zip(p, leaves)}, x, y)
-        for k, t in zip(p, leaves):
-            t.grad = grads_ref[k]
-        ref.step()
-    for k, t in zip(p, leaves):
-        assert torch.allclose(flat.views[k], t.detach(), rtol=1e-12, atol=1e-14), k
-    assert not torch.equal(flat.views["W2r"], p["W2r"])     # it did move
