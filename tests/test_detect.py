@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from o3d_cpun.core import shapes
 from o3d_cpun.core.detect import detect_missing, make_grid
@@ -64,3 +65,71 @@ def test_small_noise_regions_are_dropped():
     keep = ~((i == 10) & (j == 20))
     assert detect_missing(th[keep], ph[keep], grid, 0.35, 2).regions == []
     assert len(detect_missing(th[keep], ph[keep], grid, 0.35, 1).regions) == 1
+
+
+def test_cell_of_inverts_the_grid_edges():
+    g = make_grid(0, n_theta=8)
+    i, j = np.meshgrid(np.arange(g.n_theta), np.arange(g.n_phi), indexing="ij")
+    th, ph = g.sample_cells(i.ravel(), j.ravel(), np.array([0.5]))     # the cells' middles
+    ci, cj = g.cell_of(th, ph)
+    np.testing.assert_array_equal(ci, i.ravel())
+    np.testing.assert_array_equal(cj, j.ravel())
+    assert g.n_phi == round(np.pi * 8) and g.shape == (8, 25)
+    lo, hi = g.theta_bounds(np.array([0, 7]))
+    np.testing.assert_allclose([lo[0], hi[1]], [0.0, np.pi])
+    ci, cj = g.cell_of(np.array([0.0, np.pi]), np.array([-np.pi, np.pi]))
+    assert ci.tolist() == [0, 7] and cj.tolist() == [0, 24]      # the edges stay inside
+
+
+def test_a_region_reports_its_size_direction_and_ranges():
+    p, _ = shapes.sphere(20000, seed=6)
+    cut = shapes.cut_cap(p, [0, 1, 0], np.radians(30))
+    th, ph = _dirs(p[~cut])
+    det = detect_missing(th, ph, make_grid(len(th)), 0.35, 2)
+    (reg,) = det.regions
+    assert reg.label == 1 and reg.n_cells == det.n_missing_cells
+    assert np.degrees(np.arccos(reg.direction @ [0, 1, 0])) < 5
+    lo, hi = reg.phi_range
+    assert lo < np.pi / 2 < hi and reg.theta_range[0] < np.pi / 2 < reg.theta_range[1]
+    d = reg.to_dict()
+    assert d["cells"] == reg.n_cells and d["solid_angle_fraction"] == pytest.approx(
+        reg.solid_angle / (4 * np.pi), abs=1e-6)
+
+
+def test_detect_holes_takes_the_grid_and_threshold_from_the_config():
+    from o3d_cpun import CompletionConfig
+    from o3d_cpun.core.detect import detect_holes, missing_share
+    p, _ = shapes.sphere(20000, seed=7)
+    cut = shapes.cut_cap(p, [1, 0, 0], np.radians(40))
+    s = to_spherical(p[~cut], centre=np.zeros(3))
+    cfg = CompletionConfig(grid_theta=20)
+    det = detect_holes(s, cfg)
+    assert det.grid.shape == (20, 63)
+    same = detect_missing(s.theta, s.phi, make_grid(len(s), 20), 0.35, 2)
+    np.testing.assert_array_equal(det.missing, same.missing)
+    cap = (1 - np.cos(np.radians(40))) / 2                  # the cap's share of the sphere
+    assert missing_share(det) == pytest.approx(cap, rel=0.25)
+    assert detect_holes(s, cfg.replace(density_threshold=1.0)).n_missing_cells < \
+        det.n_missing_cells
+
+
+def test_restrict_regions_keeps_the_holes_the_selection_touches():
+    from o3d_cpun.core.detect import restrict_regions
+    p, _ = shapes.sphere(20000, seed=8)
+    cut = (shapes.cut_cap(p, [1, 0, 0], np.radians(25))
+           | shapes.cut_cap(p, [-1, 0, 0], np.radians(25)))
+    obs = p[~cut]
+    th, ph = _dirs(obs)
+    det = detect_missing(th, ph, make_grid(len(th)), 0.35, 2)
+    assert len(det.regions) == 2
+    near_plus_x = obs[:, 0] > np.cos(np.radians(30))        # the rim of the +x hole
+    out, kept = restrict_regions(det, th, ph, near_plus_x)
+    assert len(kept) == 1 and [r.label for r in out.regions] == kept
+    assert np.degrees(np.arccos(out.regions[0].direction @ [1, 0, 0])) < 5
+    assert out.n_missing_cells == out.regions[0].n_cells < det.n_missing_cells
+    none, kept = restrict_regions(det, th, ph, np.abs(obs[:, 2]) > 0.95)   # at the poles
+    assert kept == [] and none.regions == [] and not none.missing.any()
+    # a direction inside a hole (a box's corner, say) keeps it without any selected point
+    inside, kept = restrict_regions(det, th, ph, np.zeros(len(th), bool),
+                                    np.array([[np.pi / 2, np.pi]]))
+    assert len(kept) == 1 and inside.regions[0].direction[0] < -0.9
