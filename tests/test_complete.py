@@ -18,8 +18,15 @@ def sphere_result():
     progress calls are recorded."""
     obs, removed, nrm = capped("sphere", 2000, seed=3)
     calls = []
-    res = complete_points(obs, CompletionConfig(**QUICK), normals=nrm,
-                          progress=lambda *a: calls.append(a))
+
+    class Progress:                     # told each stage, and each evaluation of the fit
+        def stage(self, name):
+            calls.append(name)
+
+        def __call__(self, *a):
+            calls.append(a)
+
+    res = complete_points(obs, CompletionConfig(**QUICK), normals=nrm, progress=Progress())
     return res, obs, removed, calls
 
 
@@ -40,7 +47,8 @@ def test_mask_confidence_and_counts_agree(sphere_result):
     assert np.all((c >= 0) & (c <= 1)) and c.std() > 0
     assert np.isfinite(res.points).all() and np.isfinite(res.normals).all()
     assert res.normals.shape == res.points.shape
-    assert res.report["nothing_completed"] is None
+    assert res.report["nothing_completed"] is None and res.report["warnings"] == []
+    assert res.report["region"] is None
 
 
 def test_the_cap_is_detected_and_filled_on_the_surface(sphere_result):
@@ -75,8 +83,18 @@ def test_completed_normals_point_outwards(sphere_result):
     np.testing.assert_allclose(np.linalg.norm(nrm, axis=1), 1.0, atol=1e-9)
 
 
+def test_progress_hears_each_stage_in_order(sphere_result):
+    from o3d_cpun.core.progress import STAGES
+    _, _, _, calls = sphere_result
+    assert [c for c in calls if isinstance(c, str)] == list(STAGES)
+    first_fit = calls.index("fit")
+    assert all(isinstance(c, tuple) == (first_fit < k < calls.index("generate"))
+               for k, c in enumerate(calls))
+
+
 def test_progress_is_called_with_epochs_up_to_the_budget(sphere_result):
     _, _, _, calls = sphere_result
+    calls = [c for c in calls if isinstance(c, tuple)]
     assert calls and all(len(c) == 3 for c in calls)
     epochs = [c[0] for c in calls]
     assert epochs == sorted(epochs) and max(epochs) <= QUICK["epochs"]
@@ -219,3 +237,34 @@ def test_two_runaway_restarts_do_not_carry_the_completion(monkeypatch):
     assert np.median(radii(off)) > 2.0 * np.median(radii(on))
     # the runaways still count in the spread, so these points get a low confidence
     assert np.median(on.confidence[on.completed_mask]) < 0.05
+
+
+@pytest.fixture(scope="module")
+def two_holes():
+    """A sphere with caps cut around +x and -x (5,000 points: grid cells small enough that
+    the +z pole lies more than two cells from either)."""
+    p, _ = shapes.sphere(5000, seed=14)
+    cut = (shapes.cut_cap(p, [1, 0, 0], np.radians(30))
+           | shapes.cut_cap(p, [-1, 0, 0], np.radians(30)))
+    return p[~cut]
+
+
+def test_a_region_completes_only_the_holes_it_touches(two_holes):
+    obs = two_holes
+    rim = np.flatnonzero(obs[:, 0] > np.cos(np.radians(35)))       # the +x hole's rim
+    res = complete_points(obs, CompletionConfig(**{**QUICK, "epochs": 20}), region=rim)
+    assert res.n_completed > 20 and np.all(res.completed_points[:, 0] > 0.5)
+    info = res.report["region"]
+    assert info["kind"] == "indices" and info["selected_points"] == rim.size
+    assert info["regions_found"] == 2 and len(info["regions_kept"]) == 1
+    assert len(res.missing_regions) == 1
+    assert res.points[:obs.shape[0]].tobytes() == obs.tobytes()
+
+
+def test_a_region_away_from_every_hole_completes_nothing_and_says_why(two_holes):
+    obs = two_holes
+    box = ([-0.3, -0.3, 0.8], [0.3, 0.3, 1.1])                     # the +z pole
+    res = complete_points(obs, CompletionConfig(**QUICK), region=box)
+    assert res.n_completed == 0 and res.points.tobytes() == obs.tobytes()
+    assert "no missing region touches the given region (2 found elsewhere" in \
+        res.report["nothing_completed"]

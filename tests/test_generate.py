@@ -154,3 +154,28 @@ def test_without_the_rim_the_points_lie_on_the_models_surface(ellipsoid_stages):
     assert d.theta.shape[0] > 20 and new.rim_report is None
     np.testing.assert_array_equal(new.r, new.r_model)
     np.testing.assert_allclose(new.r, model.predict(d.theta, d.phi), rtol=1e-12)
+
+
+def test_an_expected_count_out_of_proportion_is_scaled_down(holed_directions):
+    th, ph, det = holed_directions
+    full = generate_directions(_radius(1.0), det, th, ph, np.random.default_rng(0))
+    assert not full.limited and full.expected > full.theta.shape[0]
+    low = generate_directions(_radius(1.0), det, th, ph, np.random.default_rng(0),
+                              max_expected=full.expected / 4)
+    assert low.limited and low.expected == pytest.approx(full.expected)
+    assert low.theta.shape[0] < 0.4 * full.theta.shape[0]
+
+
+def test_the_proportional_limit_is_ten_spheres_worth():
+    from o3d_cpun.core.detect import missing_share
+    from o3d_cpun.core.generate import PROPORTION_LIMIT, proportional_limit
+    v = np.random.default_rng(0).normal(size=(20000, 3))
+    u = v / np.linalg.norm(v, axis=1, keepdims=True)
+    u = u[u[:, 0] < 0]                                     # half the sphere missing
+    det = detect_missing(np.arccos(u[:, 2]), np.arctan2(u[:, 1], u[:, 0]),
+                         make_grid(u.shape[0]), 0.35, 2)
+    share = missing_share(det)
+    cfg = CompletionConfig(density_scale=2.0)
+    assert proportional_limit(u.shape[0], det, cfg) == pytest.approx(
+        PROPORTION_LIMIT * u.shape[0] * share / (1 - share) * 2.0)
+    assert proportional_limit(10, det, cfg) == PROPORTION_LIMIT * 1000 * 2.0

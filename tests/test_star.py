@@ -4,7 +4,7 @@ import numpy as np
 
 from o3d_cpun.core import shapes
 from o3d_cpun.core.spherical import to_spherical
-from o3d_cpun.core.star import non_star_share
+from o3d_cpun.core.star import non_star_share, separate_pieces
 
 
 def _share(points, **kw):
@@ -48,3 +48,25 @@ def test_an_empty_or_sparse_cloud_has_no_share():
     assert non_star_share(np.zeros(0), np.zeros(0), np.zeros(0)) == 0.0
     p, _ = shapes.sphere(30, seed=8)
     assert _share(p, points_per_cell=2.0) == 0.0    # no cell with min_count points
+
+
+def test_one_object_is_one_piece():
+    p, _ = shapes.cuboid(3000, seed=9)
+    assert separate_pieces(p) == [3000]
+
+
+def test_two_objects_apart_are_two_pieces_and_a_speck_is_none():
+    a, _ = shapes.sphere(2000, seed=10)
+    b, _ = shapes.sphere(1000, seed=11, radius=0.5)
+    speck = np.random.default_rng(12).normal(scale=0.01, size=(20, 3)) + [0.0, 0.0, 9.0]
+    assert separate_pieces(np.vstack([a, b + [4.0, 0.0, 0.0]])) == [2000, 1000]
+    assert separate_pieces(np.vstack([a, speck])) == [2000]        # 1 % is no piece
+
+
+def test_large_clouds_are_judged_on_a_seeded_subsample():
+    from o3d_cpun.core.star import PIECES_SAMPLE
+    a, _ = shapes.sphere(30000, seed=13)
+    b, _ = shapes.sphere(10000, seed=14)
+    sizes = separate_pieces(np.vstack([a, b + [5.0, 0.0, 0.0]]), seed=1)
+    assert len(sizes) == 2 and sum(sizes) == PIECES_SAMPLE
+    assert sizes == separate_pieces(np.vstack([a, b + [5.0, 0.0, 0.0]]), seed=1)

@@ -84,3 +84,56 @@ def test_integer_coordinates_are_accepted_as_they_are():
     p = rng.integers(-100, 100, size=(500, 3))
     chk = check_points(p, min_points=50)
     assert chk.points.dtype == p.dtype and chk.points is p
+
+
+def test_no_region_is_none():
+    from o3d_cpun.core.validate import check_region
+    p, _ = shapes.sphere(100, seed=4)
+    assert check_region(None, p, 100, np.arange(100)) is None
+
+
+def test_a_region_box_selects_the_points_inside_it():
+    from o3d_cpun.core.validate import check_region
+    p, _ = shapes.sphere(300, seed=5)
+    reg = check_region(([0.0, -1, -1], [1, 1, 1]), p, 300, np.arange(300))
+    assert reg.kind == "box" and reg.box.tolist() == [[0.0, -1, -1], [1, 1, 1]]
+    np.testing.assert_array_equal(reg.selected, p[:, 0] >= 0)
+
+    class Box:                                        # Open3D's AxisAlignedBoundingBox
+        def get_min_bound(self):
+            return np.array([0.0, -1, -1])
+
+        def get_max_bound(self):
+            return np.array([1.0, 1, 1])
+
+    np.testing.assert_array_equal(check_region(Box(), p, 300, np.arange(300)).selected,
+                                  reg.selected)
+
+
+def test_a_region_mask_or_indices_are_over_the_input_rows():
+    from o3d_cpun.core.validate import check_region
+    p, bad = _with_invalid()                          # rows 5, 17 and 40 invalid
+    chk = check_points(bad, min_points=50, on_invalid="drop")
+    mask = np.zeros(300, dtype=bool)
+    mask[[3, 5, 41]] = True
+    reg = check_region(mask, chk.points, 300, chk.source_index)
+    assert reg.kind == "mask" and reg.selected.shape == (297,)
+    np.testing.assert_array_equal(chk.source_index[reg.selected], [3, 41])
+    idx = check_region(np.array([3, 5, 41, -1]), chk.points, 300, chk.source_index)
+    assert idx.kind == "indices"
+    np.testing.assert_array_equal(chk.source_index[idx.selected], [3, 41, 299])
+
+
+@pytest.mark.parametrize("region, match", [
+    (np.zeros(299, dtype=bool), r"one entry per input point \(300\)"),
+    (np.array([0, 300]), r"lie in \[0, 300\)"),
+    (([1.0, 0, 0], [0.0, 1, 1]), "min <= max"),
+    (([0.0, 0, np.nan], [1.0, 1, 1]), "finite"),
+    (np.zeros((3, 3)), r"shape \(3, 3\)"),
+    ("all", "a box"),
+])
+def test_a_region_that_is_none_of_those_is_an_input_error(region, match):
+    from o3d_cpun.core.validate import check_region
+    p, _ = shapes.sphere(300, seed=6)
+    with pytest.raises(InputError, match=match):
+        check_region(region, p, 300, np.arange(300))
