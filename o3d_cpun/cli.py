@@ -174,9 +174,7 @@ def _color(text: str) -> float:
 
 
 def _writer_options(p: argparse.ArgumentParser) -> None:
-    from . import colors  # TEMP until colors.py defines them
-    COMPLETED_COLOR = getattr(colors, "COMPLETED_COLOR", (1.0, 0.55, 0.0))
-    OBSERVED_COLOR = getattr(colors, "OBSERVED_COLOR", (0.55, 0.6, 0.68))
+    from .colors import COMPLETED_COLOR, OBSERVED_COLOR
     p.add_argument("--completed-color", nargs=3, type=_color, metavar=("R", "G", "B"),
                    help=f"colour of the completed points, 0-1 each (default: "
                         f"{_fmt_default(tuple(COMPLETED_COLOR))})")
@@ -212,7 +210,7 @@ def build_parser(show_all: bool = False) -> argparse.ArgumentParser:
                         "confidence")
     c.add_argument("--report", metavar="FILE.json", type=Path, help="write the JSON report")
     c.add_argument("--preview", metavar="FILE.png", type=Path,
-                   help="write a figure: observed points blue, completed orange")
+                   help="write a figure of the observed and the completed points")
     _writer_options(c)
     add_config_arguments(c, show_all)
 

@@ -166,7 +166,7 @@ def _execute(job: Job, options: JobOptions, progress) -> Outcome:
         _write_cloud(job.output, result, options)
         if job.preview:
             from .preview import save_preview
-            save_preview(result, job.preview, title=job.rel)
+            save_preview(result, job.preview, title=job.rel, **_colors(options))
         write_s = time.perf_counter() - t
         report = dict(result.report)
         note = nothing_to_complete(report)
@@ -184,12 +184,16 @@ def _execute(job: Job, options: JobOptions, progress) -> Outcome:
                    warnings=" | ".join(notes), note=note)
 
 
+def _colors(options: JobOptions) -> dict[str, Color]:
+    """The colours the user gave (the writers' defaults otherwise)."""
+    return {k: v for k, v in (("completed_color", options.completed_color),
+                              ("observed_color", options.observed_color)) if v is not None}
+
+
 def _write_cloud(path: str, result: Any, options: JobOptions) -> None:
     from . import write_completed
-    colors = {k: v for k, v in (("completed_color", options.completed_color),
-                                ("observed_color", options.observed_color)) if v is not None}
     try:
-        write_completed(path, result, **colors)
+        write_completed(path, result, **_colors(options))
     except CompletionError:
         raise
     except OSError as e:

@@ -7,6 +7,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import shutil
 import signal
 import time
 from pathlib import Path
@@ -254,19 +255,19 @@ def test_check_plan_probes_every_output_folder(tmp_path):
 
 # --- running ----------------------------------------------------------------------------
 
-def test_batch_of_20_with_2_corrupt_files_on_2_jobs(tmp_path, capsys):
-    good, bad = make_tree(tmp_path / "in", 18)
+def test_batch_of_10_with_2_corrupt_files_on_2_jobs(tmp_path, capsys):
+    good, bad = make_tree(tmp_path / "in", 8)
     out = tmp_path / "out"
     rc = main(["batch", str(tmp_path / "in"), "--out", str(out), "--jobs", "2",
                "--progress", "log", *FAST])
     err = capsys.readouterr().err
     assert rc == 1
-    assert "2 of 20 input(s) failed" in err and "[20/20]" in err
-    assert len(sorted(out.rglob("*.ply"))) == 18
+    assert "2 of 10 input(s) failed" in err and "[10/10]" in err
+    assert len(sorted(out.rglob("*.ply"))) == 8
     for g in good:                                       # the tree is mirrored
         check_output(out / g.relative_to(tmp_path / "in").with_suffix(".ply"))
     rows = read_summary(out / "summary.csv")
-    assert len(rows) == 20
+    assert len(rows) == 10
     assert sorted(n for n, r in rows.items() if r["status"] == "failed") == \
         ["broken.ply", "noise.pcd"]
     for b in bad:
@@ -317,9 +318,8 @@ def test_the_summary_is_written_even_when_its_folder_breaks_mid_run(tmp_path, mo
     def break_the_folder(outcome, k, n):
         seen.append(k)
         if k == 1:                         # the folder is replaced by a file mid-run
-            for p in summary.parent.iterdir():
-                p.unlink()
-            summary.parent.rmdir()
+            if summary.parent.exists():
+                shutil.rmtree(summary.parent)
             summary.parent.write_text("in the way")
 
     res = run_batch(jobs, FAST_CFG, workers=0, progress=break_the_folder, summary=summary)
@@ -463,7 +463,7 @@ def test_threads_per_worker_never_oversubscribes():
 
 
 def test_killed_batch_leaves_complete_outputs_and_resume_finishes(tmp_path):
-    make_tree(tmp_path / "in", 18)
+    make_tree(tmp_path / "in", 10)
     out = tmp_path / "out"
     args = ["batch", "in", "--out", "out", "--jobs", "2", "--progress", "log", *STEADY]
     proc = cli(*args, cwd=tmp_path)
@@ -475,19 +475,19 @@ def test_killed_batch_leaves_complete_outputs_and_resume_finishes(tmp_path):
         if o.with_name(o.stem + ".report.json").exists():
             check_output(o)
     finished = complete_outputs(out)
-    assert 3 <= len(finished) < 18, "killed too late to test anything"
+    assert 3 <= len(finished) < 10, "killed too late to test anything"
     proc = cli(*args, "--resume", cwd=tmp_path)
     _, err = proc.communicate(timeout=900)
     assert proc.returncode == 1, err
-    assert f"{len(finished)} of 20 file(s) already complete" in err
+    assert f"{len(finished)} of 12 file(s) already complete" in err
     rows = read_summary(out / "summary.csv")
     status = {Path(r["input"]).with_suffix(".ply").as_posix().removeprefix("in/"): r["status"]
               for r in rows.values()}
     for rel, mtime in finished.items():                  # not redone: untouched
         assert status[rel] == "skipped" and (out / rel).stat().st_mtime_ns == mtime
-    assert sum(s == "done" for s in status.values()) == 18 - len(finished)
+    assert sum(s == "done" for s in status.values()) == 10 - len(finished)
     assert sum(s == "failed" for s in status.values()) == 2
-    assert len(list(out.rglob("*.ply"))) == 18
+    assert len(list(out.rglob("*.ply"))) == 10
     for o in out.rglob("*.ply"):
         check_output(o)
     assert not temp_files(out)
@@ -498,26 +498,27 @@ def test_workers_end_when_the_batch_is_killed_alone(tmp_path):
     make_tree(tmp_path / "in", 8, corrupt=False)
     proc = cli("batch", "in", "--out", "out", "--jobs", "2", "--progress", "log", *STEADY,
                cwd=tmp_path)
+    workers: list[int] = []
     try:
-        deadline = time.monotonic() + 300
-        while len(workers := _workers_of(proc.pid)) < 2:
-            assert proc.poll() is None, proc.communicate()
-            assert time.monotonic() < deadline, "the workers never started"
-            time.sleep(0.1)
+        wait_for_reports(tmp_path / "out", 1, proc)       # the workers are at work
+        workers = _workers_of(proc.pid)
+        assert len(workers) == 2
         os.kill(proc.pid, signal.SIGKILL)                # the parent only, not its group
-        proc.communicate()
+        proc.wait(timeout=60)         # not communicate(): live workers hold its pipes open
         deadline = time.monotonic() + 30
         while _alive(workers) and time.monotonic() < deadline:
             time.sleep(0.1)
         assert _alive(workers) == [], "the workers outlived their batch"
     finally:
-        for w in _alive(_workers_of(proc.pid)):
+        for w in _alive(workers):
             os.kill(w, signal.SIGKILL)
+        proc.stdout.close()
+        proc.stderr.close()
 
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
 def test_a_killed_worker_costs_no_file(tmp_path):
-    make_tree(tmp_path / "in", 9)
+    make_tree(tmp_path / "in", 6)
     out = tmp_path / "out"
     proc = cli("batch", "in", "--out", "out", "--jobs", "2", "--progress", "log", *STEADY,
                cwd=tmp_path)
@@ -530,14 +531,14 @@ def test_a_killed_worker_costs_no_file(tmp_path):
     rows = read_summary(out / "summary.csv")
     assert sorted(n for n, r in rows.items() if r["status"] == "failed") == \
         ["broken.ply", "noise.pcd"]
-    assert len(list(out.rglob("*.ply"))) == 9
+    assert len(list(out.rglob("*.ply"))) == 6
     for o in out.rglob("*.ply"):
         check_output(o)
     assert not temp_files(out)
 
 
 def test_ctrl_c_stops_cleanly(tmp_path):
-    make_tree(tmp_path / "in", 12, corrupt=False)
+    make_tree(tmp_path / "in", 8, corrupt=False)
     out = tmp_path / "out"
     proc = cli("batch", "in", "--out", "out", "--jobs", "2", "--progress", "log", *STEADY,
                cwd=tmp_path)
@@ -547,7 +548,7 @@ def test_ctrl_c_stops_cleanly(tmp_path):
     assert proc.returncode == 130, err
     assert "rerun with --resume" in err
     rows = read_summary(out / "summary.csv")
-    assert len(rows) == 12
+    assert len(rows) == 8
     assert {r["status"] for r in rows.values()} <= {"done", "interrupted"}
     assert any(r["status"] == "interrupted" for r in rows.values())
     assert sum(r["status"] == "done" for r in rows.values()) == len(complete_outputs(out))

@@ -50,6 +50,25 @@ def cloud(i: int, n: int = 1200) -> np.ndarray:
     return p[~cut]
 
 
+def thick_shell(n: int = 1500, seed: int = 2) -> np.ndarray:
+    """(k, 3) float64: one connected piece that is not star-shaped about its centre: a
+    sphere and a smaller one inside it, both opened by a 40-degree hole, joined at the
+    hole's edge by a conical band (a hollow ball with a thick-walled opening)."""
+    a, _ = shapes.sphere(n, seed=seed)
+    b, _ = shapes.sphere(n // 2, seed=seed + 1, radius=0.6)
+    axis = np.array([0.0, 1.0, 1.0]) / np.sqrt(2)
+    ang = np.radians(40)
+    rng = np.random.default_rng(seed)
+    k = n // 3
+    t, r = rng.uniform(0, 2 * np.pi, k), rng.uniform(0.6, 1.0, k)
+    e1 = np.cross(axis, [1.0, 0.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(axis, e1)
+    d = np.cos(ang) * axis + np.sin(ang) * (np.cos(t)[:, None] * e1 + np.sin(t)[:, None] * e2)
+    return np.vstack([a[a @ axis < np.cos(ang)], b[b @ axis / 0.6 < np.cos(ang)],
+                      d * r[:, None]])
+
+
 def write(path: Path, pts: np.ndarray) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
@@ -294,7 +313,9 @@ def test_colours_are_options_of_the_writer(tmp_path):
                  "--completed-color", "0", "1", "0", "--observed-color", "0", "0", "1"]) == 0
     t = o3d.t.io.read_point_cloud(str(out))
     done = t.point.completed.numpy().ravel().astype(bool)
-    colors = t.point.colors.numpy().astype(np.float64)
+    colors = t.point.colors.numpy()
+    if np.issubdtype(colors.dtype, np.integer):             # uchar in the file
+        colors = colors / np.iinfo(colors.dtype).max
     assert done.any() and (~done).any()
     assert np.allclose(colors[done], [0, 1, 0], atol=1 / 255)
     assert np.allclose(colors[~done], [0, 0, 1], atol=1 / 255)
@@ -368,8 +389,7 @@ def test_complete_failures_exit_1_name_the_file_and_write_nothing(tmp_path, caps
     write(tmp_path / "flat.ply", np.c_[rng.random((500, 2)), np.zeros(500)])
     data = write(tmp_path / "ok.ply", cloud(0)).read_bytes()
     (tmp_path / "cut.ply").write_bytes(data[:-100])
-    p, _ = shapes.sphere(1500, seed=2)
-    write(tmp_path / "nested.xyz", np.vstack([p, 0.4 * p]))        # two shells: not star
+    write(tmp_path / "nested.xyz", thick_shell())                   # not star-shaped
     (tmp_path / "few.xyz").write_text("0 0 0\n1 0 0\n0 1 0\n0 0 1\n")
     nan = cloud(0)
     nan[3] = np.nan
@@ -390,9 +410,7 @@ def test_complete_failures_exit_1_name_the_file_and_write_nothing(tmp_path, caps
 
 
 def test_not_star_shaped_is_a_warning_by_default(tmp_path, capsys):
-    p, _ = shapes.sphere(1500, seed=2)
-    cut = shapes.cut_cap(p, [0, 1, 1], np.radians(40))
-    write(tmp_path / "nested.xyz", np.vstack([p[~cut], 0.4 * p[~cut]]))
+    write(tmp_path / "nested.xyz", thick_shell())
     assert main(["complete", str(tmp_path / "nested.xyz"), "-o", str(tmp_path / "o.ply"),
                  *FAST]) == 0
     assert f"warning: {tmp_path / 'nested.xyz'}: " in capsys.readouterr().err
