@@ -79,7 +79,8 @@ _MAX_HEADER = 1 << 20
 _NUMBER_CHARS = b"0123456789+-.eE"
 _SPACE_CHARS = b" \t\r\n"
 _WORDS = {b"nan", b"inf", b"infinity"}
-_WORDISH = re.compile(rb"[^\s]*[^\s0-9+\-.eE][^\s]*")
+#: A token (split at space, tab, CR, LF only) with a byte no number has.
+_WORDISH = re.compile(rb"[^ \t\r\n]*[^ \t\r\n0-9+\-.eE][^ \t\r\n]*")
 _DECIMAL = re.compile(rb"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 #: Names under which this library writes copies of its own fields, for CloudCompare
 #: (``scalar_<name>``) and MeshLab (``quality``, the confidence).
@@ -171,7 +172,7 @@ def _table(path: Path, body: bytes, rows: int | None, width: int | None, where: 
     if b"\r" in body:
         body = body.replace(b"\r", b" ")
     words = _check_chars(path, body, where)
-    if not body.strip():
+    if not body.strip(_SPACE_CHARS):
         arr = np.empty((0, width or 0))
     else:
         try:
@@ -202,7 +203,7 @@ def _table(path: Path, body: bytes, rows: int | None, width: int | None, where: 
 def _not_word_mask(body: bytes, shape: tuple[int, int], bad: np.ndarray) -> np.ndarray:
     """Where a non-finite value does not come from a nan/inf word (slow; errors only)."""
     out = np.zeros(shape, dtype=bool)
-    lines = [ln for ln in body.split(b"\n") if ln.strip()]
+    lines = _nonblank_lines(body)
     for r, c in zip(*np.nonzero(bad)):
         tok = lines[r].split()[c]
         out[r, c] = tok.lower().lstrip(b"+-") not in _WORDS
@@ -273,7 +274,8 @@ def _extra_bytes(path: Path, data: bytes | memoryview, need: int, what: str) -> 
 
 
 def _nonblank_lines(body: bytes) -> list[bytes]:
-    return [ln for ln in body.split(b"\n") if ln.strip()]
+    """The lines of a text body (split at LF) that hold more than spaces, tabs and CRs."""
+    return [ln for ln in body.split(b"\n") if ln.strip(_SPACE_CHARS)]
 
 
 # --- PLY --------------------------------------------------------------------------------
@@ -340,14 +342,14 @@ def _parse_ply_header(path: Path, head: bytes) -> PlyHeader:
     m = re.search(rb"\nend_header[ \t\r]*\n", head)
     if m is None:
         raise _err(path, "the PLY header has no 'end_header' line (a cut or corrupt file)")
-    try:
-        lines = head[:m.start()].decode("ascii").split("\n")
-    except UnicodeDecodeError:
-        raise _err(path, "the PLY header is not ASCII text (a corrupt file)") from None
+    text = head[:m.start()]
+    if not text.isascii():
+        raise _err(path, "the PLY header is not ASCII text (a corrupt file)")
+    lines = text.decode("ascii").split("\n")
     fmt = None
     elements: list[tuple[str, int, list[PlyProperty]]] = []
     for k, line in enumerate(lines[1:], start=2):
-        tok = line.split()
+        tok = [t.decode("ascii") for t in line.encode("ascii").split()]
         if not tok or tok[0] in ("comment", "obj_info"):
             continue
         bad = _err(path, f"PLY header line {k} is malformed: {line.strip()[:60]!r}")
@@ -537,6 +539,7 @@ def _ply_ascii(path: Path, data: bytes, hdr: PlyHeader
         return out
     if b"\r" in body:
         body = body.replace(b"\r", b" ")
+    _check_chars(path, body, "data")
     lines = _nonblank_lines(body)
     at = 0
     for e in hdr.elements:
@@ -577,7 +580,7 @@ def _ply_ascii_lists(path: Path, lines: list[bytes], e: PlyElement
             vals = None
         if vals is not None:
             li = next(i for i, p in enumerate(e.properties) if p.count_dtype)
-            k = width - len(e.properties) + 1
+            k = width - len(e.properties)             # the list's length on every row
             if k >= 0 and (vals[:, li] == k).all():
                 cols = list(range(li)) + list(range(li + 1 + k, width))
                 rows = _typed_rows(path, vals[:, cols], e, scal)
@@ -687,6 +690,9 @@ def _ply_faces(path: Path, hdr: PlyHeader, parsed: dict) -> np.ndarray:
     name = next((n for n in _FACE_LISTS if n in lists), None)
     if name is None:
         raise _err(path, "the PLY face element has no 'vertex_indices' list property")
+    item = next(p for p in face.properties if p.name == name).dtype
+    if item[0] == "f":
+        raise _err(path, f"the PLY face property {name!r} holds floats, not vertex indices")
     return _fans(path, lists[name], hdr.n_vertices, "face")
 
 
@@ -748,11 +754,10 @@ def _parse_pcd_header(path: Path, data: bytes) -> _PcdHeader:
         if end < 0:
             raise _err(path, "the PCD header has no DATA line (not a PCD file, or a cut one)")
         raw, pos = head[pos:end], end + 1
-        try:
-            line = raw.decode("ascii")
-        except UnicodeDecodeError:
-            raise _err(path, "the PCD header is not ASCII text (a corrupt file)") from None
-        tok = line.split()
+        if not raw.isascii():
+            raise _err(path, "the PCD header is not ASCII text (a corrupt file)")
+        line = raw.decode("ascii")
+        tok = [t.decode("ascii") for t in raw.split()]
         if not tok or tok[0].startswith("#"):
             continue
         key = tok[0].upper()
@@ -831,6 +836,7 @@ def _read_pcd(path: Path, data: bytes) -> CloudArrays:
             v = vals[:, j:j + k]
             j += k
             if name == "_":
+                _as_type(path, v, code, "point padding")    # checked, not returned
                 continue
             if name in ("rgb", "rgba") and code == "f4" and k == 1:
                 cols[name] = _as_type(path, v, "f4", f"point {name!r}").view(np.uint32)
@@ -970,6 +976,7 @@ def _read_text(path: Path, data: bytes) -> CloudArrays:
     suffix = path.suffix.lower()
     want = _TEXT_COLUMNS[suffix]
     body = data.replace(b"\r", b" ") if b"\r" in data else data
+    _check_chars(path, body, "line")
     declared = None
     first_line = 1
     if suffix == ".pts":
@@ -977,7 +984,7 @@ def _read_text(path: Path, data: bytes) -> CloudArrays:
         while True:                      # the first nonblank line: a count, or a point
             end = body.find(b"\n", start)
             line = body[start:] if end < 0 else body[start:end]
-            if line.strip() or end < 0:
+            if line.strip(_SPACE_CHARS) or end < 0:
                 break
             start = end + 1
         tok = line.split()

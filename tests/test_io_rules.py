@@ -217,6 +217,11 @@ def test_a_ply_mesh_with_polygons_is_split_into_triangles(tmp_path):
     bad = tmp_path / "b.ply"
     bad.write_text(p.read_text().replace("3 0 1 4", "3 0 1 5"))
     _refused(bad, "face 1 has a vertex index outside the 5 vertices")
+    tri = tmp_path / "t.ply"                   # all triangles: read as one table
+    tri.write_text(p.read_text().replace("4 0 1 2 3\n", "3 0 1 2\n3 0 2 3\n")
+                   .replace("element face 2", "element face 3"))
+    np.testing.assert_array_equal(read_mesh_arrays(tri).triangles,
+                                  [[0, 1, 2], [0, 2, 3], [0, 1, 4]])
 
 
 # --- PCD --------------------------------------------------------------------------------
