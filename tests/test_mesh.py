@@ -122,10 +122,22 @@ def test_the_surface_of_a_completed_cloud_is_closed_and_faces_outward(case):
 def test_without_normals_they_are_estimated_and_turned_away_from_the_centre(case):
     res, _, _ = case
     mesh = reconstruct_mesh(dataclasses.replace(res, normals=None), depth=8)
-    assert mesh.report["normals"] == {"from_result": 0, "estimated": len(res.points)}
+    assert mesh.report["normals"] == {"from_result": 0, "estimated": len(res.points),
+                                      "oriented": "consistent tangent plane"}
     assert radial_error(mesh.vertices).mean() < 0.003
     out = np.einsum("ij,ij->i", mesh.vertex_normals, mesh.vertices - res.frame.centre)
     assert (out > 0).mean() > 0.99 and mesh.report["boundary_edges"] == 0
+
+
+def test_rows_without_a_usable_normal_get_an_estimate_of_the_others_sign(case):
+    res, _, _ = case
+    holes = res.normals.copy()
+    holes[:40] = 0.0                             # no direction: zero, NaN
+    holes[40:45] = np.nan
+    mesh = reconstruct_mesh(dataclasses.replace(res, normals=holes), depth=8)
+    assert mesh.report["normals"]["from_result"] == len(res.points) - 45
+    assert mesh.report["normals"]["estimated"] == 45
+    assert mesh.report["boundary_edges"] == 0 and radial_error(mesh.vertices).mean() < 0.003
 
 
 def test_input_normals_wound_inward_give_the_same_surface(case):
@@ -155,6 +167,10 @@ def test_the_surface_is_trimmed_where_no_point_supports_it(case):
 def test_the_same_result_gives_the_same_mesh_bits(case):
     res, _, mesh = case
     again = reconstruct_mesh(res)
+    bare = dataclasses.replace(res, normals=None)     # with the normals' estimate too
+    a, b = reconstruct_mesh(bare, depth=8), reconstruct_mesh(bare, depth=8)
+    for f in ("vertices", "triangles", "vertex_normals"):
+        assert getattr(a, f).tobytes() == getattr(b, f).tobytes(), f
     for f in ("vertices", "triangles", "vertex_normals", "completed", "confidence",
               "triangle_completed"):
         assert getattr(again, f).tobytes() == getattr(mesh, f).tobytes(), f
