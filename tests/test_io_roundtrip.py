@@ -167,3 +167,30 @@ def test_the_command_line_writes_uchar_colours_for_a_colourless_input(cloud, tmp
     np.testing.assert_allclose(col[comp], np.tile(_u8(COMPLETED_COLOR) / 255, (comp.sum(), 1)))
     np.testing.assert_allclose(col[~comp], np.tile(_u8(OBSERVED_COLOR) / 255,
                                                    ((~comp).sum(), 1)))
+
+
+def test_the_surface_file_is_read_back_by_open3d_pymeshlab_and_this_library(core_result,
+                                                                           tmp_path):
+    from o3d_cpun.io import read_mesh_arrays
+    from o3d_cpun.mesh import reconstruct_mesh, write_mesh
+    surf = reconstruct_mesh(core_result, depth=5)
+    path = write_mesh(tmp_path / "surface.ply", surf)
+    m = read_mesh_arrays(path)
+    assert np.array_equal(m.vertices, surf.vertices)
+    assert np.array_equal(m.triangles, surf.triangles)
+    a = read_arrays(path)
+    assert np.array_equal(a.attributes["completed"][:, 0].astype(bool), surf.completed)
+    assert np.array_equal(a.attributes["confidence"][:, 0], surf.confidence.astype(np.float32))
+    mesh = o3d.io.read_triangle_mesh(str(path))
+    assert np.array_equal(np.asarray(mesh.vertices), surf.vertices)
+    assert np.array_equal(np.asarray(mesh.triangles), surf.triangles)
+    col = np.asarray(mesh.vertex_colors)
+    np.testing.assert_allclose(col[surf.completed], np.tile(_u8(COMPLETED_COLOR) / 255,
+                                                            (int(surf.completed.sum()), 1)))
+    ml = pytest.importorskip("pymeshlab")
+    ms = ml.MeshSet()
+    ms.load_new_mesh(str(path))
+    pm = ms.current_mesh()
+    assert np.array_equal(pm.vertex_matrix(), surf.vertices)
+    assert np.array_equal(pm.face_matrix(), surf.triangles)
+    assert np.array_equal(pm.vertex_scalar_array(), surf.confidence.astype(np.float32))

@@ -63,12 +63,30 @@ def test_nan_and_inf_words_are_read_as_such_and_the_rest_of_the_file_too(tmp_pat
     assert np.isfinite(np.delete(got, 1, axis=0)).all()
 
 
-def test_a_nan_in_a_file_is_refused_by_the_completion_by_default(tmp_path):
-    o3d_cpun = pytest.importorskip("o3d_cpun")
+@pytest.mark.parametrize("fmt", ["ply ascii", "ply binary", "pcd ascii", "pcd binary", "xyz",
+                                 "pts"])
+def test_a_nan_in_any_format_is_refused_by_the_completion_by_default(tmp_path, fmt):
+    import o3d_cpun
     pytest.importorskip("open3d")
-    rows = [list(map(str, r)) for r in ROWS] * 20
-    rows[7] = ["nan", "0", "0"]
-    cloud = read_cloud(_ply_ascii(tmp_path / "n.ply", rows))
+    pts = np.tile(ROWS, (20, 1)) + np.arange(80)[:, None]
+    pts[7, 0] = np.nan
+    text = "".join(" ".join(repr(float(v)) for v in r) + "\n" for r in pts)
+    if fmt == "ply ascii":
+        p = _ply_ascii(tmp_path / "n.ply", [[repr(float(v)) for v in r] for r in pts],
+                       ("double",) * 3)
+    elif fmt == "ply binary":
+        arr = np.zeros(len(pts), [(n, "<f8") for n in "xyz"])
+        for j, n in enumerate("xyz"):
+            arr[n] = pts[:, j]
+        p = _ply_binary(tmp_path / "n.ply", arr)
+    elif fmt.startswith("pcd"):
+        p = _pcd(tmp_path / "n.pcd", [("x", "f8"), ("y", "f8"), ("z", "f8")], pts.tolist(),
+                 fmt.split()[1])
+    else:
+        p = tmp_path / f"n.{fmt}"
+        p.write_text(text)
+    cloud = read_cloud(p)
+    assert np.isnan(cloud.point.positions.numpy()[7, 0])        # what the file says
     with pytest.raises(InvalidPointsError, match="row 7"):
         o3d_cpun.complete(cloud, min_points=4)
 
