@@ -20,8 +20,16 @@ The rules, for every format:
   else Python's ``float`` would take (``1_5``, hexadecimal).
 * A value of an integer field is a finite decimal number with an integral value inside
   the type's range.
+* A 64-bit integer PCD field is read exactly (not through a double).
 * Coordinates of integer types (``short x``) are read as float64; positions are float32
   only where all three are float32 in the file.
+* A header names each element, property and field once (PCD's ``_`` padding aside); x, y
+  and z (and a PLY's normals and colours) are scalar properties. Another per-vertex list
+  property is skipped with a :class:`CloudFileWarning`. A PLY face's vertex indices lie
+  inside the vertex element.
+* A ``scalar_<name>`` property that repeats ``<name>`` bit for bit, and a ``quality`` that
+  repeats ``confidence``, are the copies :func:`write_cloud` makes for CloudCompare and
+  MeshLab: they are returned once, under the plain name.
 
 >>> from o3d_cpun.io import read_cloud, read_arrays
 >>> cloud = read_cloud("scan.ply")                  # open3d.t.geometry.PointCloud
@@ -30,7 +38,9 @@ The rules, for every format:
 
 :func:`write_cloud` writes binary PLY (little-endian) and PCD files that Open3D (legacy
 and tensor readers), PyMeshLab, CloudCompare and PCL read: colours as ``uchar``, every
-attribute in a type both formats can store (see :func:`storable_attribute`).
+attribute in a type the format stores and Open3D reads back (:func:`storable_attribute`).
+The fuzz suite ``tests/test_io_fuzz.py`` (and ``python -m benchmarks.fuzz_readers``)
+checks the readers against an independent reference parse of these rules.
 """
 
 from __future__ import annotations
@@ -148,7 +158,7 @@ def _check_chars(path: Path, body: bytes, where: str) -> int:
     for m in _WORDISH.finditer(body):
         w = m.group().lower().lstrip(b"+-")
         if w not in _WORDS or len(m.group()) - len(w) > 1:
-            raise _err(path, f"{where} line {_line_of(body, m.start())}: "
+            raise _err(path, f"{where} data, line {_line_of(body, m.start())}: "
                              f"{m.group()[:30]!r} is not a number: a corrupt file")
         n += 1
     return n
@@ -164,8 +174,8 @@ def _bad_token(tok: bytes) -> bool:
     return w not in _WORDS
 
 
-def _table(path: Path, body: bytes, rows: int | None, width: int | None, where: str,
-           first_line: int = 1) -> np.ndarray:
+def _table(path: Path, body: bytes, rows: int | None, width: int | None,
+           where: str) -> np.ndarray:
     """(rows, width) float64 parsed from whitespace-separated text, one row per nonblank
     line. ``rows`` / ``width`` None: whatever the text has (width: the first line's).
     Overflowing numbers are refused; nan/inf words are returned as such."""
@@ -183,7 +193,7 @@ def _table(path: Path, body: bytes, rows: int | None, width: int | None, where: 
         except ValueError:
             arr = None
         if arr is None or (width is not None and arr.shape[1] != width):
-            _diagnose(path, body, width, where, first_line)
+            _diagnose(path, body, width, where)
             raise _err(path, f"{where}: unreadable numbers")         # pragma: no cover
     if rows is not None and arr.shape[0] != rows:
         if arr.shape[0] < rows:
@@ -210,7 +220,7 @@ def _not_word_mask(body: bytes, shape: tuple[int, int], bad: np.ndarray) -> np.n
     return out
 
 
-def _diagnose(path: Path, body: bytes, width: int | None, where: str, first_line: int) -> None:
+def _diagnose(path: Path, body: bytes, width: int | None, where: str) -> None:
     """Raise the precise error for a table that did not parse (the slow path)."""
     want = width
     k = 0
@@ -254,8 +264,8 @@ def _as_type(path: Path, values: np.ndarray, code: str, what: str) -> np.ndarray
     if not ok.all():
         flat = ok.reshape(ok.shape[0], -1).all(axis=1) if ok.ndim > 1 else ok
         i = int(np.argmin(flat))
-        v = values[i] if values.ndim == 1 else values[i][~ok[i]][0]
-        raise _err(path, f"{what} row {i + 1}: {v!r} is not an integer of type {dt.name} "
+        v = float(values[i] if values.ndim == 1 else values[i][~ok[i]][0])
+        raise _err(path, f"{what} row {i + 1}: {v:g} is not an integer of type {dt.name} "
                          "(a corrupt file)")
     return values.astype(dt)
 
@@ -978,7 +988,6 @@ def _read_text(path: Path, data: bytes) -> CloudArrays:
     body = data.replace(b"\r", b" ") if b"\r" in data else data
     _check_chars(path, body, "line")
     declared = None
-    first_line = 1
     if suffix == ".pts":
         start = 0
         while True:                      # the first nonblank line: a count, or a point
@@ -994,8 +1003,7 @@ def _read_text(path: Path, data: bytes) -> CloudArrays:
                                  f"got {line.strip()[:60]!r}")
             declared = int(tok[0])
             body = b"" if end < 0 else body[end + 1:]
-            first_line = 2
-    vals = _table(path, body, None, None, "line", first_line)
+    vals = _table(path, body, None, None, "point")
     n, width = vals.shape
     if n == 0:
         raise _err(path, "the file holds no points")

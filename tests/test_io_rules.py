@@ -267,7 +267,7 @@ def _pcd(path, fields, rows, kind="ascii"):
 @pytest.mark.parametrize("kind", ["ascii", "binary"])
 def test_a_pcd_label_field_is_read_and_written_in_a_type_open3d_reads(tmp_path, kind):
     # PCL's uint32 'label' used to complete and then fail in Open3D's PLY writer
-    rows = [list(r) + [l] for r, l in zip(ROWS, [0, 7, 4_000_000_000, 2])]
+    rows = [list(r) + [lab] for r, lab in zip(ROWS, [0, 7, 4_000_000_000, 2])]
     p = _pcd(tmp_path / f"l.{kind}.pcd", [("x", "f4"), ("y", "f4"), ("z", "f4"),
                                           ("label", "u4")], rows, kind)
     got = read_arrays(p)

@@ -87,7 +87,7 @@ def test_legacy_cloud_keeps_colours_and_gets_normals(incomplete):
 
 
 def test_tensor_cloud_float32_with_extra_attribute(incomplete):
-    p, nrm = incomplete
+    p, _ = incomplete
     t = o3d.t.geometry.PointCloud(o3d.core.Tensor(p.astype(np.float32)))
     inten = np.arange(p.shape[0], dtype=np.float32)[:, None]
     t.point["intensity"] = o3d.core.Tensor(inten)
@@ -189,7 +189,8 @@ def test_an_attribute_that_cannot_be_written_is_refused_before_the_fit(small, mo
     assert not fitted
 
 
-def test_attributes_of_every_open3d_type_survive_the_completion_and_the_files(small, fast_core, tmp_path):
+def test_attributes_of_every_open3d_type_survive_the_completion_and_the_files(small, fast_core,
+                                                                              tmp_path):
     # PCL's uint32 'label', int64 ids and booleans used to complete and then fail to write
     p, _ = small
     n = p.shape[0]
@@ -224,7 +225,8 @@ def test_write_completed_ply_is_read_back_with_scalar_fields(tmp_path, incomplet
     assert [f.name for f in tmp_path.iterdir()] == ["out.ply"]       # no temporary left
 
 
-def test_write_completed_colours_recolour_only_what_the_completion_coloured(small, fast_core, tmp_path):
+def test_write_completed_colours_recolour_only_what_the_completion_coloured(small, fast_core,
+                                                                            tmp_path):
     p, _ = small
     n = p.shape[0]
     rng = np.random.default_rng(5)
@@ -267,7 +269,8 @@ def test_overrides_and_bad_types():
         o3d_cpun.complete(np.zeros((100, 3)), epochz=3)
 
 
-def test_show_without_a_display_raises_a_display_error_instead_of_hanging(small, fast_core, monkeypatch):
+def test_show_without_a_display_raises_a_display_error_instead_of_hanging(small, fast_core,
+                                                                          monkeypatch):
     p, _ = small
     res = o3d_cpun.complete(p, **QUICK)
     monkeypatch.setattr(adapter.sys, "platform", "linux")
