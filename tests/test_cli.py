@@ -187,10 +187,14 @@ def test_options_parse_to_config_values():
     assert config_from_args(args).strict is False
 
 
-def test_the_top_of_the_seed_range_is_accepted():
+def test_the_top_of_the_seed_range_is_accepted(tmp_path):
     top = 2**63 - 1
     args = build_parser().parse_args(["params", "--seed", str(top)])
     assert config_from_args(args).seed == top
+    write(tmp_path / "in.ply", cloud(1))
+    assert main(["complete", str(tmp_path / "in.ply"), "-o", str(tmp_path / "o.ply"),
+                 "--report", str(tmp_path / "r.json"), "--seed", str(top), *FAST, "-q"]) == 0
+    assert json.loads((tmp_path / "r.json").read_text())["config"]["seed"] == top
     args = build_parser().parse_args(["params", "--seed", str(top + 1)])
     with pytest.raises(UsageError, match="--seed: CompletionConfig.seed = 9223372036854775808"):
         config_from_args(args)
@@ -228,7 +232,7 @@ def test_params_all_lists_both_groups_under_headings(capsys):
 
 
 @pytest.mark.parametrize("toml, flags, match", [
-    ("epochs = 10\nfoo = 1\n", [], "unknown parameter(s) ['foo']"),
+    ("epochs = 10\nfoo = 1\n", [], "unknown parameter(s) 'foo'"),
     ("epochs = -1\n", [], "CompletionConfig.epochs = -1"),
     ("epochs = [\n", [], "not valid TOML"),
     (b"epochs = 10 # \xe9t\xe9\n", [], "not UTF-8 text"),
