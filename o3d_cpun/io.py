@@ -1519,6 +1519,8 @@ def write_cloud(path: str | os.PathLike, positions: np.ndarray, *,
     taken = {c[0] for c in cols}
     extra: list[tuple[str, np.ndarray]] = []
     for name, values in attrs.items():
+        if suffix == ".pcd" and name == "_":
+            raise InputError("the attribute '_' cannot be written to PCD (the name of padding)")
         a = storable_attribute(name, values, suffix)
         if a.shape[0] != n:
             raise InputError(f"the attribute {name!r} has {a.shape[0]} rows, the cloud {n}")

@@ -32,7 +32,7 @@ __all__ = ["complete", "write_completed", "to_tensor_cloud", "show", "import_ope
 RESERVED_ATTRIBUTES = ("completed", "confidence", "scalar_completed", "scalar_confidence")
 #: Columns of the written files that an attribute must not take.
 _FILE_COLUMNS = {"x", "y", "z", "nx", "ny", "nz", "red", "green", "blue", "normal_x",
-                 "normal_y", "normal_z", "rgb", "rgba"}
+                 "normal_y", "normal_z", "rgb", "rgba", "_"}
 
 #: Augmented clouds whose observed points got ``observed_color`` because the input had
 #: no colours (so a writer given another ``observed_color`` may recolour them).
@@ -266,7 +266,10 @@ def to_tensor_cloud(result: CompletionResult, *, completed_color: Any = None,
             colors = result_colors(result, int((~mask).sum()), None,
                                    completed_color=done or COMPLETED_COLOR,
                                    observed_color=seen or OBSERVED_COLOR)
-        out.point["colors"] = o3d.core.Tensor(colors.astype(np.float32))
+        # the legacy cloud's own float64 colours as they are (uchar rounding happens once,
+        # in the writer)
+        out.point["colors"] = o3d.core.Tensor(
+            np.asarray(colors, dtype=np.float64 if kind == "legacy" else np.float32))
         out.point["completed"] = o3d.core.Tensor(mask.astype(np.uint8)[:, None])
         out.point["confidence"] = o3d.core.Tensor(
             np.asarray(result.confidence, dtype=np.float32)[:, None])
