@@ -23,7 +23,7 @@ ORANGE_U8 = np.round(np.asarray(COMPLETED_COLOR) * 255).astype(np.uint8)
 
 @pytest.fixture(scope="module")
 def incomplete():
-    p, n = shapes.sphere(4000, seed=11)
+    p, n = shapes.sphere(1500, seed=11)
     cut = shapes.cut_cap(p, [0.3, -0.9, 0.2], np.radians(35))
     return p[~cut], n[~cut]
 
