@@ -2,14 +2,21 @@
 
 from __future__ import annotations
 
-from pathlib import Path
+import os
 
-import numpy as np
-import pytest
-import torch
+# One thread for BLAS (set before NumPy loads it; subprocesses inherit it) and for torch:
+# the tests' problems are small (a few hundred points to fit, least squares on a few
+# thousand), where a second thread gains little, and on a shared machine threads that wait
+# for each other are several times slower.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
-# One thread: the tests' fits are small (a few hundred points), where a second thread gains
-# little, and on a shared machine two threads that wait for each other are ten times slower.
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+import torch  # noqa: E402
+
 torch.set_num_threads(1)
 
 ROOT = Path(__file__).resolve().parents[1]

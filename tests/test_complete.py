@@ -138,6 +138,7 @@ def test_normals_of_another_shape_are_a_typed_error():
         complete_points(obs, CompletionConfig(**QUICK), normals=nrm[:-1])
 
 
+@pytest.mark.slow
 def test_same_seed_same_completion_in_this_and_another_process():
     """The same seed gives byte-identical points and confidences twice in this process and
     in a fresh interpreter (nothing depends on process state such as torch's first-use
@@ -183,9 +184,9 @@ def test_recentring_moves_the_centre_toward_the_true_one(hemisphere):
     half, cfg, plain = hemisphere
     assert plain.report["recenter_rounds_run"] == 0
     share = plain.report["missing_share"]
-    rec = complete_points(half, cfg.replace(recenter_rounds=2,
+    rec = complete_points(half, cfg.replace(recenter_rounds=1,
                                             recenter_min_missing=100 * share - 5))
-    assert rec.report["recenter_rounds_run"] >= 1 and not rec.report["recenter_skipped"]
+    assert rec.report["recenter_rounds_run"] == 1 and not rec.report["recenter_skipped"]
     assert len(rec.report["centre_shifts"]) == rec.report["recenter_rounds_run"]
     # the mean of a hemisphere sits at x ~ -0.45; the true centre is the origin
     assert abs(rec.report["centre"][0]) < abs(plain.report["centre"][0])

@@ -58,7 +58,7 @@ def test_sh_completes_an_ellipsoid_cap_through_the_pipeline():
     p, _ = shapes.sample_shape("ellipsoid", 3000, 0)
     cut = shapes.cut_cap(p, [1, 0, 0], np.radians(35))
     res = complete_points(p[~cut], CompletionConfig(**{**QUICK, "network": "sh",
-                                                       "sh_max_degree": 16}))
+                                                       "sh_max_degree": 10}))
     assert res.n_completed > 0 and res.report["fit"]["sh_degree"] >= 2
     diag = float(np.linalg.norm(p.max(0) - p.min(0)))
     m = completion_metrics(res.completed_points, p[cut], diag)

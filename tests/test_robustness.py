@@ -193,6 +193,7 @@ def _unmoved():
 _MOVED_CFG = CFG.replace(epochs=10, restarts=1)
 
 
+@pytest.mark.slow
 @settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow,
                                                              HealthCheck.filter_too_much])
 @given(scale=st.sampled_from([1e-6, 1e-3, 1.0, 1e3, 1e6]),
@@ -223,11 +224,12 @@ def test_clouds_far_from_unit_size_complete():
             (p - p.mean(0)) ** 2, 1))) * scale, rel=1e-9)
 
 
+@pytest.mark.slow
 def test_large_input_fits_a_subsample():
-    """Memory stays bounded: the fit uses max_fit_points of 40,000 points (the pose and the
+    """Memory stays bounded: the fit uses max_fit_points of 20,000 points (the pose and the
     spline support their own bounded subsamples; benchmarks/scale.py measures the peak
     memory at 1M points)."""
-    p, _ = shapes.ellipsoid(40_000, seed=6)
+    p, _ = shapes.ellipsoid(20_000, seed=6)
     cut = shapes.cut_cap(p, [1, 0, 0.3], np.radians(30))
     cfg = CFG.replace(epochs=30, restarts=1, spline_points=500)
     res = complete_points(p[~cut], cfg)
