@@ -161,14 +161,26 @@ def _hex_rgb(color: str) -> tuple[int, int, int]:
     return int(c[0:2], 16), int(c[2:4], 16), int(c[4:6], 16)
 
 
-def _plasma(values: np.ndarray) -> np.ndarray:
-    """(k,) values in [0, 1] -> (k, 3) uint8 colours of plotly's Plasma scale."""
+def _scale(colorscale: str) -> tuple[np.ndarray, np.ndarray]:
+    """The stops (k,) and colours (k, 3) of a named plotly colour scale; ConfigError for
+    a name plotly does not know."""
     colors = require("plotly.colors", "review", "plotly")
-    anchors = np.array([_hex_rgb(c) for c in colors.sequential.Plasma], dtype=np.float64)
-    t = np.clip(np.nan_to_num(values, nan=0.0), 0.0, 1.0) * (len(anchors) - 1)
-    lo = np.minimum(np.floor(t).astype(int), len(anchors) - 2)
-    w = (t - lo)[:, None]
-    return np.round(anchors[lo] * (1 - w) + anchors[lo + 1] * w).astype(np.uint8)
+    try:
+        pairs = colors.get_colorscale(colorscale)
+    except Exception:                   # plotly raises its own PlotlyError
+        raise ConfigError(f"colorscale must name a plotly colour scale (such as "
+                          f"'Plasma' or 'Viridis'), got {colorscale!r}") from None
+    stops = np.array([float(p) for p, _ in pairs])
+    rgb = np.array([_hex_rgb(c) for _, c in pairs], dtype=np.float64)
+    return stops, rgb
+
+
+def _scale_rgb(values: np.ndarray, colorscale: str) -> np.ndarray:
+    """(k,) values in [0, 1] -> (k, 3) uint8 colours of the plotly colour scale."""
+    stops, rgb = _scale(colorscale)
+    t = np.clip(np.nan_to_num(values, nan=0.0), 0.0, 1.0)
+    out = np.stack([np.interp(t, stops, rgb[:, i]) for i in range(3)], axis=1)
+    return np.round(out).astype(np.uint8)
 
 
 # --- the thumbnail ----------------------------------------------------------------------
@@ -188,11 +200,11 @@ def _png(rgb: np.ndarray) -> bytes:
 
 def thumbnail_png(result: CompletionResult, size: tuple[int, int] = THUMBNAIL_SIZE, *,
                   observed_color: Sequence[float] = OBSERVED_COLOR,
-                  max_points: int = 50_000) -> bytes:
+                  colorscale: str = _COLORSCALE, max_points: int = 50_000) -> bytes:
     """A small PNG of ``result`` (the bytes), seen as :func:`o3d_cpun.preview.view_axes`
-    orients it: observed points blue-grey, lighter further back; completed points on top,
-    coloured by confidence (plotly's Plasma scale, 0 to 1). Needs only NumPy (and
-    plotly's colour table); ``max_points`` bounds the points drawn (seeded subsample)."""
+    orients it: observed points in ``observed_color``, lighter further back; completed
+    points on top, coloured by confidence (the plotly ``colorscale``, 0 to 1). Drawn with
+    NumPy alone; ``max_points`` bounds the points drawn (a seeded subsample)."""
     pts, mask, conf = _check_result(result)
     seen = np.asarray(check_color("observed_color", observed_color)) * 255.0
     w, h = (int(size[0]), int(size[1]))
@@ -218,7 +230,7 @@ def thumbnail_png(result: CompletionResult, size: tuple[int, int] = THUMBNAIL_SI
     new = keep[mask[keep]]
     new = new[np.argsort(dz[new], kind="stable")]
     if new.shape[0]:
-        col = _plasma(conf[new])
+        col = _scale_rgb(conf[new], colorscale)
         for dy in (0, 1):                                        # 2 x 2 dots, on top
             for dx in (0, 1):
                 img[np.minimum(py[new] + dy, h - 1), np.minimum(px[new] + dx, w - 1)] = col
@@ -300,19 +312,23 @@ def _report_rows(rep: Mapping) -> list[tuple[str, str]]:
 
 def review_row(result: CompletionResult, name: str, page: str | os.PathLike | None = None,
                *, status: str = "done", seconds: float | None = None,
-               thumbnail: bool = True) -> dict[str, Any]:
+               thumbnail: bool = True, observed_color: Sequence[float] = OBSERVED_COLOR,
+               colorscale: str = _COLORSCALE) -> dict[str, Any]:
     """An index row (:func:`write_review_index`) for ``result``.
 
     ``name`` names the scan, ``page`` is its review page (a path; None: no link),
     ``seconds`` the time to show (the report's total by default); ``thumbnail=False``
-    leaves the thumbnail out. The row's ``note`` says why nothing was completed."""
+    leaves the thumbnail out (:func:`thumbnail_png` draws it in ``observed_color`` and
+    ``colorscale``). The row's ``note`` says why nothing was completed."""
     rep = result.report
     secs = seconds if seconds is not None else (rep.get("seconds") or {}).get("total")
     return {"name": str(name), "page": None if page is None else os.fspath(page),
             "points_in": rep.get("points_in"), "points_added": rep.get("points_added"),
             "regions": len(rep.get("regions") or []), "seconds": _num(secs),
             "status": status, "note": rep.get("nothing_completed") or "",
-            "thumbnail_png_bytes": thumbnail_png(result) if thumbnail else None}
+            "thumbnail_png_bytes": (thumbnail_png(result, observed_color=observed_color,
+                                                  colorscale=colorscale)
+                                    if thumbnail else None)}
 
 
 def review_html(result: CompletionResult, path: str | os.PathLike, *,
@@ -354,6 +370,7 @@ def review_html(result: CompletionResult, path: str | os.PathLike, *,
     pts, mask, conf = _check_result(result)
     k_max = _check_max_points(max_points)
     seen = check_color("observed_color", observed_color)
+    _scale(colorscale)                  # a bad name: ConfigError before any work
     if title is not None and not isinstance(title, str):
         raise ConfigError(f"title must be a string or None, got {type(title).__name__}")
     heading = title or "Completion review"
@@ -364,15 +381,16 @@ def review_html(result: CompletionResult, path: str | os.PathLike, *,
     rng = np.random.default_rng(seed)
     obs_i, new_i = _pick(obs_all, k_obs, rng), _pick(new_all, k_new, rng)
     rgb = "rgb({:.0f},{:.0f},{:.0f})".format(*(255 * np.asarray(seen)))
+    dot = 2.0 if len(obs_i) + len(new_i) <= 20_000 else 1.2      # dense clouds: finer dots
     observed = go.Scatter3d(
         x=pts[obs_i, 0], y=pts[obs_i, 1], z=pts[obs_i, 2], mode="markers",
-        name=f"observed ({len(obs_all):,})", marker=dict(size=2, color=rgb),
+        name=f"observed ({len(obs_all):,})", marker=dict(size=dot, color=rgb),
         hovertemplate="x %{x}<br>y %{y}<br>z %{z}<extra>observed</extra>")
     completed = go.Scatter3d(
         x=pts[new_i, 0], y=pts[new_i, 1], z=pts[new_i, 2], mode="markers",
         name=f"completed ({len(new_all):,})",
-        marker=dict(size=2.5, color=conf[new_i], colorscale=colorscale, cmin=0.0, cmax=1.0,
-                    showscale=bool(len(new_i)),
+        marker=dict(size=1.25 * dot, color=conf[new_i], colorscale=colorscale, cmin=0.0,
+                    cmax=1.0, showscale=bool(len(new_i)),
                     colorbar=dict(title=dict(text="confidence"), len=0.6)),
         hovertemplate=("x %{x}<br>y %{y}<br>z %{z}<br>confidence %{marker.color:.2f}"
                        "<extra>completed</extra>"))
@@ -407,7 +425,7 @@ def review_html(result: CompletionResult, path: str | os.PathLike, *,
                   "and the saved cloud count every point)")
     table = "\n".join(f"<tr><th>{_esc(k)}</th><td>{v}</td></tr>"
                       for k, v in _report_rows(rep))
-    row = review_row(result, heading)
+    row = review_row(result, heading, observed_color=seen, colorscale=colorscale)
     embedded = {"format": _ROW_FORMAT, **{k: v for k, v in row.items()
                                            if k not in ("page", "thumbnail_png_bytes")},
                 "thumbnail_png_base64": base64.b64encode(row["thumbnail_png_bytes"]).decode()}

@@ -123,6 +123,7 @@ def test_review_page_replaces_the_file_atomically(result, tmp_path):
     (dict(max_points=2.5), ConfigError, "whole number"),
     (dict(observed_color=(0, 0, 2)), ConfigError, "observed_color"),
     (dict(title=3), ConfigError, "title"),
+    (dict(colorscale="no such scale"), ConfigError, "plotly colour scale"),
 ])
 def test_review_refuses_bad_arguments_and_keeps_the_old_page(result, tmp_path, kwargs,
                                                              error, match):
@@ -185,6 +186,8 @@ def test_thumbnail_colours_completed_points_by_confidence(result):
     a, b = _image(thumbnail_png(low)), _image(thumbnail_png(high))
     assert _has(a, plasma_0) and not _has(a, plasma_1)
     assert _has(b, plasma_1) and not _has(b, plasma_0)
+    c = _image(thumbnail_png(low, colorscale="Viridis"))
+    assert _has(c, (68, 1, 84)) and not _has(c, plasma_0)  # Viridis at 0
 
 
 # --- the index as a file ----------------------------------------------------------------
