@@ -10,8 +10,9 @@ from .config import CompletionConfig
 from .core.complete import complete_points
 from .core.regressor import RadialRegressor
 from .core.result import CompletionReport, CompletionResult
-from .errors import (CloudFileError, CompletionError, CompletionWarning, ConfigError,
-                     DegenerateCloudError, InputError, InvalidPointsError, NotFittedError,
+from .errors import (AttributeRenamedWarning, CloudFileError, CompletionError,
+                     CompletionWarning, ConfigError, DegenerateCloudError, DisplayError,
+                     InputError, InvalidPointsError, NotFittedError,
                      NotStarShapedError, NotStarShapedWarning, SeparatePiecesError,
                      TooFewPointsError, TrainingDivergedError)
 from .open3d_adapter import complete, import_open3d, show, to_tensor_cloud, write_completed
@@ -30,6 +31,6 @@ __all__ = [
     "write_completed", "to_tensor_cloud", "show", "save_preview", "import_open3d",
     "CompletionError", "ConfigError", "InputError", "TooFewPointsError", "InvalidPointsError",
     "DegenerateCloudError", "NotStarShapedError", "NotStarShapedWarning",
-    "CompletionWarning", "SeparatePiecesError", "NotFittedError",
+    "CompletionWarning", "SeparatePiecesError", "DisplayError", "AttributeRenamedWarning", "NotFittedError",
     "TrainingDivergedError", "CloudFileError", "__version__",
 ]

@@ -16,6 +16,8 @@ __all__ = [
     "NotStarShapedWarning",
     "CompletionWarning",
     "SeparatePiecesError",
+    "DisplayError",
+    "AttributeRenamedWarning",
 ]
 
 
@@ -69,3 +71,12 @@ class CompletionWarning(UserWarning):
 
 class NotStarShapedWarning(CompletionWarning):
     """The cloud is not star-shaped about its centre beyond ``star_tolerance``."""
+
+
+class DisplayError(CompletionError, RuntimeError):
+    """:func:`o3d_cpun.show` was called where no window can open (no display)."""
+
+
+class AttributeRenamedWarning(CompletionWarning):
+    """An input attribute had the name of one the completion adds, and was renamed (the
+    message is also in the report's ``warnings``)."""

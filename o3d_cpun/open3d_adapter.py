@@ -20,7 +20,7 @@ from .colors import COMPLETED_COLOR, OBSERVED_COLOR, check_color, result_colors
 from .config import CompletionConfig
 from .core.complete import complete_points
 from .core.result import CompletionResult
-from .errors import CloudFileError, CompletionError, CompletionWarning, InputError
+from .errors import AttributeRenamedWarning, CloudFileError, DisplayError, InputError
 from .io import OUTPUT_SUFFIXES, check_attribute_name, storable_attribute, write_cloud
 from .optional import require
 
@@ -37,15 +37,6 @@ _FILE_COLUMNS = {"x", "y", "z", "nx", "ny", "nz", "red", "green", "blue", "norma
 #: Augmented clouds whose observed points got ``observed_color`` because the input had
 #: no colours (so a writer given another ``observed_color`` may recolour them).
 _FILLED: "weakref.WeakSet[Any]" = weakref.WeakSet()
-
-
-class DisplayError(CompletionError, RuntimeError):
-    """:func:`show` was called where no window can open (no display)."""
-
-
-class AttributeRenamedWarning(CompletionWarning):
-    """An input attribute had the name of one the completion adds, and was renamed (the
-    message is also in the report's ``warnings``)."""
 
 
 def import_open3d():
