@@ -38,7 +38,7 @@ def test_each_frame_sees_the_directions_turned_by_it(kind):
     np.testing.assert_allclose(x[2], scale_inputs(s2.theta, s2.phi, kind), atol=1e-12)
 
 
-def test_the_encodings():
+def test_the_encodings_and_which_of_them_have_a_seam():
     th, ph = _dirs()
     np.testing.assert_array_equal(scale_inputs(th, ph), np.stack([th / np.pi, ph / np.pi], 1))
     np.testing.assert_allclose(scale_inputs(th, ph, "periodic"),

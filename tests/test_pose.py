@@ -32,7 +32,7 @@ def test_principal_frame_is_the_same_for_a_rotated_copy():
     assert np.linalg.det(a) > 0 and w[0] >= w[1] >= w[2]
 
 
-def test_seam_clearance():
+def test_seam_clearance_is_the_angle_to_the_nearer_pole_or_the_seam():
     u = np.array([[0, 0, 1.0], [1.0, 0, 0], [-1.0, 0, 0], [0, 1.0, 0], [-1, 1, 0.0]])
     u /= np.linalg.norm(u, axis=1, keepdims=True)
     np.testing.assert_allclose(np.degrees(pose.seam_clearance(u)), [0, 90, 0, 90, 45],

@@ -320,7 +320,7 @@ def test_config_is_frozen_and_replace_validates():
         CompletionConfig.from_mapping({"completed_color": [1, 0, 0]})
 
 
-def test_top_level_exports():
+def test_every_name_in_all_is_exported_and_the_errors_are_typed():
     assert issubclass(o3d_cpun.CompletionError, Exception)
     assert issubclass(ConfigError, ValueError)
     for name in o3d_cpun.__all__:

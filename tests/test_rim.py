@@ -58,6 +58,10 @@ def test_the_spline_correction_carries_a_known_radial_offset_into_the_hole():
     fade = np.exp(-near / math.radians(RIM_FADE_DEG))
     np.testing.assert_allclose(surface.correction(theta, phi), 0.1 * fade, atol=1e-3)
     np.testing.assert_allclose(surface(theta, phi), 2.0 + 0.1 * fade, atol=1e-3)
+    # the same numbers as spline_residuals, faded over RIM_FADE_DEG
+    np.testing.assert_allclose(surface.correction(theta, phi),
+                               spline_residuals(_SphereModel(), sph, targets, theta, phi, near,
+                                                math.radians(RIM_FADE_DEG)), rtol=1e-9)
     assert fade[0] < fade[3] < 1.0                 # the pole is farthest from the rim
 
 
@@ -154,7 +158,7 @@ def cuboid_stages():
     """A short fit of a box with a cap cut: a model that misses the observed surface."""
     from .conftest import QUICK, capped, fitted_stages
     obs, _, _ = capped("cuboid", 2000, seed=0, direction=(0.7, -0.5, 0.5))
-    cfg = CompletionConfig(**{**QUICK, "epochs": 20, "pose": "none"})
+    cfg = CompletionConfig(**{**QUICK, "epochs": 10, "restarts": 1, "pose": "none"})
     return (*fitted_stages(obs, cfg), cfg)
 
 
@@ -180,4 +184,4 @@ def test_the_rim_correction_closes_the_step_where_the_model_misses_the_observed_
     g_off, off = gap(False)
     assert on.points.shape[0] > 20 and off.points.shape[0] > 20
     assert on.rim_report["mean_abs"] > 0 and off.rim_report is None
-    assert g_on < 0.8 * g_off, (g_on, g_off)
+    assert g_on < 0.6 * g_off, (g_on, g_off)           # measured: 0.2

@@ -5,7 +5,7 @@ from o3d_cpun.core.spherical import (from_spherical, nearest_angle_to, random_ro
                                      to_spherical, unit_directions)
 
 
-def test_round_trip_float64_within_1e12():
+def test_the_round_trip_is_exact_to_1e12_in_float64():
     rng = np.random.default_rng(0)
     p = rng.normal(size=(5000, 3)) * 3.0 + np.array([10.0, -4.0, 2.0])
     s = to_spherical(p)
