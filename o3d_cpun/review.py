@@ -459,7 +459,8 @@ point is its confidence (0 to 1).</p>
 
 def page_row(page: str | os.PathLike, *, name: str | None = None) -> dict[str, Any]:
     """The index row a page written by :func:`review_html` carries (``page`` set to the
-    given path, ``status`` "done"; ``name`` replaces the page's title when given).
+    page's absolute path, ``status`` "done"; ``name`` replaces the page's title when
+    given).
 
     Raises InputError when the file cannot be read or was not written by
     :func:`review_html`."""
@@ -486,7 +487,7 @@ def page_row(page: str | os.PathLike, *, name: str | None = None) -> dict[str, A
     thumb = data.pop("thumbnail_png_base64", None)
     data.pop("format")
     data["thumbnail_png_bytes"] = base64.b64decode(thumb) if thumb else None
-    data["page"] = os.fspath(page)
+    data["page"] = os.path.abspath(page)     # so that the index links it from anywhere
     if name is not None:
         data["name"] = str(name)
     return data

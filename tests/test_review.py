@@ -222,14 +222,16 @@ def test_index_rows_are_checked(tmp_path):
     assert not (tmp_path / "i.html").exists()
 
 
-def test_batch_rows_join_outcomes_and_pages(result, tmp_path):
-    page = review_html(result, tmp_path / "a.html", title="a.ply")
+def test_batch_rows_join_outcomes_and_pages(result, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    page = review_html(result, Path("out") / "a.html", title="a.ply")   # relative
     outcomes = [Outcome("in/a.ply", "out/a.ply", "done", 10, 5, 1.5),
                 Outcome("in/b.ply", "out/b.ply", "failed", error="bad file"),
                 Outcome("in/c.ply", "out/c.ply", "done", 7, 0, 0.5, note="nothing missing")]
     rows = batch_rows(outcomes, [page, None, tmp_path / "gone.html"], ["a", "b", "c"])
     assert [r["name"] for r in rows] == ["a", "b", "c"]
-    assert rows[0]["page"] == str(page) and rows[0]["thumbnail_png_bytes"][:8] == PNG
+    assert rows[0]["page"] == str(tmp_path / "out" / "a.html")
+    assert rows[0]["thumbnail_png_bytes"][:8] == PNG
     assert rows[0]["regions"] == len(result.report["regions"])
     assert (rows[0]["points_in"], rows[0]["points_added"], rows[0]["seconds"]) == (10, 5, 1.5)
     assert rows[1]["status"] == "failed" and rows[1]["page"] is None
@@ -237,6 +239,9 @@ def test_batch_rows_join_outcomes_and_pages(result, tmp_path):
     assert rows[2]["page"] is None and rows[2]["note"] == "nothing missing"
     with pytest.raises(InputError, match="one page and one name per outcome"):
         batch_rows(outcomes, [page], None)
+    # the index links the page from its own folder, wherever the batch ran
+    index = write_review_index(rows, Path("elsewhere") / "index.html")
+    assert re.findall(r'<a href="([^"]+)"', _text(index)) == ["../out/a.html"]
 
 
 def test_review_row_describes_the_result(result):
