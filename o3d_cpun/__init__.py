@@ -26,9 +26,21 @@ def save_preview(*args, **kwargs):
     return _save(*args, **kwargs)
 
 
+def review_html(*args, **kwargs):
+    """See :func:`o3d_cpun.review.review_html` (imports plotly on first use)."""
+    from .review import review_html as _review
+    return _review(*args, **kwargs)
+
+
+def write_review_index(*args, **kwargs):
+    """See :func:`o3d_cpun.review.write_review_index`."""
+    from .review import write_review_index as _index
+    return _index(*args, **kwargs)
+
+
 __all__ = [
     "CompletionConfig", "CompletionResult", "CompletionReport", "RadialRegressor", "complete", "complete_points",
-    "write_completed", "to_tensor_cloud", "show", "save_preview", "import_open3d",
+    "write_completed", "to_tensor_cloud", "show", "save_preview", "review_html", "write_review_index", "import_open3d",
     "CompletionError", "ConfigError", "InputError", "TooFewPointsError", "InvalidPointsError",
     "DegenerateCloudError", "NotStarShapedError", "NotStarShapedWarning",
     "CompletionWarning", "SeparatePiecesError", "DisplayError", "AttributeRenamedWarning", "NotFittedError",
