@@ -223,14 +223,15 @@ def completion_record(job: Job, options: JobOptions, notes: Sequence[str], input
 
 
 def nothing_to_complete(report: Any) -> str:
-    """Why nothing was added ("" when points were): no missing region found (with the
-    number of grid cells below the density threshold), or regions found but no point
-    generated in them."""
-    own = report.get("nothing_to_complete") if hasattr(report, "get") else None
-    if isinstance(own, str) and own:
-        return own
+    """Why nothing was added, as one sentence starting "nothing to complete: " ("" when
+    points were): the core's own reason (``nothing_completed``) where the report has
+    it; otherwise derived from the regions and the grid cells below the density
+    threshold."""
     if report.get("points_added", 0):
         return ""
+    own = report.get("nothing_completed")
+    if isinstance(own, str) and own:
+        return f"nothing to complete: {own}"
     regions = report.get("regions") or []
     missing, total = report.get("cells_missing"), report.get("cells_total")
     cells = (f"{missing} of {total} cells below the density threshold"

@@ -374,10 +374,11 @@ def test_a_cloud_without_holes_is_a_done_row_that_says_why(tmp_path):
     write(tmp_path / "in" / "cut.ply", cloud(1))
     out = tmp_path / "out"
     assert main(["batch", str(tmp_path / "in"), "--out", str(out), "--jobs", "0",
-                 "--min-region-cells", "1000", *FAST, "-q"]) == 0
+                 *FAST, "-q"]) == 0
     rows = read_summary(out / "summary.csv")
     assert rows["whole.ply"]["status"] == "done" and rows["whole.ply"]["points_added"] == "0"
     assert rows["whole.ply"]["note"].startswith("nothing to complete: no missing region found")
+    assert rows["cut.ply"]["note"] == "" and int(rows["cut.ply"]["points_added"]) > 0
 
 
 # --- resume -----------------------------------------------------------------------------

@@ -425,13 +425,16 @@ def test_a_cloud_without_holes_says_there_is_nothing_to_complete_and_why(tmp_pat
     write(tmp_path / "whole.ply", p)
     rep = tmp_path / "r.json"
     assert main(["complete", str(tmp_path / "whole.ply"), "-o", str(tmp_path / "o.ply"),
-                 "--report", str(rep), "--min-region-cells", "1000", *FAST]) == 0
+                 "--report", str(rep), *FAST]) == 0
     err = capsys.readouterr().err
     r = json.loads(rep.read_text())
     assert r["points_added"] == 0 and r["regions"] == []
-    why = (f"nothing to complete: no missing region found ({r['cells_missing']} of "
-           f"{r['cells_total']} cells below the density threshold")
-    assert why in err and why in r["note"], err
+    note = r["note"]
+    assert note.startswith("nothing to complete: no missing region found") and note in err
+    if r.get("nothing_completed"):                     # the core's reason, word for word
+        assert note == f"nothing to complete: {r['nothing_completed']}"
+    else:
+        assert f"({r['cells_missing']} of {r['cells_total']} cells below" in note
     assert "0 completed" not in err
     assert check_file(tmp_path / "o.ply") == r["points_in"]
 

@@ -162,8 +162,9 @@ def test_one_line_names_the_file_once_and_the_type():
     ({"points_added": 0, "regions": [{}, {}], "cells_missing": 9, "cells_total": 400},
      "nothing to complete: 2 missing region(s) found but no point generated in them (see "
      "--density-scale and --max-new-points)"),
-    ({"points_added": 0, "regions": [], "nothing_to_complete": "the core's own words"},
-     "the core's own words"),
+    ({"points_added": 0, "regions": [], "nothing_completed": "the core's own words"},
+     "nothing to complete: the core's own words"),
+    ({"points_added": 3, "regions": [{}], "nothing_completed": None}, ""),
 ])
 def test_nothing_to_complete_says_why(report, note):
     assert nothing_to_complete(report) == note
