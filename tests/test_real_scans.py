@@ -6,7 +6,7 @@ The detection targets are asserted as they are (they do not depend on the fit): 
 (100 epochs, 2 restarts, 600 fitting points, a 1,000-point rim spline, harmonics to degree
 8): measured 0.87 % of the diagonal on average and 95 % of the truth covered within 2 %;
 asserted at the targets of the default settings, 1 % and 90 %. The default settings
-themselves are benchmarks/bottle_completion.py's (0.57 % and 99.7 %, docs/RESULTS.md).
+themselves are benchmarks/bottle_completion.py's (0.57 % on this box, docs/RESULTS.md).
 """
 
 import numpy as np

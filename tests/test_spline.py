@@ -96,15 +96,16 @@ def test_spline_completes_an_ellipsoid_cap():
     assert np.isfinite(res.points).all() and np.isfinite(res.confidence).all()
     m = completion_metrics(res.completed_points, p[cut], diag)
     # a 70-degree cap over the ellipsoid's sharpest end: the surface of least bending
-    # flattens it (1.5 % at 8,000 points, the harmonics 0.7 %; docs/RESULTS.md)
+    # flattens it (measured here 1.7 %; 1.5 % at 8,000 points, the harmonics 0.7 %)
     assert m["accuracy_rel"] < 0.025, m
 
 
 def test_two_surfaces_along_nearly_one_direction_do_not_make_the_spline_explode():
     """A scanner's double wall: 40 points beside observed ones (1e-4 rad apart) at 5 %
     more radius, on the rim of the hole. An interpolant through both oscillates wildly
-    (17.6 % of the diagonal at 8,000 points, benchmarks/spline_cases.py); the spline's
-    smoothing absorbs it."""
+    (17.6 % of the diagonal at 8,000 points, docs/RESULTS.md); the spline's smoothing
+    absorbs it: measured here 2.5 % (1.9 % without the double wall), and the unsmoothed
+    interpolant of the same support swings 160 times as far in the hole."""
     from o3d_cpun.core.pose import missing_cell_samples
     from o3d_cpun.core.spline import SMOOTHING, fit_spline
 
