@@ -42,12 +42,12 @@ __all__ = ["MeshResult", "reconstruct_mesh", "to_open3d_mesh", "write_mesh",
            "MIN_MESH_POINTS", "NORMAL_NEIGHBOURS", "ORIENT_NEIGHBOURS", "TRIM_SPACINGS",
            "MIN_PIECE_SHARE", "MAX_DEPTH"]
 
-#: Neighbours of the graph along which estimated normals are oriented consistently.
-ORIENT_NEIGHBOURS = 15
 #: Fewer points than this make no surface worth a reconstruction.
 MIN_MESH_POINTS = 10
 #: Neighbours of the normal estimate for points without normals.
 NORMAL_NEIGHBOURS = 30
+#: Neighbours of the graph along which estimated normals are oriented consistently.
+ORIENT_NEIGHBOURS = 15
 #: Pieces of the trimmed surface with fewer triangles than this share of all of them are
 #: removed (trimming leaves specks where the Poisson surface grazed the box).
 MIN_PIECE_SHARE = 0.01
