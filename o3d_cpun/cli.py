@@ -190,6 +190,7 @@ def _writer_options(p: argparse.ArgumentParser) -> None:
 def build_parser(show_all: bool = False) -> argparse.ArgumentParser:
     """The parser of the three commands; ``show_all`` lists the expert settings in help."""
     from . import __version__
+    from .io import CLOUD_SUFFIXES, MESH_SUFFIXES, OUTPUT_SUFFIXES
     p = _Parser(
         prog=PROG, formatter_class=_formatter,
         description="Complete incomplete 3D point clouds with complex-valued product-unit "
@@ -203,11 +204,11 @@ def build_parser(show_all: bool = False) -> argparse.ArgumentParser:
                        usage=f"{PROG} complete IN -o OUT [options]",
                        description="Complete one point cloud or mesh file.")
     _help_all(c, "complete")
-    c.add_argument("input", metavar="IN", help="a cloud (.ply .pcd .xyz .xyzn .xyzrgb .pts) "
-                   "or a mesh (.ply with faces, .obj .stl .off)")
+    c.add_argument("input", metavar="IN", help=f"a cloud ({' '.join(CLOUD_SUFFIXES)}) or a "
+                   f"mesh (.ply with faces, {' '.join(MESH_SUFFIXES)})")
     c.add_argument("-o", "--output", metavar="OUT", required=True, type=Path,
-                   help="the completed cloud: .ply or .pcd, with the fields completed and "
-                        "confidence")
+                   help=f"the completed cloud ({' or '.join(OUTPUT_SUFFIXES)}) with the fields "
+                        "completed and confidence")
     c.add_argument("--report", metavar="FILE.json", type=Path, help="write the JSON report")
     c.add_argument("--preview", metavar="FILE.png", type=Path,
                    help="write a figure of the observed and the completed points")
@@ -222,7 +223,7 @@ def build_parser(show_all: bool = False) -> argparse.ArgumentParser:
     b.add_argument("inputs", metavar="INPUT", nargs="+",
                    help="files, folders (searched recursively) or globs ('scans/**/*.ply')")
     b.add_argument("--out", metavar="DIR", required=True, type=Path, help="output folder")
-    b.add_argument("--format", choices=("ply", "pcd"), default="ply",
+    b.add_argument("--format", choices=tuple(s[1:] for s in OUTPUT_SUFFIXES), default="ply",
                    help="output format (default: ply)")
     where = b.add_mutually_exclusive_group()
     where.add_argument("-j", "--jobs", type=int, metavar="N", default=1,
