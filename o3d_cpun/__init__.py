@@ -15,6 +15,7 @@ from .errors import (AttributeRenamedWarning, CloudFileError, CompletionError,
                      InputError, InvalidPointsError, NotFittedError,
                      NotStarShapedError, NotStarShapedWarning, SeparatePiecesError,
                      TooFewPointsError, TrainingDivergedError)
+from .mesh import MeshResult, reconstruct_mesh, to_open3d_mesh, write_mesh
 from .open3d_adapter import complete, import_open3d, show, to_tensor_cloud, write_completed
 
 __version__ = _version()
@@ -40,7 +41,8 @@ def write_review_index(*args, **kwargs):
 
 __all__ = [
     "CompletionConfig", "CompletionResult", "CompletionReport", "RadialRegressor", "complete", "complete_points",
-    "write_completed", "to_tensor_cloud", "show", "save_preview", "review_html", "write_review_index", "import_open3d",
+    "write_completed", "to_tensor_cloud", "show", "save_preview", "review_html", "write_review_index",
+    "MeshResult", "reconstruct_mesh", "to_open3d_mesh", "write_mesh", "import_open3d",
     "CompletionError", "ConfigError", "InputError", "TooFewPointsError", "InvalidPointsError",
     "DegenerateCloudError", "NotStarShapedError", "NotStarShapedWarning",
     "CompletionWarning", "SeparatePiecesError", "DisplayError", "AttributeRenamedWarning", "NotFittedError",
