@@ -12,7 +12,7 @@ import sys
 import warnings
 import weakref
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -61,7 +61,7 @@ def _kind(cloud: Any) -> str:
 
 
 def complete(cloud: Any, config: CompletionConfig | None = None,
-             progress: Callable[[int, int, float], None] | None = None, *,
+             progress: Any = None, *, region: Any = None,
              completed_color: Any = COMPLETED_COLOR, observed_color: Any = OBSERVED_COLOR,
              **overrides: Any) -> CompletionResult:
     """Complete an incomplete point cloud.
@@ -73,7 +73,10 @@ def complete(cloud: Any, config: CompletionConfig | None = None,
     config : CompletionConfig, optional
         Keyword ``overrides`` (CompletionConfig fields) are applied on top
         (``complete(pcd, epochs=500)``).
-    progress : callable(epoch, epochs, loss), optional
+    progress : True for a tqdm bar over the stages, or a callable (epoch, epochs, loss)
+    region : optional, complete only the holes it touches: an axis-aligned box
+        ``(min, max)`` or ``open3d.geometry.AxisAlignedBoundingBox``, a boolean mask over
+        the points or their indices (see :func:`o3d_cpun.complete_points`).
     completed_color, observed_color : (r, g, b) in [0, 1]
         The colour of the completed points, and of the observed ones where the input has
         no colours (:data:`~o3d_cpun.colors.COMPLETED_COLOR`, orange, and
@@ -106,14 +109,14 @@ def complete(cloud: Any, config: CompletionConfig | None = None,
         cfg = cfg.replace(**overrides)
     kind = _kind(cloud)
     if kind == "array":
-        return complete_points(np.asarray(cloud), cfg, progress=progress)
+        return complete_points(np.asarray(cloud), cfg, progress=progress, region=region)
     if kind == "legacy":
         pts = np.array(cloud.points, dtype=np.float64)          # a copy, never a view
         nrm = np.array(cloud.normals) if cloud.has_normals() else None
         col = np.array(cloud.colors) if cloud.has_colors() else None
-        res = complete_points(pts, cfg, normals=nrm, progress=progress)
+        res = complete_points(pts, cfg, normals=nrm, progress=progress, region=region)
         return dataclasses.replace(res, cloud=_legacy_out(res, col, done, seen))
-    return _complete_tensor(cloud, cfg, progress, done, seen)
+    return _complete_tensor(cloud, cfg, progress, done, seen, region)
 
 
 def _legacy_out(res: CompletionResult, col: np.ndarray | None, done: tuple, seen: tuple):
@@ -169,7 +172,7 @@ def _input_attributes(cloud: Any) -> tuple[dict[str, np.ndarray], list[str]]:
 
 
 def _complete_tensor(cloud: Any, cfg: CompletionConfig, progress, done: tuple,
-                     seen: tuple) -> CompletionResult:
+                     seen: tuple, region: Any = None) -> CompletionResult:
     o3d = import_open3d()
     if "positions" not in cloud.point:
         raise InputError("the tensor point cloud has no 'positions' attribute")
@@ -177,7 +180,8 @@ def _complete_tensor(cloud: Any, cfg: CompletionConfig, progress, done: tuple,
     attrs, notes = _input_attributes(cloud)
     for msg in notes:
         warnings.warn(msg, AttributeRenamedWarning, stacklevel=3)
-    res = complete_points(pts, cfg, normals=attrs.get("normals"), progress=progress)
+    res = complete_points(pts, cfg, normals=attrs.get("normals"), progress=progress,
+                          region=region)
     if notes:
         res = dataclasses.replace(res, report=dataclasses.replace(
             res.report, warnings=list(res.report.warnings) + notes))

@@ -309,3 +309,19 @@ def test_to_tensor_cloud_never_modifies_the_results_cloud(small, fast_core):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         o3d_cpun.to_tensor_cloud(res)
+
+
+def test_complete_passes_an_open3d_box_region_to_the_core():
+    """A region given to the adapter (here an Open3D AxisAlignedBoundingBox) restricts
+    the completion as complete_points(region=...) does."""
+    from o3d_cpun.core import shapes
+    pts, _ = shapes.sample_shape("ellipsoid", 1500, 0)
+    obs = pts[pts[:, 2] < 0.6 * pts[:, 2].max()]
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(obs))
+    cfg = o3d_cpun.CompletionConfig(epochs=10, restarts=1, max_fit_points=200)
+    far = o3d.geometry.AxisAlignedBoundingBox(obs.min(0) - 5.0, obs.min(0) - 4.0)
+    res = o3d_cpun.complete(pcd, cfg, region=far)
+    assert res.n_completed == 0 and res.report["region"]["regions_kept"] == []
+    assert "no missing region touches the given region" in res.report["nothing_completed"]
+    box = o3d.geometry.AxisAlignedBoundingBox(obs.min(0), pts.max(0))
+    assert o3d_cpun.complete(pcd, cfg, region=box).n_completed > 0
