@@ -3,10 +3,10 @@
 The paper cites data-driven polynomial models as the classical alternative to a network;
 on the sphere the natural polynomial basis is the real spherical harmonics. A fit is
 linear least squares, so it takes a fraction of a second, and its only choice is the
-degree, which is chosen on held-out observed points (with ``validation="auto"`` the rim
-band nearest the edge of the observed directions: the degree that extrapolates best into
-the band, not the one that interpolates best; on random points it picks degrees that
-extrapolate wildly, ``benchmarks/scan_recipe.py --network sh``).
+degree, which is chosen on held-out observed points: the rim band nearest the edge of the
+observed directions, so the degree that extrapolates best into the band, not the one that
+interpolates best (on random points it picks degrees that extrapolate wildly;
+docs/RESULTS.md, "What did not work").
 """
 
 from __future__ import annotations

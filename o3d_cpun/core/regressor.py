@@ -13,7 +13,8 @@ from ..config import CompletionConfig
 from ..errors import (ConfigError, InputError, NotFittedError, TooFewPointsError,
                       TrainingDivergedError)
 from . import baselines, harmonics, product_units, spline
-from .inputs import BENDING_STEP_DEG, INPUT_DIMS, bending_stencil, frame_inputs, restart_frames, rim_holdout
+from .inputs import (BENDING_STEP_DEG, INPUT_DIMS, bending_stencil, frame_inputs,
+                     restart_frames, rim_holdout)
 from .train import TrainResult, forward_r, train_fast, train_reference
 
 __all__ = ["RadialRegressor", "Prediction"]

@@ -70,10 +70,10 @@ def rim_correction(resid: np.ndarray, angle: np.ndarray, decay: float) -> np.nda
 
 def spline_residuals(model: RadialRegressor, sph, targets: np.ndarray, theta: np.ndarray,
                      phi: np.ndarray, nearest: np.ndarray, decay: float) -> np.ndarray:
-    """``rim_model="spline"``: the radial correction (m,) of the completed directions
+    """The rim correction (m,) of the completed directions
     ``(theta, phi)`` from a thin-plate spline through the signed residuals ``r - r_model``
     of the observed points around the holes (the band, thinning and smoothing of
-    ``network="spline"``: ``spline_band``, ``spline_points``, ``spline_smoothing``;
+    ``network="spline"``: ``spline_band``, ``spline_points``, ``spline.SMOOTHING``;
     ``targets``: the missing cells' sample directions, ``pose.missing_cell_samples``).
 
     Where the nearest-residual mean (:func:`rim_correction`) carries the misfit only a

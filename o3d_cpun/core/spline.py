@@ -8,7 +8,7 @@ like the others: the radius is interpolated over the unit directions (points of 
 the sphere) with the kernel ``d^2 log d`` of the chord ``d`` and a linear polynomial
 (scipy's ``RBFInterpolator``). Where a missing region bulges, a surface of least bending
 continues the curvature of its rim, where a global model of the whole surface tends to
-cut the chord (docs/BENCHMARKS.md, "A thin-plate spline").
+cut the chord (docs/RESULTS.md).
 
 Only the observed points near the holes support it (``spline_band``): far from a hole
 they say nothing about it, and they would cost a dense solve. The support is thinned on

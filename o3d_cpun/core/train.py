@@ -98,7 +98,7 @@ class FlatAdam:
     a test checks the two agree), done as a few element-wise operations on one
     contiguous vector instead of a set per parameter tensor. It also keeps the fast
     engine off ``torch.optim``, whose first use in a process imports ``torch._dynamo``
-    (1.9 s on the development machine: ``benchmarks/kernels.py``).
+    (1.9 s on a 2-core Xeon: ``python -m benchmarks.kernels``).
 
     ``views`` maps each parameter name to a view into the buffer, shaped as the parameter,
     so an update of the buffer is seen through them.
