@@ -22,7 +22,7 @@ from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from .detect import Detection
-from .spherical import nearest_angle, nearest_angle_to, unit_directions  # noqa: F401
+from .spherical import nearest_angle, unit_directions
 
 __all__ = ["surface_frame", "cell_areas", "generate_directions", "Generated",
            "generate_points", "GeneratedPoints"]

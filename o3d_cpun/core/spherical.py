@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from scipy.spatial import cKDTree
 
 __all__ = ["SphericalSamples", "to_spherical", "from_spherical", "unit_directions",
            "random_rotation", "nearest_angle", "nearest_angle_to"]

@@ -25,7 +25,7 @@ import torch
 from . import baselines, product_units
 
 __all__ = ["FlatAdam", "TrainResult", "linear_lr", "train_fast", "train_reference", "forward_r",
-           "network_loss", "exponent_penalty", "bending_penalty"]
+           "network_loss", "bending_penalty"]
 
 
 @dataclass
