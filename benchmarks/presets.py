@@ -1,0 +1,168 @@
+"""The presets of o3d_cpun.presets on the real scans, timed against Open3D Poisson.
+
+For each real-scan box of benchmarks/common.py (the 7 development boxes, or the 4
+held-out ones with ``--held-out``) and each seed, the incomplete 50,000-point cloud is
+completed with every preset (``o3d_cpun.complete(cloud, config=apply_preset(name,
+seed=seed))``), and Open3D's Poisson reconstruction at depth 9 of the same cloud is timed
+in the same process (normals estimated, oriented by a consistent tangent plane,
+reconstruction, 1 % density trim: benchmarks/common.py's ``open3d_poisson``, the
+``o3d-poisson-9`` of benchmarks/real_scans.py). Per case and preset: complete()'s wall
+time, Poisson's, their ratio, the epochs the fit ran, and the completed points' accuracy
+(mean distance to the true removed surface), completeness and F-score at 1 % of the
+diagonal (``core.metrics.completion_metrics``, as real_scans.py scores them).
+
+Prints the machine line (CPU model, cores, load average), one line per case and preset,
+then two markdown tables: every case, and per preset the median time ratio, the mean
+accuracy, completeness and F, and the mean over boxes of the accuracy relative to the
+first preset's on the same box. Prints "skipped" without ../shared/data/scans.
+
+    python -m benchmarks.presets [--presets default fast] [--held-out]
+        [--boxes bottle:0 bunny:h1] [--seeds 0] [--points 50000] [--poisson-depth 9]
+        [--set FIELD=VALUE ...] [--json out/presets.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import time
+
+import o3d_cpun
+from o3d_cpun.atomic import write_text
+from o3d_cpun.core.metrics import completion_metrics
+from o3d_cpun.errors import ConfigError
+from o3d_cpun.presets import PRESETS, apply_preset
+
+from benchmarks import common
+from benchmarks.common import cpu_model, incomplete_scan, machine, open3d_poisson, parse_set
+
+
+def parse_box(text: str) -> tuple[str, int | str]:
+    """``"bottle:0"`` -> ("bottle", 0), ``"bunny:h1"`` -> ("bunny", "h1"): a box of
+    :data:`benchmarks.common.BOXES` or, with an ``h``, of ``HELD_OUT_BOXES``; anything
+    else raises ConfigError listing the boxes."""
+    known = {f"{o}:{b}": (o, b) for held in (False, True) for o, b in common.box_names(held)}
+    if text not in known:
+        ranges = ", ".join(f"{o}:0-{len(common.BOXES[o]) - 1}, {o}:h0-h"
+                           f"{len(common.HELD_OUT_BOXES[o]) - 1}" for o in common.BOXES)
+        raise ConfigError(f"no box {text!r}; boxes are OBJECT:INDEX ({ranges})")
+    return known[text]
+
+
+def run_case(name: str, box: int | str, seed: int, presets: list[str], points: int,
+             depth: int, overrides: dict) -> dict:
+    """Poisson at ``depth`` and every preset on one incomplete cloud; the row."""
+    case = incomplete_scan(name, box=box, n=points, seed=seed)
+    obs, truth, diag = case["observed"], case["truth"], case["diag"]
+    t = time.perf_counter()
+    open3d_poisson(obs, depth)
+    poisson_s = time.perf_counter() - t
+    row = {"object": name, "box": box, "seed": seed, "removed_fraction": case["fraction"],
+           "points_in": int(obs.shape[0]), "poisson_seconds": poisson_s, "presets": {}}
+    for preset in presets:
+        cfg = apply_preset(preset, **{"seed": seed, **overrides})
+        t, c = time.perf_counter(), time.process_time()
+        res = o3d_cpun.complete(obs, config=cfg)
+        secs, cpu = time.perf_counter() - t, time.process_time() - c
+        m = completion_metrics(res.completed_points, truth, diag, tau=0.01)
+        fit = res.report["fit"] or {}
+        row["presets"][preset] = {
+            "seconds": secs, "cpu_seconds": cpu, "over_poisson": secs / max(poisson_s, 1e-12),
+            "stages": dict(res.report["seconds"]), "epochs_run": fit.get("epochs_run"),
+            "points_added": res.report["points_added"], "load": _load(), **m}
+        print(f"{name} box {box} seed {seed} ({100 * case['fraction']:.1f} %) {preset:8s} "
+              f"{secs:6.1f} s = {row['presets'][preset]['over_poisson']:.2f} x Poisson "
+              f"{depth} ({poisson_s:.1f} s)  acc {100 * m['accuracy_rel']:.2f} %  "
+              f"comp {100 * m['completeness_rel']:.2f} %  F {m['fscore']:.3f}", flush=True)
+    return row
+
+
+def _load() -> float | None:
+    return os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+
+
+def summary(rows: list[dict], presets: list[str]) -> dict:
+    """Per preset: the median ratio to Poisson, the median seconds, the means of
+    accuracy, completeness and F, and the mean per-box accuracy over the first preset's
+    (``accuracy_vs_first``; 1.0 for the first itself)."""
+    out = {}
+    first = presets[0]
+    for p in presets:
+        ms = [r["presets"][p] for r in rows]
+        rel = [m["accuracy_rel"] / r["presets"][first]["accuracy_rel"]
+               for m, r in zip(ms, rows) if r["presets"][first]["accuracy_rel"] > 0]
+        out[p] = {"median_over_poisson": statistics.median(m["over_poisson"] for m in ms),
+                  "median_seconds": statistics.median(m["seconds"] for m in ms),
+                  "mean_accuracy_rel": statistics.fmean(m["accuracy_rel"] for m in ms),
+                  "mean_completeness_rel": statistics.fmean(m["completeness_rel"] for m in ms),
+                  "mean_fscore": statistics.fmean(m["fscore"] for m in ms),
+                  "accuracy_vs_first": statistics.fmean(rel) if rel else None,
+                  "cases": len(ms)}
+    return out
+
+
+def main(argv: list[str] | None = None) -> dict:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.presets",
+                                 description=__doc__.splitlines()[0])
+    ap.add_argument("--presets", nargs="+", default=["default", "fast"], choices=list(PRESETS),
+                    help="presets to run; the first is the accuracy reference")
+    ap.add_argument("--held-out", action="store_true", help="the 4 held-out boxes")
+    ap.add_argument("--boxes", nargs="+", default=None, metavar="OBJECT:BOX",
+                    help="boxes to run (bottle:0, bunny:h1); default: every box of the set")
+    ap.add_argument("--seeds", nargs="+", type=int, default=[0], help="cloud and completion seeds")
+    ap.add_argument("--points", type=int, default=50000, help="points sampled per scan")
+    ap.add_argument("--poisson-depth", type=int, default=9, help="Open3D Poisson octree depth")
+    ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
+                    help="CompletionConfig overrides on top of every preset")
+    ap.add_argument("--json", default=None, help="write the rows and the summary here")
+    args = ap.parse_args(argv)
+    try:
+        boxes = ([parse_box(b) for b in args.boxes] if args.boxes
+                 else common.box_names(held_out=args.held_out))
+        overrides = parse_set(args.set)
+        for p in args.presets:
+            apply_preset(p, **overrides)        # an invalid override fails before any work
+    except ConfigError as exc:
+        ap.error(str(exc))
+    if not common.SCANS.exists():
+        print(f"skipped: {common.SCANS} is absent (the shared scans beside the project)")
+        return {"skipped": str(common.SCANS)}
+    print(f"machine: {machine()}", flush=True)
+    rows = [run_case(name, box, seed, args.presets, args.points, args.poisson_depth,
+                     overrides) for seed in args.seeds for name, box in boxes]
+    summ = summary(rows, args.presets)
+    d = args.poisson_depth
+    print(f"\nCPU: {cpu_model()}; {args.points} points sampled per scan; overrides "
+          f"{overrides or 'none'}\n")
+    print(f"| preset | object | box | seed | removed | complete() [s] | Poisson {d} [s] | "
+          f"ratio | epochs run | accuracy [% diag] | completeness [% diag] | F (tau 1 %) |\n"
+          "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for p in args.presets:
+        for r in rows:
+            m = r["presets"][p]
+            print(f"| {p} | {r['object']} | {r['box']} | {r['seed']} | "
+                  f"{100 * r['removed_fraction']:.1f} % | {m['seconds']:.1f} | "
+                  f"{r['poisson_seconds']:.1f} | {m['over_poisson']:.2f} | {m['epochs_run']} | "
+                  f"{100 * m['accuracy_rel']:.2f} | {100 * m['completeness_rel']:.2f} | "
+                  f"{m['fscore']:.3f} |")
+    print(f"\n| preset | cases | median complete() / Poisson {d} | median complete() [s] | "
+          f"mean accuracy [% diag] | accuracy / {args.presets[0]}'s (mean per box) | "
+          "mean completeness [% diag] | mean F |\n"
+          "| --- | --- | --- | --- | --- | --- | --- | --- |")
+    for p, s in summ.items():
+        vs = f"{s['accuracy_vs_first']:.2f}" if s["accuracy_vs_first"] is not None else "-"
+        print(f"| {p} | {s['cases']} | {s['median_over_poisson']:.2f} | "
+              f"{s['median_seconds']:.1f} | {100 * s['mean_accuracy_rel']:.2f} | {vs} | "
+              f"{100 * s['mean_completeness_rel']:.2f} | {s['mean_fscore']:.3f} |")
+    out = {"machine": machine(), "cpu": cpu_model(), "points": args.points,
+           "poisson_depth": d, "presets": {p: dict(PRESETS[p]) for p in args.presets},
+           "overrides": overrides, "rows": rows, "summary": summ}
+    if args.json:
+        write_text(args.json, json.dumps(out, indent=1))
+    return out
+
+
+if __name__ == "__main__":
+    main()
