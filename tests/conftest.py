@@ -31,12 +31,9 @@ def require_scan(name: str) -> Path:
     return p
 
 
-#: Few epochs, small grids: the suite stays fast. Strict mode checks every result.
-FAST = dict(epochs=150, restarts=2, max_fit_points=1500, strict=True, patience=100)
-
-#: The smallest budget whose completions still land near the known surface (a 2,000-point
-#: sphere with a 35-degree cap cut: 0.5 % of the radius on average). The second model of
-#: the confidence and the pose's fill stay at degree 8, where their least squares is cheap.
+#: A small budget whose completions still land near the known surface (a 2,000-point
+#: sphere with a 35-degree cap cut: 0.2 % of the radius on average). The harmonics (the
+#: confidence's second model) stop at degree 8, where their least squares is cheap.
 QUICK = dict(epochs=40, restarts=2, max_fit_points=300, patience=100, sh_max_degree=8,
              strict=True)
 
