@@ -88,10 +88,7 @@ def test_strict_check_passes_a_completion(completed):
                                       np.nan, r.points)}, "non-finite coordinates"),
     (lambda r, n: {"confidence": r.confidence * 2}, "confidence outside"),
     (lambda r, n: {"completed_mask": np.roll(r.completed_mask, -1)}, "does not mark exactly"),
-    pytest.param(lambda r, n: {"completed_mask": r.completed_mask[:-1]}, "mask length",
-                 marks=pytest.mark.xfail(raises=IndexError, strict=True,
-                                         reason="check_result indexes the points with the "
-                                                "short mask before it reports the length")),
+    (lambda r, n: {"completed_mask": r.completed_mask[:-1]}, "mask length"),
     (lambda r, n: {"points": np.vstack([r.points[1:n], r.points[:1], r.points[n:]])},
      "not bit-identical"),
     (lambda r, n: {"points": np.vstack([r.points[:n], -r.points[n:]])},

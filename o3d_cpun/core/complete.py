@@ -119,8 +119,8 @@ def _complete_about(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig,
         msg = (f"the holes asked for {new.directions.expected:.0f} new points for "
                f"{len(sph)} observed ones, out of all proportion to their "
                f"{100 * missing_share(det):.1f} % of the directions: the surface is no "
-               "radial function about the centre (not star-shaped?); fewer points were "
-               "added, at a lower density")
+               "radial function about the centre (not star-shaped?) or the fit is poor "
+               "(too few epochs?); fewer points were added, at a lower density")
         if cfg.on_not_star == "raise":
             raise NotStarShapedError(msg)
         ps.warnings.append((msg, CompletionWarning))

@@ -45,6 +45,8 @@ def check_result(res, originals: np.ndarray) -> None:
         problems.append("mask length differs from the point count")
     if res.confidence.shape[0] != res.points.shape[0]:
         problems.append("confidence length differs from the point count")
+    if problems:        # the checks below index the points with the mask
+        raise CompletionError("strict check failed: " + "; ".join(problems))
     if not np.isfinite(res.points).all():
         problems.append("non-finite coordinates")
     if not (np.isfinite(res.confidence).all() and (res.confidence >= 0).all()
