@@ -3,8 +3,9 @@
 :func:`execute` does the work and raises the library's typed errors; :func:`run_job` is
 the same work for a batch, where a bad file becomes a "failed" :class:`Outcome` instead of
 an exception. The order of the writes is fixed: stale temporary files and the old report
-removed, the cloud written, the preview, the report last; so a report that parses and
-names its output marks a finished file (what ``batch --resume`` checks, :func:`is_complete`).
+removed, the cloud written, then the surface mesh, the preview and the review page, the
+report last; so a report that parses and names its output marks a finished file (what
+``batch --resume`` checks, :func:`is_complete`).
 
 :func:`check_outputs` is the guard both commands run before any work: no output may be an
 input (compared by real path, and by inode for existing files), no two outputs may share
@@ -31,7 +32,7 @@ from .errors import CompletionError
 
 __all__ = ["Job", "JobOptions", "Outcome", "OutputPathError", "execute", "run_job",
            "is_complete", "check_outputs", "completion_record", "nothing_to_complete",
-           "one_line", "sha256", "Color"]
+           "one_line", "sha256", "torch_threads", "Color"]
 
 Color = tuple[float, float, float]
 #: Bytes read at a time when hashing a file.
@@ -49,9 +50,10 @@ class Job:
 
     ``input`` is the path as the user gave it (for messages and the summary), ``path`` the
     absolute one that is read (a Dask worker's working folder is not the client's), ``rel``
-    the posix path relative to the input root (the name in the mirrored tree); ``output``,
-    ``report`` and ``preview`` are where the results go (``report`` and ``preview`` None
-    when not wanted).
+    the posix path relative to the input root (the name in the mirrored tree); ``output``
+    is the completed cloud, ``report`` the JSON report, ``preview`` the PNG figure,
+    ``html`` the review page (:func:`o3d_cpun.review.review_html`) and ``mesh`` the
+    surface (:func:`o3d_cpun.mesh.write_mesh`); each None when not wanted.
     """
 
     input: str
@@ -60,19 +62,24 @@ class Job:
     report: str | None = None
     preview: str | None = None
     path: str = ""
+    html: str | None = None
+    mesh: str | None = None
 
     @property
     def source(self) -> str:
         return self.path or self.input
+
+    def extras(self) -> list[tuple[str, str]]:
+        """(what, path) of the files written beside the cloud: mesh, preview, page."""
+        return [(what, p) for what, p in (("mesh", self.mesh), ("preview", self.preview),
+                                          ("html", self.html)) if p]
 
     def outputs(self) -> list[tuple[str, str]]:
         """(what, path) of every file this job writes."""
         out = [("output", self.output)]
         if self.report:
             out.append(("report", self.report))
-        if self.preview:
-            out.append(("preview", self.preview))
-        return out
+        return out + self.extras()
 
 
 @dataclass(frozen=True)
@@ -133,15 +140,24 @@ def execute(job: Job, options: JobOptions,
     that cannot be written, the core's errors for a cloud that cannot be completed. On any
     error, and on KeyboardInterrupt, every output of the job is removed (all or nothing).
     """
-    if not options.threads:
+    with torch_threads(options.threads):
         return _execute(job, options, progress)
+
+
+@contextlib.contextmanager
+def torch_threads(threads: int):
+    """Run the block with ``threads`` torch threads (0: torch's setting as it is), then
+    give the caller back its own setting (in-process runs)."""
+    if not threads:
+        yield
+        return
     import torch
     before = torch.get_num_threads()
-    torch.set_num_threads(options.threads)
+    torch.set_num_threads(threads)
     try:
-        return _execute(job, options, progress)
+        yield
     finally:
-        torch.set_num_threads(before)        # the caller's setting, in-process runs
+        torch.set_num_threads(before)
 
 
 def _execute(job: Job, options: JobOptions, progress) -> Outcome:
@@ -164,9 +180,16 @@ def _execute(job: Job, options: JobOptions, progress) -> Outcome:
         notes = [" ".join(str(w.message).split()) for w in caught]
         t = time.perf_counter()
         _write_cloud(job.output, result, options)
+        if job.mesh:
+            _write_mesh(job.mesh, result, options)
         if job.preview:
             from .preview import save_preview
             save_preview(result, job.preview, title=job.rel, **_colors(options))
+        if job.html:
+            from .review import review_html
+            seen = _colors(options).get("observed_color")
+            review_html(result, job.html, title=job.rel,
+                        **({} if seen is None else {"observed_color": seen}))
         write_s = time.perf_counter() - t
         report = dict(result.report)
         note = nothing_to_complete(report)
@@ -201,11 +224,38 @@ def _write_cloud(path: str, result: Any, options: JobOptions) -> None:
         raise CloudFileError(f"{path}: cannot be written ({e.strerror or e})") from e
 
 
+def _write_mesh(path: str, result: Any, options: JobOptions) -> None:
+    """The screened Poisson surface of the completed cloud; a surface that cannot be made
+    is an error of the same type that says it was the mesh."""
+    from .mesh import reconstruct_mesh, write_mesh
+    try:
+        write_mesh(path, reconstruct_mesh(result), **_colors(options))
+    except CompletionError as e:
+        raise _retitled(e, f"the surface mesh {path} cannot be made: {e}") from e
+    except OSError as e:
+        from .errors import CloudFileError
+        raise CloudFileError(f"{path}: the surface mesh cannot be written "
+                             f"({e.strerror or e})") from e
+
+
+def _retitled(e: CompletionError, message: str) -> CompletionError:
+    """``e``'s type with another message (``e`` itself where the type wants more)."""
+    try:
+        return type(e)(message)
+    except Exception:
+        return e
+
+
 def completion_record(job: Job, options: JobOptions, notes: Sequence[str], input_sha256: str,
                       input_bytes: int, note: str = "") -> dict[str, Any]:
-    """The report keys that tie a report to its input and output (checked on resume)."""
+    """The report keys that tie a report to its input, output and the files beside it
+    (mesh, preview, html: the name and SHA-256 of each one written), checked on resume."""
     import torch
     o = Path(job.output)
+    extras: dict[str, Any] = {}
+    for what, p in job.extras():
+        extras[what] = Path(p).name
+        extras[f"{what}_sha256"] = sha256(p)
     return {
         "input": job.rel,
         "input_bytes": input_bytes,
@@ -219,6 +269,7 @@ def completion_record(job: Job, options: JobOptions, notes: Sequence[str], input
         "warnings": list(notes),
         "note": note,
         "threads": torch.get_num_threads(),
+        **extras,
     }
 
 
@@ -249,13 +300,14 @@ def nothing_to_complete(report: Any) -> str:
 # --- resume -----------------------------------------------------------------------------
 
 def is_complete(job: Job, options: JobOptions) -> bool:
-    """True when the job's output and report (and preview, if wanted) exist, the report
-    parses, names the output, matches the output's and the input's size and SHA-256, and
-    was made with the same sample, colours and configuration (threads aside)."""
+    """True when the job's output and report (and its mesh, preview and page, where
+    wanted) exist, the report parses, names the output, matches the output's and the
+    input's size and SHA-256 (and the name and SHA-256 of each wanted mesh, preview and
+    page), and was made with the same sample, colours and configuration (threads aside)."""
     if not job.report:
         return False
     o = Path(job.output)
-    if job.preview and not os.path.isfile(job.preview):
+    if not all(os.path.isfile(p) for _, p in job.extras()):
         return False
     try:
         rep = json.loads(Path(job.report).read_text(encoding="utf-8"))
@@ -267,9 +319,12 @@ def is_complete(job: Job, options: JobOptions) -> bool:
                 and rep.get("observed_color") == to_jsonable(options.observed_color)
                 and _same_config(rep.get("config"), options.config)):
             return False
+        if not all(rep.get(what) == Path(p).name for what, p in job.extras()):
+            return False
         # the sizes agree: now the content (an edited input of the same size is redone)
         return (rep.get("input_sha256") == sha256(job.source)
-                and rep.get("output_sha256") == sha256(o))
+                and rep.get("output_sha256") == sha256(o)
+                and all(rep.get(f"{what}_sha256") == sha256(p) for what, p in job.extras()))
     except (OSError, ValueError):
         return False
 

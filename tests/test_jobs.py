@@ -68,6 +68,20 @@ def test_an_output_that_is_an_input_is_refused(files, spelling):
     assert a.read_bytes() == b"input"
 
 
+@pytest.mark.parametrize("what", ["html", "mesh", "preview"])
+def test_a_review_page_may_not_replace_an_input(files, what):
+    # the page, the surface and the preview are outputs like the cloud: refused before
+    # the input is read
+    from o3d_cpun import CompletionConfig
+    from o3d_cpun.jobs import Job, JobOptions, execute
+    tmp, a = files
+    job = Job(str(a), "in.ply", str(tmp / "out.ply"), **{what: str(tmp / "." / "in.ply")})
+    assert (what, job.__dict__[what]) in job.outputs()
+    with pytest.raises(OutputPathError, match=f"{what} .* is the input .*never replaces"):
+        execute(job, JobOptions(CompletionConfig()))
+    assert a.read_bytes() == b"input" and sorted(p.name for p in tmp.iterdir()) == ["in.ply"]
+
+
 def test_an_input_given_through_a_link_is_protected_too(files):
     tmp, a = files
     link = tmp / "link.ply"
