@@ -41,10 +41,15 @@ from .jobs import (Color, Job, JobOptions, Outcome, OutputPathError, check_outpu
                    is_complete, one_line, run_job, sha256)
 
 __all__ = ["Job", "JobOptions", "Outcome", "BatchResult", "NoInputsError", "OutputPathError",
-           "plan_jobs", "check_plan", "run_job", "run_batch", "is_complete", "write_summary",
-           "write_json", "threads_per_worker", "available_cores", "exit_status", "sha256",
-           "SUMMARY_FIELDS"]
+           "WorkerDiedError", "plan_jobs", "check_plan", "run_job", "run_batch", "run_local",
+           "is_complete", "write_summary", "write_json", "threads_per_worker",
+           "available_cores", "exit_status", "sha256", "SUMMARY_FIELDS", "MESH_SUFFIX",
+           "INDEX_NAME"]
 
+#: What ``X.ply``'s surface mesh is called (``batch --mesh``): ``X.mesh.ply``.
+MESH_SUFFIX = ".mesh.ply"
+#: The review index of ``batch --html``, in the output folder.
+INDEX_NAME = "index.html"
 SUMMARY_FIELDS = ("input", "output", "status", "points_in", "points_added", "seconds",
                   "error", "warnings", "note")
 #: A running batch rewrites its summary this often (unfinished files "pending").
@@ -63,6 +68,11 @@ _PR_SET_PDEATHSIG = 1
 
 class NoInputsError(CompletionError, ValueError):
     """The batch inputs name nothing to process (a missing path, a glob without matches)."""
+
+
+class WorkerDiedError(CompletionError, RuntimeError):
+    """A worker process died (killed, out of memory, a native crash) twice while working
+    on the same input."""
 
 
 @dataclass
@@ -93,7 +103,8 @@ class BatchResult:
 # --- planning ---------------------------------------------------------------------------
 
 def plan_jobs(inputs: Sequence[str | os.PathLike], out_dir: str | os.PathLike,
-              fmt: str = "ply", previews: bool = False) -> list[Job]:
+              fmt: str = "ply", previews: bool = False, html: bool = False,
+              meshes: bool = False) -> list[Job]:
     """One job per input file; the output tree mirrors the input tree.
 
     ``inputs`` are files, folders (searched recursively for the types in
@@ -105,7 +116,12 @@ def plan_jobs(inputs: Sequence[str | os.PathLike], out_dir: str | os.PathLike,
     is the relative path without its suffix plus ``.ply`` (or ``.pcd``); inputs that would
     share an output keep their whole name (``a.xyz`` and ``a.pcd`` give ``a.xyz.ply`` and
     ``a.pcd.ply``), and so on until every output is distinct. Each output ``X.ply`` has its
-    report ``X.report.json`` (and preview ``X.png``) beside it.
+    report ``X.report.json`` beside it, and where asked for its preview ``X.png``
+    (``previews``), review page ``X.html`` (``html``; the batch's index is then
+    ``out_dir/index.html``) and surface ``X.mesh.ply`` (``meshes``). Names are chosen so
+    that no two of all these files share a path: an input whose files would meet another
+    input's (``x.mesh.xyz`` gives ``x.mesh.ply``, the mesh of ``x.ply``) or the index
+    keeps its whole name too.
 
     Files under ``out_dir`` (also through a link) are never inputs, so ``out_dir`` may lie
     inside an input folder; an input folder at or inside ``out_dir``, or a file named
@@ -165,35 +181,47 @@ def plan_jobs(inputs: Sequence[str | os.PathLike], out_dir: str | os.PathLike,
         if rel.startswith(".."):
             rel = os.path.basename(f)
         rels[f] = PurePosixPath(Path(rel).as_posix())
-    names = _output_names(list(rels.values()))
+    extras = [(".report.json", True), (".png", previews), (".html", html),
+              (MESH_SUFFIX, meshes)]
+    suffixes = [suffix] + [s for s, wanted in extras if wanted]
+    names = _output_names(list(rels.values()), suffixes, {INDEX_NAME} if html else set())
     out = Path(os.path.abspath(out_dir))
+
+    def beside(name: str, ending: str, wanted: bool = True) -> str | None:
+        return str(out / (name + ending)) if wanted else None
+
     jobs = []
     for f in sorted(found, key=lambda f: rels[f].as_posix()):
         name = names[rels[f]]
-        o = out / (name + suffix)
-        jobs.append(Job(input=found[f], rel=rels[f].as_posix(), output=str(o),
-                        report=str(out / (name + ".report.json")),
-                        preview=str(out / (name + ".png")) if previews else None, path=f))
+        jobs.append(Job(input=found[f], rel=rels[f].as_posix(), output=beside(name, suffix),
+                        report=beside(name, ".report.json"),
+                        preview=beside(name, ".png", previews), path=f,
+                        html=beside(name, ".html", html),
+                        mesh=beside(name, MESH_SUFFIX, meshes)))
     return jobs
 
 
-def _output_names(rels: list[PurePosixPath]) -> dict[PurePosixPath, str]:
+def _output_names(rels: list[PurePosixPath], suffixes: Sequence[str] = (".ply",),
+                  reserved: set[str] = frozenset()) -> dict[PurePosixPath, str]:
     """Each relative path's output name without the suffix: the path less its suffix, or
-    the whole path where that name is claimed by another input (repeated until no name is
-    claimed twice; whole paths are distinct, so this ends)."""
+    the whole path where one of the files it names (the name plus each of ``suffixes``)
+    is named by another input too or is one of ``reserved`` (repeated until no file is
+    named twice; whole paths are distinct and end in an input suffix, which no suffix of
+    ``suffixes`` is followed by, so this ends)."""
     whole: set[PurePosixPath] = set()
     while True:
-        claims: dict[str, list[PurePosixPath]] = {}
-        for r in rels:
-            name = r.as_posix() if r in whole else r.with_suffix("").as_posix()
-            claims.setdefault(name, []).append(r)
-        shared = [rs for rs in claims.values() if len(rs) > 1]
+        names = {r: r.as_posix() if r in whole else r.with_suffix("").as_posix() for r in rels}
+        claims: dict[str, set[PurePosixPath]] = {}
+        for r, name in names.items():
+            for s in suffixes:
+                claims.setdefault(name + s, set()).add(r)
+        shared = [rs for f, rs in claims.items() if len(rs) > 1 or f in reserved]
         if not shared:
-            return {rs[0]: name for name, rs in claims.items()}
+            return names
         promote = {r for rs in shared for r in rs} - whole
-        if not promote:                     # cannot happen: whole paths are distinct
-            raise OutputPathError(f"inputs {[r.as_posix() for r in shared[0]]} would share "
-                                  "one output")
+        if not promote:                     # cannot happen: see above
+            raise OutputPathError(f"inputs {sorted(r.as_posix() for r in shared[0])} would "
+                                  "share one output")
         whole |= promote
 
 
@@ -224,15 +252,19 @@ def _inside(p: str, folder: str) -> bool:
 
 
 def check_plan(jobs: Sequence[Job], summary: str | os.PathLike | None = None,
-               also_inputs: Iterable[str | os.PathLike] = ()) -> None:
+               also_inputs: Iterable[str | os.PathLike] = (),
+               index: str | os.PathLike | None = None) -> None:
     """Everything :func:`run_batch` checks before the first fit: no output, report,
-    preview or summary replaces an input (or ``also_inputs``: a configuration file), no
-    two share a path, and every one of their folders is (or can be made) a writable
-    folder. Raises OutputPathError naming the first problem."""
+    mesh, preview, review page, summary or review ``index`` replaces an input (or
+    ``also_inputs``: a configuration file), no two share a path, and every one of their
+    folders is (or can be made) a writable folder. Raises OutputPathError naming the
+    first problem."""
     inputs = [j.source for j in jobs] + [os.fspath(p) for p in also_inputs]
     outputs = [(what, p) for j in jobs for what, p in j.outputs()]
     if summary is not None:
         outputs.append(("--summary", os.fspath(summary)))
+    if index is not None:
+        outputs.append(("the review index", os.fspath(index)))
     check_outputs(inputs, outputs, probe=True)
 
 
@@ -335,14 +367,14 @@ def _exit_on_term(signum: int, frame: Any) -> None:
     os._exit(128 + signum)
 
 
-def _pool_job(job: Job, options: JobOptions) -> Outcome:
-    """:func:`run_job` in a worker process; a SIGTERM (the batch stopping it) ends the
-    process once the job's temporary files are removed, instead of the pool's worker loop
-    carrying on."""
+def _pool_job(call: Callable[[Any, JobOptions], Any], task: Any, options: JobOptions) -> Any:
+    """``call(task, options)`` (:func:`run_job` for a batch) in a worker process; a
+    SIGTERM (the batch stopping it) ends the process once the job's temporary files are
+    removed, instead of the pool's worker loop carrying on."""
     global _IN_JOB
     _IN_JOB = True
     try:
-        return run_job(job, options)
+        return call(task, options)
     except SystemExit as e:
         os._exit(e.code if isinstance(e.code, int) else 1)
     finally:
@@ -474,20 +506,38 @@ def _from_report(job: Job, status: str) -> Outcome:
 
 def _run_local(jobs: Sequence[Job], todo: list[int], opts: JobOptions, n: int,
                finished: Callable[[int, Outcome], None]) -> None:
-    """At most ``n`` jobs in flight, so a broken pool costs only those; they are retried
-    alone afterwards, where a second death is that file's own."""
-    suspects = _pool_pass(jobs, deque(todo), opts, n, finished)
+    def died(k: int) -> Outcome:
+        e = WorkerDiedError(f"{jobs[k].input}: the worker process died (killed or crashed) "
+                            "while completing this file, twice")
+        return Outcome(jobs[k].input, jobs[k].output, "failed", error=one_line(e, jobs[k].input))
+    run_local(jobs, todo, opts, n, finished, died)
+
+
+def run_local(tasks: Sequence[Any], todo: Iterable[int], opts: JobOptions, n: int,
+              finished: Callable[[int, Any], None], died: Callable[[int], Any], *,
+              call: Callable[[Any, JobOptions], Any] = run_job) -> None:
+    """``call(tasks[i], opts)`` for each ``i`` of ``todo`` on spawned worker processes,
+    each result handed to ``finished(i, result)`` as it comes (in this process).
+
+    The pool of the batch, shared with :func:`o3d_cpun.many.complete_many`: ``call`` is a
+    module-level function (it is pickled by name); each worker takes ``opts.threads``
+    torch threads, ignores Ctrl-C (this process decides) and ends when this process ends,
+    even by SIGKILL. At most ``n`` tasks are in flight, so a dead worker (killed, crashed)
+    costs only those: they are retried one at a time afterwards, where a second death is
+    that task's own and ``finished(i, died(i))`` records it. An exception raised by
+    ``finished`` (or a KeyboardInterrupt) stops every worker, cancels what is queued and
+    propagates."""
+    suspects = _pool_pass(tasks, deque(todo), opts, n, finished, call)
     if suspects:
-        # one at a time (same threads, so the same results): a death now is this file's
-        for k in _pool_pass(jobs, deque(suspects), opts, 1, finished):
-            finished(k, Outcome(jobs[k].input, jobs[k].output, "failed",
-                                error=f"WorkerDied: {jobs[k].input}: the worker process died "
-                                      "(killed or crashed) while completing this file, twice"))
+        # one at a time (same threads, so the same results): a death now is this task's
+        for k in _pool_pass(tasks, deque(suspects), opts, 1, finished, call):
+            finished(k, died(k))
 
 
-def _pool_pass(jobs: Sequence[Job], queue: deque, opts: JobOptions, n: int,
-               finished: Callable[[int, Outcome], None]) -> list[int]:
-    """Run the queue on pools of ``n`` processes; returns the jobs lost with a dead worker."""
+def _pool_pass(tasks: Sequence[Any], queue: deque, opts: JobOptions, n: int,
+               finished: Callable[[int, Any], None],
+               call: Callable[[Any, JobOptions], Any] = run_job) -> list[int]:
+    """Run the queue on pools of ``n`` processes; returns the tasks lost with a dead worker."""
     lost: list[int] = []
     while queue:
         pool = ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"),
@@ -499,7 +549,7 @@ def _pool_pass(jobs: Sequence[Job], queue: deque, opts: JobOptions, n: int,
             while queue or running:
                 while queue and len(running) < n:
                     i = queue.popleft()
-                    running[pool.submit(_pool_job, jobs[i], opts)] = i
+                    running[pool.submit(_pool_job, call, tasks[i], opts)] = i
                 done, _ = wait(running, timeout=WEDGE_CHECK_S, return_when=FIRST_COMPLETED)
                 if not done and _a_worker_died(pool):
                     # the executor normally fails the futures of a dead worker within

@@ -22,7 +22,6 @@ import os
 import signal
 import sys
 import threading
-import time
 from pathlib import Path
 from typing import Any, Iterator, Sequence
 
@@ -212,6 +211,10 @@ def build_parser(show_all: bool = False) -> argparse.ArgumentParser:
     c.add_argument("--report", metavar="FILE.json", type=Path, help="write the JSON report")
     c.add_argument("--preview", metavar="FILE.png", type=Path,
                    help="write a figure of the observed and the completed points")
+    c.add_argument("--html", metavar="FILE.html", type=Path,
+                   help="write a review page: an offline 3-D view of the result and its report")
+    c.add_argument("--mesh", metavar="FILE.ply", type=Path,
+                   help="also write a screened Poisson surface of the completed cloud")
     _writer_options(c)
     add_config_arguments(c, show_all)
 
@@ -236,6 +239,10 @@ def build_parser(show_all: bool = False) -> argparse.ArgumentParser:
     b.add_argument("--summary", metavar="FILE.csv", type=Path,
                    help="the summary CSV (default: DIR/summary.csv)")
     b.add_argument("--previews", action="store_true", help="write X.png beside each output")
+    b.add_argument("--html", action="store_true",
+                   help="write a review page X.html beside each output and DIR/index.html")
+    b.add_argument("--mesh", action="store_true",
+                   help="write a surface X.mesh.ply beside each output (screened Poisson)")
     b.add_argument("--progress", choices=("auto", "bar", "log", "none"), default="auto",
                    help="a bar on a terminal, log lines otherwise (default: auto)")
     _writer_options(b)
@@ -370,6 +377,16 @@ def _check_sample(args: argparse.Namespace) -> None:
         raise UsageError(f"--sample must be a positive number of points, got {args.sample}")
 
 
+def _check_review(args: argparse.Namespace) -> None:
+    """--html needs plotly: say so before any work, not after the fit."""
+    if args.html:
+        from .optional import require
+        try:
+            require("plotly.graph_objects", "review", "plotly")
+        except ImportError as e:
+            raise UsageError(f"--html: {e}") from e
+
+
 def _cmd_complete(args: argparse.Namespace, cfg: CompletionConfig) -> int:
     from .io import OUTPUT_SUFFIXES
     from .jobs import Job, JobOptions, check_outputs, execute
@@ -379,14 +396,22 @@ def _cmd_complete(args: argparse.Namespace, cfg: CompletionConfig) -> int:
                          f"{' or '.join(OUTPUT_SUFFIXES)}")
     if args.preview is not None and args.preview.suffix.lower() != ".png":
         raise UsageError(f"{args.preview}: the preview is a .png file")
+    if args.html is not None and args.html.suffix.lower() not in (".html", ".htm"):
+        raise UsageError(f"{args.html}: the review page is an .html (or .htm) file")
+    if args.mesh is not None and args.mesh.suffix.lower() != ".ply":
+        raise UsageError(f"{args.mesh}: the surface mesh is written as .ply")
     _check_sample(args)
+    _check_review(args)
     inputs = [args.input] + ([args.config] if args.config is not None else [])
-    named = [("-o/--output", out), ("--report", args.report), ("--preview", args.preview)]
+    named = [("-o/--output", out), ("--report", args.report), ("--preview", args.preview),
+             ("--html", args.html), ("--mesh", args.mesh)]
     check_outputs(inputs, [(w, p) for w, p in named if p is not None], probe=True)
+
+    def opt(p: Path | None) -> str | None:
+        return None if p is None else str(p)
     job = Job(input=args.input, rel=Path(args.input).name, output=str(out),
-              report=None if args.report is None else str(args.report),
-              preview=None if args.preview is None else str(args.preview),
-              path=os.path.abspath(args.input))
+              report=opt(args.report), preview=opt(args.preview), html=opt(args.html),
+              mesh=opt(args.mesh), path=os.path.abspath(args.input))
     opts = JobOptions(cfg, args.sample, cfg.threads, **_colors(args))
     try:
         with _training_bar(args, cfg) as progress:
@@ -401,12 +426,13 @@ def _cmd_complete(args: argparse.Namespace, cfg: CompletionConfig) -> int:
         return EXIT_FAILED
     if o.warnings:
         _say(args, f"warning: {args.input}: {o.warnings}")
+    also = "".join(f", {p}" for _, p in job.extras())
     if o.note:
         _say(args, f"{args.input}: {o.points_in} points, {o.note}; wrote {out} with the input "
-                   f"points only ({o.seconds:.1f} s)")
+                   f"points only{also} ({o.seconds:.1f} s)")
     else:
-        _say(args, f"{args.input}: {o.points_in} points + {o.points_added} completed -> {out} "
-                   f"({o.seconds:.1f} s)")
+        _say(args, f"{args.input}: {o.points_in} points + {o.points_added} completed -> {out}"
+                   f"{also} ({o.seconds:.1f} s)")
     return EXIT_OK
 
 
@@ -448,10 +474,13 @@ def _cmd_batch(args: argparse.Namespace, cfg: CompletionConfig) -> int:
     _check_sample(args)
     if args.out.exists() and not args.out.is_dir():
         raise UsageError(f"{args.out}: --out must be a folder, this is a file")
-    jobs = batch.plan_jobs(args.inputs, args.out, args.format, previews=args.previews)
+    _check_review(args)
+    jobs = batch.plan_jobs(args.inputs, args.out, args.format, previews=args.previews,
+                           html=args.html, meshes=args.mesh)
     summary = args.summary if args.summary is not None else args.out / "summary.csv"
+    index = args.out / batch.INDEX_NAME if args.html else None
     also = [args.config] if args.config is not None else []
-    batch.check_plan(jobs, summary, also)                    # before the first line of work
+    batch.check_plan(jobs, summary, also, index)             # before the first line of work
     where = (f"Dask scheduler {args.dask_scheduler}" if args.dask_scheduler else
              f"{args.jobs} worker process(es)" if args.jobs else "this process")
     _say(args, f"{len(jobs)} input file(s) -> {args.out} on {where}")
@@ -466,15 +495,19 @@ def _cmd_batch(args: argparse.Namespace, cfg: CompletionConfig) -> int:
         if args.dask_scheduler:
             raise UsageError(f"Dask scheduler {args.dask_scheduler}: {e}") from e
         raise
+    index_error = "" if index is None else _write_index(res, jobs, index)
     c = res.counts
     n = len(jobs)
     nothing = f", {res.n_nothing} with nothing to complete" if res.n_nothing else ""
     _say(args, f"{c['done']} done, {c['skipped']} skipped, {c['failed']} failed"
                + (f", {c['interrupted']} not finished" if c["interrupted"] else "")
                + f" of {n}{nothing} in {res.seconds:.1f} s"
-               + (f"; summary: {res.summary}" if res.summary is not None else ""))
+               + (f"; summary: {res.summary}" if res.summary is not None else "")
+               + (f"; review: {index}" if index is not None and not index_error else ""))
     if res.summary_error:
         _error(res.summary_error)
+    if index_error:
+        _error(index_error)
     if res.interrupted:
         _error(f"interrupted: {c['interrupted']} of {n} input(s) not finished; every output "
                "written is complete; rerun with --resume to finish")
@@ -482,7 +515,21 @@ def _cmd_batch(args: argparse.Namespace, cfg: CompletionConfig) -> int:
     if c["failed"]:
         _error(f"{c['failed']} of {n} input(s) failed; see {res.summary or 'the lines above'}")
         return EXIT_FAILED
-    return EXIT_FAILED if res.summary_error else EXIT_OK
+    return EXIT_FAILED if res.summary_error or index_error else EXIT_OK
+
+
+def _write_index(res: Any, jobs: Sequence[Any], index: Path) -> str:
+    """The review index of a batch (every input a row, the pages of the finished ones
+    linked, skipped ones included); "" when written, else the error to report."""
+    from .review import batch_rows, write_review_index
+    try:
+        rows = batch_rows(res.outcomes, [j.html for j in jobs], [j.rel for j in jobs])
+        write_review_index(rows, index)
+    except OSError as e:
+        return f"{index}: the review index cannot be written ({e.strerror or e})"
+    except CompletionError as e:
+        return f"{index}: the review index cannot be written: {e}"
+    return ""
 
 
 def _cmd_params(args: argparse.Namespace, cfg: CompletionConfig) -> int:

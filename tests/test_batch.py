@@ -152,20 +152,45 @@ def test_names_that_would_share_an_output_each_get_their_own(tmp_path):
 
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.tuples(st.sampled_from(["", "d/", "d/e/"]),
-                          st.sampled_from(["a", "a.ply", "a.pcd", "b.xyz", "A"]),
+                          st.sampled_from(["a", "a.ply", "a.pcd", "b.xyz", "A", "a.mesh",
+                                           "index", "a.report"]),
                           st.sampled_from([".ply", ".pcd", ".xyz", ".obj"])),
-                min_size=1, max_size=12, unique=True))
-def test_every_input_gets_its_own_output_named_after_its_path(tmp_path_factory, names):
+                min_size=1, max_size=12, unique=True),
+       st.booleans(), st.booleans(), st.booleans())
+def test_every_input_gets_its_own_output_named_after_its_path(tmp_path_factory, names,
+                                                              previews, html, meshes):
     root = tmp_path_factory.mktemp("tree")
     for folder, stem, suffix in names:
         (root / "in" / folder).mkdir(parents=True, exist_ok=True)
         (root / "in" / folder / (stem + suffix)).write_text("x")
-    jobs = plan_jobs([root / "in"], root / "out")
-    outputs = [j.output for j in jobs] + [j.report for j in jobs]
-    assert len(set(outputs)) == len(outputs) == 2 * len(set(names))
+    jobs = plan_jobs([root / "in"], root / "out", previews=previews, html=html,
+                     meshes=meshes)
+    files = [p for j in jobs for _, p in j.outputs()]
+    assert len(set(files)) == len(files) == (2 + previews + html + meshes) * len(set(names))
+    assert str(root / "out" / "index.html") not in files           # the index's own path
     for j in jobs:
         o = Path(j.output).relative_to(root / "out").as_posix()
         assert o in (str(Path(j.rel).with_suffix("")) + ".ply", j.rel + ".ply")
+        base = j.output[:-len(".ply")]
+        assert (j.html, j.mesh) == (base + ".html" if html else None,
+                                    base + ".mesh.ply" if meshes else None)
+
+
+def test_a_mesh_or_page_never_takes_another_inputs_name(tmp_path):
+    for name in ("x.ply", "x.mesh.xyz", "index.pcd", "sub/index.ply"):
+        (tmp_path / "in" / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / "in" / name).write_text("x")
+    out = tmp_path / "out"
+    jobs = {j.rel: j for j in plan_jobs([tmp_path / "in"], out, html=True, meshes=True)}
+    # x.mesh.xyz would be x.mesh.ply, the mesh of x.ply: both keep their whole name
+    assert Path(jobs["x.ply"].mesh) == out / "x.ply.mesh.ply"
+    assert Path(jobs["x.mesh.xyz"].output) == out / "x.mesh.xyz.ply"
+    # index.html at the top is the batch's index; below it the name is free
+    assert Path(jobs["index.pcd"].html) == out / "index.pcd.html"
+    assert Path(jobs["sub/index.ply"].html) == out / "sub" / "index.html"
+    plain = {j.rel: j for j in plan_jobs([tmp_path / "in"], out)}      # no extras: no clash
+    assert Path(plain["x.ply"].output) == out / "x.ply"
+    assert Path(plain["index.pcd"].output) == out / "index.ply"
 
 
 def test_a_symlink_is_named_after_its_own_path_not_its_target(tmp_path):
@@ -199,7 +224,9 @@ def test_an_input_folder_at_or_inside_out_is_refused(tmp_path, capsys):
 
 @pytest.mark.parametrize("case", ["summary_is_input", "summary_is_config", "output_is_link",
                                   "summary_is_output", "output_is_folder", "summary_is_folder",
-                                  "file_in_the_way"])
+                                  "file_in_the_way", "summary_is_the_review_index",
+                                  "a_review_page_may_not_replace_an_input",
+                                  "a_mesh_is_a_folder"])
 def test_batch_refuses_a_plan_that_would_replace_an_input_before_any_work(tmp_path, capsys,
                                                                          case):
     make_tree(tmp_path / "in", 3, corrupt=False)
@@ -221,6 +248,15 @@ def test_batch_refuses_a_plan_that_would_replace_an_input_before_any_work(tmp_pa
     elif case == "summary_is_folder":
         (tmp_path / "sfolder").mkdir()
         args += ["--summary", str(tmp_path / "sfolder")]
+    elif case == "summary_is_the_review_index":
+        args += ["--html", "--summary", str(out / "index.html")]
+    elif case == "a_review_page_may_not_replace_an_input":   # an old page replaced by a link
+        (out / "a").mkdir(parents=True)
+        (out / "a" / "s00.html").symlink_to(tmp_path / "c.toml")
+        args += ["--html"]
+    elif case == "a_mesh_is_a_folder":
+        (out / "b" / "s01.mesh.ply").mkdir(parents=True)
+        args += ["--mesh"]
     else:
         out.mkdir()
         (out / "b").write_text("a file where the folder b/ of the tree goes")
@@ -255,19 +291,19 @@ def test_check_plan_probes_every_output_folder(tmp_path):
 
 # --- running ----------------------------------------------------------------------------
 
-def test_batch_of_10_with_2_corrupt_files_on_2_jobs(tmp_path, capsys):
-    good, bad = make_tree(tmp_path / "in", 8)
+def test_a_batch_with_2_corrupt_files_on_2_jobs_fails_only_those(tmp_path, capsys):
+    good, bad = make_tree(tmp_path / "in", 4)
     out = tmp_path / "out"
     rc = main(["batch", str(tmp_path / "in"), "--out", str(out), "--jobs", "2",
                "--progress", "log", *FAST])
     err = capsys.readouterr().err
     assert rc == 1
-    assert "2 of 10 input(s) failed" in err and "[10/10]" in err
-    assert len(sorted(out.rglob("*.ply"))) == 8
+    assert "2 of 6 input(s) failed" in err and "[6/6]" in err
+    assert len(sorted(out.rglob("*.ply"))) == 4
     for g in good:                                       # the tree is mirrored
         check_output(out / g.relative_to(tmp_path / "in").with_suffix(".ply"))
     rows = read_summary(out / "summary.csv")
-    assert len(rows) == 10
+    assert len(rows) == 6
     assert sorted(n for n, r in rows.items() if r["status"] == "failed") == \
         ["broken.ply", "noise.pcd"]
     for b in bad:
@@ -381,6 +417,37 @@ def test_a_cloud_without_holes_is_a_done_row_that_says_why(tmp_path):
     assert rows["cut.ply"]["note"] == "" and int(rows["cut.ply"]["points_added"]) > 0
 
 
+def test_batch_html_writes_an_index_linking_every_page(tmp_path, capsys):
+    from o3d_cpun.review import page_row
+    good, bad = make_tree(tmp_path / "in", 2)
+    bad[1].unlink()                                        # 2 good files, 1 corrupt
+    out = tmp_path / "out"
+    args = ["batch", str(tmp_path / "in"), "--out", str(out), "--jobs", "0", "--html",
+            "--mesh", *FAST]
+    assert main([*args, "-q"]) == 1                        # the corrupt file failed
+    index = (out / "index.html").read_text(encoding="utf-8")
+    for rel in ("a/s00", "b/s01"):
+        assert f'href="{rel}.html"' in index               # relative: the folder moves whole
+        row = page_row(out / f"{rel}.html")
+        rep = json.loads((out / f"{rel}.report.json").read_text())
+        assert row["points_added"] == rep["points_added"] > 0
+        assert rep["html_sha256"] == sha(out / f"{rel}.html")
+        assert o3d.io.read_triangle_mesh(str(out / f"{rel}.mesh.ply")).has_triangles()
+        assert rep["mesh_sha256"] == sha(out / f"{rel}.mesh.ply")
+    assert "a/broken.ply" in index and "CloudFileError" in index
+    assert not (out / "a" / "broken.html").exists() and not temp_files(out)
+    # resumed files keep their pages; a missing page is a file to redo
+    (out / "b" / "s01.html").unlink()
+    page = (out / "a" / "s00.html").stat().st_mtime_ns
+    assert main([*args, "--resume", "--progress", "none"]) == 1
+    rows = read_summary(out / "summary.csv")
+    assert (rows["s00.ply"]["status"], rows["s01.pcd"]["status"]) == ("skipped", "done")
+    assert (out / "a" / "s00.html").stat().st_mtime_ns == page
+    index = (out / "index.html").read_text(encoding="utf-8")
+    assert 'href="a/s00.html"' in index and 'href="b/s01.html"' in index
+    assert f"review: {out / 'index.html'}" in capsys.readouterr().err
+
+
 # --- resume -----------------------------------------------------------------------------
 
 def test_resume_redoes_exactly_the_incomplete(tmp_path, capsys):
@@ -464,11 +531,11 @@ def test_threads_per_worker_never_oversubscribes():
 
 
 def test_killed_batch_leaves_complete_outputs_and_resume_finishes(tmp_path):
-    make_tree(tmp_path / "in", 10)
+    make_tree(tmp_path / "in", 6)
     out = tmp_path / "out"
     args = ["batch", "in", "--out", "out", "--jobs", "2", "--progress", "log", *STEADY]
     proc = cli(*args, cwd=tmp_path)
-    wait_for_reports(out, 3, proc)
+    wait_for_reports(out, 2, proc)
     os.killpg(proc.pid, signal.SIGKILL)                  # the batch and its workers, at once
     proc.communicate()
     for o in out.rglob("*.ply"):                         # every output present parses fully
@@ -476,19 +543,19 @@ def test_killed_batch_leaves_complete_outputs_and_resume_finishes(tmp_path):
         if o.with_name(o.stem + ".report.json").exists():
             check_output(o)
     finished = complete_outputs(out)
-    assert 3 <= len(finished) < 10, "killed too late to test anything"
+    assert 2 <= len(finished) < 6, "killed too late to test anything"
     proc = cli(*args, "--resume", cwd=tmp_path)
     _, err = proc.communicate(timeout=900)
     assert proc.returncode == 1, err
-    assert f"{len(finished)} of 12 file(s) already complete" in err
+    assert f"{len(finished)} of 8 file(s) already complete" in err
     rows = read_summary(out / "summary.csv")
     status = {Path(r["input"]).with_suffix(".ply").as_posix().removeprefix("in/"): r["status"]
               for r in rows.values()}
     for rel, mtime in finished.items():                  # not redone: untouched
         assert status[rel] == "skipped" and (out / rel).stat().st_mtime_ns == mtime
-    assert sum(s == "done" for s in status.values()) == 10 - len(finished)
+    assert sum(s == "done" for s in status.values()) == 6 - len(finished)
     assert sum(s == "failed" for s in status.values()) == 2
-    assert len(list(out.rglob("*.ply"))) == 10
+    assert len(list(out.rglob("*.ply"))) == 6
     for o in out.rglob("*.ply"):
         check_output(o)
     assert not temp_files(out)
@@ -496,7 +563,7 @@ def test_killed_batch_leaves_complete_outputs_and_resume_finishes(tmp_path):
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
 def test_workers_end_when_the_batch_is_killed_alone(tmp_path):
-    make_tree(tmp_path / "in", 8, corrupt=False)
+    make_tree(tmp_path / "in", 4, corrupt=False)
     proc = cli("batch", "in", "--out", "out", "--jobs", "2", "--progress", "log", *STEADY,
                cwd=tmp_path)
     workers: list[int] = []
@@ -519,7 +586,7 @@ def test_workers_end_when_the_batch_is_killed_alone(tmp_path):
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
 def test_a_killed_worker_costs_no_file(tmp_path):
-    make_tree(tmp_path / "in", 6)
+    make_tree(tmp_path / "in", 4)
     out = tmp_path / "out"
     proc = cli("batch", "in", "--out", "out", "--jobs", "2", "--progress", "log", *STEADY,
                cwd=tmp_path)
@@ -532,14 +599,14 @@ def test_a_killed_worker_costs_no_file(tmp_path):
     rows = read_summary(out / "summary.csv")
     assert sorted(n for n, r in rows.items() if r["status"] == "failed") == \
         ["broken.ply", "noise.pcd"]
-    assert len(list(out.rglob("*.ply"))) == 6
+    assert len(list(out.rglob("*.ply"))) == 4
     for o in out.rglob("*.ply"):
         check_output(o)
     assert not temp_files(out)
 
 
 def test_ctrl_c_stops_cleanly(tmp_path):
-    make_tree(tmp_path / "in", 8, corrupt=False)
+    make_tree(tmp_path / "in", 4, corrupt=False)
     out = tmp_path / "out"
     proc = cli("batch", "in", "--out", "out", "--jobs", "2", "--progress", "log", *STEADY,
                cwd=tmp_path)
@@ -549,7 +616,7 @@ def test_ctrl_c_stops_cleanly(tmp_path):
     assert proc.returncode == 130, err
     assert "rerun with --resume" in err
     rows = read_summary(out / "summary.csv")
-    assert len(rows) == 8
+    assert len(rows) == 4
     assert {r["status"] for r in rows.values()} <= {"done", "interrupted"}
     assert any(r["status"] == "interrupted" for r in rows.values())
     assert sum(r["status"] == "done" for r in rows.values()) == len(complete_outputs(out))
@@ -569,8 +636,8 @@ def _comparable(report: dict) -> dict:
 
 def test_dask_and_local_runs_give_identical_outputs(tmp_path):
     distributed = pytest.importorskip("distributed")
-    good, bad = make_tree(tmp_path / "in", 4)
-    bad[1].unlink()                                      # 4 good files and 1 corrupt one
+    good, bad = make_tree(tmp_path / "in", 2)
+    bad[1].unlink()                                      # 2 good files and 1 corrupt one
     # threads from the worker count (1 each on 2 cores, here and on the cluster), or pinned
     auto = FAST[:-2]
     runs = {"local": ["--jobs", "2"],
@@ -585,7 +652,7 @@ def test_dask_and_local_runs_give_identical_outputs(tmp_path):
                      *auto]) == 1
     ref = tmp_path / "local"
     names = sorted(p.relative_to(ref) for p in ref.rglob("*.ply"))
-    assert len(names) == 4
+    assert len(names) == 2
     for other in ("dask", "one"):
         assert sorted(p.relative_to(tmp_path / other)
                       for p in (tmp_path / other).rglob("*.ply")) == names

@@ -262,6 +262,8 @@ def test_configuration_errors_exit_2_and_say_what(tmp_path, capsys, toml, flags,
     (["complete", "in.ply", "-o", "out.ply", "--preview", "p.jpg"], ".png"),
     (["complete", "in.ply", "-o", "out.ply", "--epochs", "many"], "invalid int value"),
     (["complete", "in.ply", "-o", "out.ply", "--sample", "0"], "--sample"),
+    (["complete", "in.ply", "-o", "out.ply", "--html", "r.txt"], "an .html (or .htm) file"),
+    (["complete", "in.ply", "-o", "out.ply", "--mesh", "m.obj"], "written as .ply"),
     (["batch", "in", "--out", "o", "--jobs", "-1"], "--jobs"),
     (["batch", "in", "--out", "o", "--jobs", "2", "--dask-scheduler", "x"], "not allowed"),
     (["batch", "nothere", "--out", "o"], "nothere: no such file or folder"),
@@ -310,6 +312,67 @@ def test_complete_writes_fields_report_and_preview(tmp_path, capsys):
     assert not temp_files(tmp_path)
 
 
+@pytest.fixture(scope="module")
+def with_extras(tmp_path_factory):
+    """One completion with --report, --html and --mesh (and colours): (folder, stderr)."""
+    tmp = tmp_path_factory.mktemp("extras")
+    write(tmp / "in.ply", cloud(1))
+    rc = main(["complete", str(tmp / "in.ply"), "-o", str(tmp / "out.ply"), "--report",
+                 str(tmp / "r.json"), "--html", str(tmp / "review.html"), "--mesh",
+                 str(tmp / "surface.ply"), "--observed-color", "0", "0", "1", *FAST])
+    assert rc == 0
+    return tmp
+
+
+def test_complete_writes_a_review_page_beside_the_cloud(with_extras):
+    from o3d_cpun.review import page_row
+    tmp = with_extras
+    r = json.loads((tmp / "r.json").read_text())
+    page = (tmp / "review.html").read_text(encoding="utf-8")
+    assert page.startswith("<!DOCTYPE html>") and "<title>in.ply</title>" in page
+    assert "rgb(0,0,255)" in page                          # the observed colour given
+    row = page_row(tmp / "review.html")
+    assert (row["points_in"], row["points_added"]) == (r["points_in"], r["points_added"])
+    assert r["html"] == "review.html" and r["html_sha256"] == sha(tmp / "review.html")
+    assert not temp_files(tmp)
+
+
+def test_complete_writes_a_mesh_surface(with_extras):
+    tmp = with_extras
+    r = json.loads((tmp / "r.json").read_text())
+    from o3d_cpun.colors import COMPLETED_COLOR
+    mesh = o3d.io.read_triangle_mesh(str(tmp / "surface.ply"))
+    v, colors = np.asarray(mesh.vertices), np.asarray(mesh.vertex_colors)
+    assert len(mesh.triangles) > 0 and len(v) > 0 and np.isfinite(v).all()
+    done = np.all(np.abs(colors - COMPLETED_COLOR) < 1 / 255, axis=1)
+    seen = np.all(np.abs(colors - [0, 0, 1]) < 1 / 255, axis=1)   # the colour given
+    assert done.any() and seen.any() and (done | seen).all()      # both sides, flagged
+    assert r["mesh"] == "surface.ply" and r["mesh_sha256"] == sha(tmp / "surface.ply")
+    # the cloud is the same with or without the extras: they are written beside it
+    pts = o3d.t.io.read_point_cloud(str(tmp / "out.ply")).point.positions.numpy()
+    assert pts[:r["points_in"]].tobytes() == cloud(1).tobytes()
+
+
+def test_a_failed_mesh_is_a_failed_job_that_leaves_no_output(tmp_path, capsys, monkeypatch):
+    import o3d_cpun.mesh
+    from o3d_cpun.errors import DegenerateCloudError
+
+    def no_surface(result, **kw):
+        raise DegenerateCloudError("the screened Poisson reconstruction has no triangles")
+
+    monkeypatch.setattr(o3d_cpun.mesh, "reconstruct_mesh", no_surface)
+    write(tmp_path / "in.ply", cloud(1))
+    before = snapshot(tmp_path)
+    rc = main(["complete", str(tmp_path / "in.ply"), "-o", str(tmp_path / "out.ply"),
+               "--report", str(tmp_path / "r.json"), "--preview", str(tmp_path / "p.png"),
+               "--mesh", str(tmp_path / "m.ply"), *FAST])
+    err = capsys.readouterr().err.strip()
+    assert rc == EXIT_FAILED
+    assert err.startswith(f"o3d-cpun: error: {tmp_path / 'in.ply'}: the surface mesh "
+                          f"{tmp_path / 'm.ply'} cannot be made: the screened Poisson"), err
+    assert snapshot(tmp_path) == before                    # no cloud, report or preview
+
+
 def test_colours_are_options_of_the_writer(tmp_path):
     write(tmp_path / "in.ply", cloud(1))
     out = tmp_path / "out.ply"
@@ -344,7 +407,9 @@ def test_complete_a_mesh_surface_sample_to_pcd(tmp_path):
 
 @pytest.mark.parametrize("case", ["output_is_input", "report_is_input", "report_is_output",
                                   "preview_is_config", "output_links_to_input",
-                                  "output_is_a_folder", "output_below_a_file"])
+                                  "output_is_a_folder", "output_below_a_file",
+                                  "a_review_page_may_not_replace_an_input",
+                                  "a_mesh_may_not_replace_an_input", "mesh_is_output"])
 def test_complete_refuses_outputs_that_would_replace_inputs_before_any_work(tmp_path, capsys,
                                                                            case):
     inp = write(tmp_path / "in.ply", cloud(0))
@@ -365,6 +430,14 @@ def test_complete_refuses_outputs_that_would_replace_inputs_before_any_work(tmp_
         out.symlink_to(inp)
     elif case == "output_is_a_folder":
         out.mkdir()
+    elif case == "a_review_page_may_not_replace_an_input":
+        cfg = tmp_path / "c.html"           # a TOML file named .html: still an input
+        cfg.write_text("epochs = 30\n")
+        extra = ["--html", str(cfg)]
+    elif case == "a_mesh_may_not_replace_an_input":
+        extra = ["--mesh", str(tmp_path / "sub" / ".." / "in.ply")]
+    elif case == "mesh_is_output":
+        extra = ["--mesh", str(out)]
     else:
         out = cfg / "out.ply"
     before = snapshot(tmp_path)
