@@ -214,7 +214,9 @@ def complete_many(clouds: Iterable[Any], config: CompletionConfig | None = None,
                          f"{type(clouds).__name__}") from None
     n = len(clouds)
     workers = min(int(jobs), n)
-    threads = cfg.threads or (threads_per_worker(workers) if workers else 0)
+    # threads from ``jobs``, not from the number of clouds: a cloud's result does not
+    # depend on the list it came in
+    threads = cfg.threads or (threads_per_worker(int(jobs)) if jobs else 0)
     options = JobOptions(cfg, None, threads, done, seen)
     out: list[Any] = [None] * n
     bar = _bar(n) if progress else None

@@ -8,11 +8,11 @@ import multiprocessing
 import numpy as np
 import pytest
 
-from o3d_cpun import CompletionConfig, complete, complete_points
-from o3d_cpun.errors import ConfigError, InputError, TooFewPointsError
+from o3d_cpun import CompletionConfig, CompletionResult, complete, complete_points
+from o3d_cpun.errors import ConfigError, InputError, NotStarShapedWarning, TooFewPointsError
 from o3d_cpun.many import Failure, complete_many
 
-from .test_cli import cloud
+from .test_cli import cloud, thick_shell
 
 o3d = pytest.importorskip("open3d")
 
@@ -38,9 +38,10 @@ def test_results_equal_plain_completions_bit_for_bit_in_input_order_on_2_jobs(cl
     legacy = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(clouds[2]))
     legacy.colors = o3d.utility.Vector3dVector(np.full((len(clouds[2]), 3), 0.25))
     bad = np.zeros((40, 2))                                  # (n, 2): not a cloud
-    inputs = [clouds[0], bad, clouds[1], legacy]
-    got = complete_many(inputs, TINY, jobs=2, on_error="skip")
-    assert len(got) == 4
+    inputs = [clouds[0], bad, clouds[1], legacy, thick_shell(600)]
+    with pytest.warns(NotStarShapedWarning):                 # raised in a worker, issued here
+        got = complete_many(inputs, TINY, jobs=2, on_error="skip")
+    assert len(got) == 5 and isinstance(got[4], CompletionResult)
     same(got[0], complete_points(clouds[0], TINY))
     same(got[2], complete_points(clouds[1], TINY))
     assert isinstance(got[1], Failure) and got[1].index == 1
