@@ -31,6 +31,9 @@ The rules, for every format:
   repeats ``confidence``, are the copies :func:`write_cloud` makes for CloudCompare and
   MeshLab: they are returned once, under the plain name.
 
+LAS / LAZ and E57 scans (``.las .laz .e57``) are read by :mod:`o3d_cpun.io_scanners`
+with laspy and pye57, the optional extras ``las`` and ``e57``, under the same rules.
+
 >>> from o3d_cpun.io import read_cloud, read_arrays
 >>> cloud = read_cloud("scan.ply")                  # open3d.t.geometry.PointCloud
 >>> cloud = read_cloud("part.stl", sample=30000)    # points sampled from the surface
@@ -58,14 +61,16 @@ import numpy as np
 from .atomic import atomic_path
 from .errors import CloudFileError, InputError, InvalidPointsError
 
-__all__ = ["CLOUD_SUFFIXES", "MESH_SUFFIXES", "INPUT_SUFFIXES", "OUTPUT_SUFFIXES",
+__all__ = ["CLOUD_SUFFIXES", "SCAN_SUFFIXES", "MESH_SUFFIXES", "INPUT_SUFFIXES", "OUTPUT_SUFFIXES",
            "CloudArrays", "MeshArrays", "CloudFileWarning", "read_arrays", "read_cloud",
            "read_mesh", "read_mesh_arrays", "check_file", "sample_surface", "PlyHeader",
            "read_ply_header", "is_mesh_file", "write_cloud", "storable_attribute",
            "check_attribute_name"]
 
+#: Scanner formats, read by :mod:`o3d_cpun.io_scanners` (optional extras ``las``, ``e57``).
+SCAN_SUFFIXES = (".las", ".laz", ".e57")
 #: Point-cloud formats (a .ply with faces is read as a mesh).
-CLOUD_SUFFIXES = (".ply", ".pcd", ".xyz", ".xyzn", ".xyzrgb", ".pts")
+CLOUD_SUFFIXES = (".ply", ".pcd", ".xyz", ".xyzn", ".xyzrgb", ".pts") + SCAN_SUFFIXES
 #: Mesh formats: their vertices, or points sampled from their surface.
 MESH_SUFFIXES = (".obj", ".stl", ".off")
 INPUT_SUFFIXES = CLOUD_SUFFIXES + MESH_SUFFIXES
@@ -1187,7 +1192,7 @@ def check_file(path: str | os.PathLike) -> int:
         return int(read_mesh_arrays(path).triangles.shape[0])
     if suffix in MESH_SUFFIXES:
         return int(read_mesh_arrays(path).vertices.shape[0])
-    return len(_read_arrays(path, _read_bytes(path), allow_empty=True))
+    return len(_read_arrays(path, allow_empty=True))
 
 
 def read_arrays(path: str | os.PathLike) -> CloudArrays:
@@ -1208,11 +1213,18 @@ def read_arrays(path: str | os.PathLike) -> CloudArrays:
         if v.shape[0] == 0:
             raise _err(path, "the mesh has no vertices")
         return CloudArrays(v, nrm, col, {})
-    return _read_arrays(path, _read_bytes(path))
+    return _read_arrays(path)
 
 
-def _read_arrays(path: Path, data: bytes, allow_empty: bool = False) -> CloudArrays:
+def _read_arrays(path: Path, allow_empty: bool = False) -> CloudArrays:
     suffix = path.suffix.lower()
+    if suffix in SCAN_SUFFIXES:
+        from .io_scanners import read_scan
+        out = read_scan(path)
+        if len(out) == 0 and not allow_empty:
+            raise _err(path, "the file holds no points")
+        return out
+    data = _read_bytes(path)
     if suffix == ".ply":
         hdr, parsed = _read_ply(path, data)
         _ply_faces(path, hdr, parsed)
@@ -1279,8 +1291,8 @@ def read_cloud(path: str | os.PathLike, *, sample: int | None = None, seed: int 
 
     Parameters
     ----------
-    path : a cloud (.ply .pcd .xyz .xyzn .xyzrgb .pts) or a mesh (.ply with faces, .obj,
-        .stl, .off).
+    path : a cloud (.ply .pcd .xyz .xyzn .xyzrgb .pts, or a scan: .las .laz .e57) or a
+        mesh (.ply with faces, .obj, .stl, .off).
     sample : int, optional
         For a mesh: this many points sampled uniformly by area from its triangles (with the
         vertex normals interpolated, or else the triangles' normals); None = its vertices.
