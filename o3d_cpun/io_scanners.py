@@ -226,7 +226,9 @@ def _las_arrays(path: Path, las: Any, hdr: Any) -> CloudArrays:
     extra = {}
     for dim in las.point_format.extra_dimensions:
         if dim.name == "ExtraBytes" and "Un-registered" in (dim.description or ""):
-            continue                               # bytes without a declared type
+            _warn(f"{path}: {dim.num_elements} extra byte(s) per point without a declared "
+                  "type (no extra-bytes record) are not read")
+            continue
         extra[dim.name] = np.asarray(las[dim.name])
     normals = None
     lower = {k.lower(): k for k in extra}

@@ -122,6 +122,20 @@ def test_las_extra_dimensions_give_normals_and_attributes(tmp_path):
     assert got.colors is None and "NormalX" not in got.attributes
 
 
+def test_las_extra_bytes_without_a_declared_type_are_skipped_with_a_warning(tmp_path):
+    laspy = _laspy()
+    las = write_las(tmp_path / "x.las", extra=[laspy.ExtraBytesParams("refl", "u2")])
+    data = bytearray((tmp_path / "x.las").read_bytes())
+    at = data.index(b"LASF_Spec") + 16                 # the extra-bytes record's id (4)
+    assert data[at:at + 2] == b"\x04\x00"
+    data[at:at + 2] = b"\x63\x00"                      # now a record laspy does not know
+    (tmp_path / "x.las").write_bytes(bytes(data))
+    with pytest.warns(CloudFileWarning, match="2 extra byte.* without a declared type"):
+        got = read_arrays(tmp_path / "x.las")
+    assert set(got.attributes) == {"intensity", "classification"}
+    assert got.positions.tobytes() == np.stack([las.x, las.y, las.z], 1).tobytes()
+
+
 def test_las_eight_bit_colours_are_read_as_sixteen_bit_with_a_warning(tmp_path):
     las = write_las(tmp_path / "c.las", colors16=False)
     with pytest.warns(CloudFileWarning, match="8-bit values"):
