@@ -126,8 +126,8 @@ def _raises(path, match=None, **kw):
 def test_missing_folder_unsupported_and_empty(tmp_path):
     _raises(tmp_path / "nothere.ply", "no such file")
     _raises(tmp_path, "is a folder")
-    (tmp_path / "x.las").write_bytes(b"LASF")
-    _raises(tmp_path / "x.las", "unsupported file type '.las'")
+    (tmp_path / "x.ptx").write_bytes(b"1 2 3\n")
+    _raises(tmp_path / "x.ptx", "unsupported file type '.ptx'")
     (tmp_path / "noext").write_bytes(b"1 2 3\n")
     _raises(tmp_path / "noext", "unsupported file type")
     for ext in ("ply", "pcd", "xyz", "obj", "stl", "off"):
