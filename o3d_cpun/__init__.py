@@ -14,7 +14,8 @@ from .errors import (AttributeRenamedWarning, CloudFileError, CompletionError,
                      CompletionWarning, ConfigError, DegenerateCloudError, DisplayError,
                      InputError, InvalidPointsError, NotFittedError,
                      NotStarShapedError, NotStarShapedWarning, SeparatePiecesError,
-                     TooFewPointsError, TrainingDivergedError)
+                     TooFewPointsError, TrainingDivergedError, WorkerDiedError)
+from .many import Failure, complete_many
 from .mesh import MeshResult, reconstruct_mesh, to_open3d_mesh, write_mesh
 from .open3d_adapter import complete, import_open3d, show, to_tensor_cloud, write_completed
 
@@ -42,7 +43,8 @@ def write_review_index(*args, **kwargs):
 __all__ = [
     "CompletionConfig", "CompletionResult", "CompletionReport", "RadialRegressor", "complete", "complete_points",
     "write_completed", "to_tensor_cloud", "show", "save_preview", "review_html", "write_review_index",
-    "MeshResult", "reconstruct_mesh", "to_open3d_mesh", "write_mesh", "import_open3d",
+    "MeshResult", "reconstruct_mesh", "to_open3d_mesh", "write_mesh",
+    "complete_many", "Failure", "WorkerDiedError", "import_open3d",
     "CompletionError", "ConfigError", "InputError", "TooFewPointsError", "InvalidPointsError",
     "DegenerateCloudError", "NotStarShapedError", "NotStarShapedWarning",
     "CompletionWarning", "SeparatePiecesError", "DisplayError", "AttributeRenamedWarning", "NotFittedError",

@@ -35,7 +35,7 @@ from typing import Any, Callable, Iterable, Sequence
 
 from .atomic import write_json, write_text
 from .config import CompletionConfig
-from .errors import CompletionError
+from .errors import CompletionError, WorkerDiedError
 from .io import INPUT_SUFFIXES, OUTPUT_SUFFIXES
 from .jobs import (Color, Job, JobOptions, Outcome, OutputPathError, check_outputs,
                    is_complete, one_line, run_job, sha256)
@@ -68,11 +68,6 @@ _PR_SET_PDEATHSIG = 1
 
 class NoInputsError(CompletionError, ValueError):
     """The batch inputs name nothing to process (a missing path, a glob without matches)."""
-
-
-class WorkerDiedError(CompletionError, RuntimeError):
-    """A worker process died (killed, out of memory, a native crash) twice while working
-    on the same input."""
 
 
 @dataclass

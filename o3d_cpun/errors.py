@@ -18,6 +18,7 @@ __all__ = [
     "SeparatePiecesError",
     "DisplayError",
     "AttributeRenamedWarning",
+    "WorkerDiedError",
 ]
 
 
@@ -80,3 +81,8 @@ class DisplayError(CompletionError, RuntimeError):
 class AttributeRenamedWarning(CompletionWarning):
     """An input attribute had the name of one the completion adds, and was renamed (the
     message is also in the report's ``warnings``)."""
+
+
+class WorkerDiedError(CompletionError, RuntimeError):
+    """A worker process died (killed, out of memory, a native crash) twice while working
+    on the same input."""
