@@ -9,7 +9,7 @@ import pytest
 import benchmarks
 
 MAINTAINED = ("table1", "figures", "real_scans", "bottle_completion", "speed", "kernels",
-              "scale", "rotation", "confidence", "throughput")
+              "scale", "rotation", "confidence", "throughput", "mesh_surface", "presets")
 #: Modules beside the scripts: the shared helpers, and the file readers' fuzzing harness.
 OTHERS = {"__init__", "common", "fuzz_readers"}
 
