@@ -20,23 +20,25 @@ remove its share, and so open holes in a closed completed surface where its poin
 sparsest); vertices outside the cloud's bounding box enlarged by ``margin`` of its
 diagonal; then the pieces smaller than :data:`MIN_PIECE_SHARE` of the triangles. Each
 remaining vertex takes the completion flag and the confidence of its nearest cloud point.
+
+The normals are estimated in :mod:`o3d_cpun.mesh_normals`, the surface is written out by
+:mod:`o3d_cpun.mesh_io`; :class:`MeshResult` (:mod:`o3d_cpun.mesh_result`) and the writers
+are importable from here too.
 """
 
 from __future__ import annotations
 
 import math
-import os
 import time
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from .atomic import atomic_path
-from .colors import COMPLETED_COLOR, OBSERVED_COLOR, check_color
-from .errors import (CloudFileError, ConfigError, DegenerateCloudError, InputError,
-                     TooFewPointsError)
+from .errors import ConfigError, DegenerateCloudError, InputError, TooFewPointsError
+from .mesh_io import to_open3d_mesh, write_mesh
+from .mesh_normals import NORMAL_NEIGHBOURS, ORIENT_NEIGHBOURS, _oriented_normals, _unit
+from .mesh_result import MeshResult
 
 __all__ = ["MeshResult", "reconstruct_mesh", "to_open3d_mesh", "write_mesh",
            "MIN_MESH_POINTS", "NORMAL_NEIGHBOURS", "ORIENT_NEIGHBOURS", "TRIM_SPACINGS",
@@ -44,10 +46,6 @@ __all__ = ["MeshResult", "reconstruct_mesh", "to_open3d_mesh", "write_mesh",
 
 #: Fewer points than this make no surface worth a reconstruction.
 MIN_MESH_POINTS = 10
-#: Neighbours of the normal estimate for points without normals.
-NORMAL_NEIGHBOURS = 30
-#: Neighbours of the graph along which estimated normals are oriented consistently.
-ORIENT_NEIGHBOURS = 15
 #: Pieces of the trimmed surface with fewer triangles than this share of all of them are
 #: removed (trimming leaves specks where the Poisson surface grazed the box).
 MIN_PIECE_SHARE = 0.01
@@ -58,47 +56,6 @@ MIN_PIECE_SHARE = 0.01
 TRIM_SPACINGS = 6.0
 #: The deepest octree allowed: depth 12 already means up to 4096^3 cells.
 MAX_DEPTH = 12
-
-
-@dataclass(frozen=True, eq=False)
-class MeshResult:
-    """A reconstructed surface of a completed cloud (:func:`reconstruct_mesh`).
-
-    Attributes
-    ----------
-    vertices : (k, 3) float64, in the cloud's units.
-    triangles : (t, 3) int64, indices into ``vertices``, wound so that the face normals
-        point out of the object.
-    vertex_normals : (k, 3) float64, unit, outward (area-weighted face normals).
-    completed : (k,) bool, True where the vertex's nearest cloud point is a completed one.
-    confidence : (k,) float64 in [0, 1], the confidence of the vertex's nearest cloud point
-        (1 near observed points).
-    triangle_completed : (t,) bool, True where at least two of the triangle's three
-        vertices are completed (the majority), so the completed triangles cover the filled
-        hole up to the seam instead of stopping one triangle short of it.
-    report : dict; ``depth``, ``trim``, ``margin``, ``threads``, ``normals`` (how many
-        normals came from the result, how many were estimated and, where some were, how
-        they were ``oriented``), ``poisson_vertices``
-        (before trimming), ``removed_low_density``, ``removed_outside_box``,
-        ``removed_small_pieces`` (vertices), ``vertices``, ``triangles``,
-        ``boundary_edges`` (edges of one triangle: 0 for a closed surface) and ``seconds``.
-    """
-
-    vertices: np.ndarray
-    triangles: np.ndarray
-    vertex_normals: np.ndarray
-    completed: np.ndarray
-    confidence: np.ndarray
-    triangle_completed: np.ndarray
-    report: dict = field(default_factory=dict)
-
-    @property
-    def n_vertices(self) -> int:
-        return int(self.vertices.shape[0])
-
-    @property
-    def n_triangles(self) -> int:
-        return int(self.triangles.shape[0])
 
 
 # ------------------------------------------------------------------------------ checks
@@ -184,67 +141,6 @@ def _check_result(result: Any) -> _Cloud:
         raise DegenerateCloudError(f"the result's {n} points are {kind}: they bound no volume "
                                    "that a closed surface could wrap")
     return _Cloud(pts, mask.copy(), conf.copy(), nrm, centre.copy())
-
-
-# ---------------------------------------------------------------------------- normals
-
-def _unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(rows scaled to unit length, rows that could be: finite and non-zero)."""
-    with np.errstate(invalid="ignore", over="ignore"):
-        length = np.linalg.norm(v, axis=1)
-        ok = np.isfinite(length) & (length > 1e-300)
-        out = np.zeros_like(v)
-        out[ok] = v[ok] / length[ok, None]
-    return out, ok
-
-
-def _oriented_normals(o3d: Any, cloud: _Cloud) -> tuple[np.ndarray, dict]:
-    """(n, 3) unit outward normals and where they came from.
-
-    The fitted surface's normals (completed points) are outward already. The input's
-    (observed points) may be wound inward as a whole, so they are negated together when
-    most of them point towards the centre; one sign for all keeps a consistently oriented
-    set consistent on folds that are not star-shaped. Rows without a usable normal get an
-    estimate, oriented consistently over the cloud (a tangent-plane propagation) and then
-    given the one sign that agrees with the normals the result has, or, without any,
-    that turns most of them away from the centre. On the Stanford bunny that gets 99.99 %
-    of the signs right where turning each normal away from the centre gets 90 % (its ears
-    and chin face the centre)."""
-    pts, n = cloud.points, cloud.points.shape[0]
-    out = np.zeros((n, 3))
-    have = np.zeros(n, dtype=bool)
-    if cloud.normals is not None:
-        out, have = _unit(cloud.normals)
-        seen = have & ~cloud.completed
-        if seen.any():
-            inward = np.einsum("ij,ij->i", out[seen], pts[seen] - cloud.centre) < 0
-            if inward.mean() > 0.5:
-                out[~cloud.completed] *= -1.0
-    where = {"from_result": int(have.sum()), "estimated": int((~have).sum())}
-    if have.all():
-        return out, where
-    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
-    pcd.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(min(NORMAL_NEIGHBOURS, n - 1)))
-    radial, _ = _unit(pts - cloud.centre)
-    try:
-        pcd.orient_normals_consistent_tangent_plane(min(ORIENT_NEIGHBOURS, n - 1))
-        where["oriented"] = "consistent tangent plane"
-    except RuntimeError:       # Open3D refuses clouds whose neighbour graph it cannot span
-        where["oriented"] = "away from the centre"
-    est, ok = _unit(np.asarray(pcd.normals))
-    if where["oriented"] == "consistent tangent plane":
-        ref = have & ok
-        agree = (np.einsum("ij,ij->i", est[ref], out[ref]) if ref.any()
-                 else np.einsum("ij,ij->i", est[ok], radial[ok])) > 0
-        if agree.mean() < 0.5:
-            est = -est
-    else:
-        est[np.einsum("ij,ij->i", est, radial) < 0] *= -1.0
-    # a point whose neighbours are all one point has no plane: point it away from the
-    # centre (Poisson needs a direction for every sample)
-    est[~ok] = radial[~ok]
-    out[~have] = est[~have]
-    return out, where
 
 
 # ---------------------------------------------------------------------------- trimming
@@ -393,96 +289,3 @@ def reconstruct_mesh(result: Any, *, depth: int = 9, trim: float | None = 0.01,
     return MeshResult(vertices=v, triangles=t, vertex_normals=vertex_normals,
                       completed=completed, confidence=confidence,
                       triangle_completed=tri_completed, report=report)
-
-
-# -------------------------------------------------------------------------- outputs
-
-def _check_mesh(mesh: Any, what: str) -> MeshResult:
-    if not isinstance(mesh, MeshResult):
-        raise InputError(f"{what} wants a MeshResult (from reconstruct_mesh), got a "
-                         f"{type(mesh).__name__}")
-    return mesh
-
-
-def _vertex_colors(mesh: MeshResult, completed_color: Any, observed_color: Any) -> np.ndarray:
-    done = np.asarray(check_color("completed_color", completed_color), dtype=np.float64)
-    seen = np.asarray(check_color("observed_color", observed_color), dtype=np.float64)
-    return np.where(mesh.completed[:, None], done, seen)
-
-
-def to_open3d_mesh(mesh_result: MeshResult, *, completed_color: Any = COMPLETED_COLOR,
-                   observed_color: Any = OBSERVED_COLOR):
-    """The surface as an ``open3d.geometry.TriangleMesh``: vertices, triangles, vertex
-    normals and vertex colours, ``completed_color`` (RGB in [0, 1], orange by default)
-    for completed vertices and ``observed_color`` (blue-grey) for the others.
-
-    Raises ImportError without open3d, InputError for anything but a MeshResult,
-    ConfigError for a bad colour."""
-    mesh = _check_mesh(mesh_result, "to_open3d_mesh")
-    colors = _vertex_colors(mesh, completed_color, observed_color)
-    from .open3d_adapter import import_open3d
-    o3d = import_open3d()
-    out = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(mesh.vertices),
-                                    o3d.utility.Vector3iVector(mesh.triangles.astype(np.int32)))
-    out.vertex_normals = o3d.utility.Vector3dVector(mesh.vertex_normals)
-    out.vertex_colors = o3d.utility.Vector3dVector(colors)
-    return out
-
-
-def write_mesh(path: str | os.PathLike, mesh_result: MeshResult, *,
-               completed_color: Any = COMPLETED_COLOR,
-               observed_color: Any = OBSERVED_COLOR) -> Path:
-    """Write the surface to ``path`` as a binary PLY (little-endian), atomically.
-
-    Per vertex: ``x y z`` and ``nx ny nz`` (double), ``red green blue`` (uchar;
-    ``completed_color`` for completed vertices, ``observed_color`` for the others),
-    ``completed`` (uchar, 1 for a completed vertex) and ``confidence`` (float, in [0, 1]),
-    their copies ``scalar_completed`` and ``scalar_confidence`` (the properties CloudCompare
-    opens as scalar fields) and ``quality`` = confidence (MeshLab's per-vertex scalar),
-    as :func:`o3d_cpun.write_completed` writes them for clouds. Per face: ``vertex_indices``
-    (a list of three ints) and ``completed`` (uchar, ``triangle_completed``). Open3D,
-    PyMeshLab, CloudCompare and Blender read it.
-
-    Returns the path. Raises CloudFileError for a suffix other than .ply or a failed
-    write, InputError for anything but a MeshResult, ConfigError for a bad colour.
-    """
-    path = Path(path)
-    if path.suffix.lower() != ".ply":
-        raise CloudFileError(f"{path}: a mesh is written as .ply, not "
-                             f"{path.suffix or '(no suffix)'!r}")
-    mesh = _check_mesh(mesh_result, "write_mesh")
-    rgb = np.round(_vertex_colors(mesh, completed_color, observed_color) * 255).astype(np.uint8)
-    k, nt = mesh.n_vertices, mesh.n_triangles
-    if k and mesh.triangles.max(initial=0) >= 2 ** 31:
-        raise InputError(f"a PLY face holds 32-bit vertex indices; the mesh has {k} vertices")
-    flag = mesh.completed.astype(np.uint8)
-    conf = mesh.confidence.astype(np.float32)
-    cols = [("x", mesh.vertices[:, 0]), ("y", mesh.vertices[:, 1]), ("z", mesh.vertices[:, 2]),
-            ("nx", mesh.vertex_normals[:, 0]), ("ny", mesh.vertex_normals[:, 1]),
-            ("nz", mesh.vertex_normals[:, 2]),
-            ("red", rgb[:, 0]), ("green", rgb[:, 1]), ("blue", rgb[:, 2]),
-            ("completed", flag), ("confidence", conf),
-            ("scalar_completed", flag), ("scalar_confidence", conf), ("quality", conf)]
-    names = {"f8": "double", "f4": "float", "u1": "uchar"}
-    vertex = np.empty(k, np.dtype([(name, "<" + a.dtype.str[1:]) for name, a in cols]))
-    for name, a in cols:
-        vertex[name] = a
-    face = np.empty(nt, np.dtype([("n", "u1"), ("vertex_indices", "<i4", (3,)),
-                                  ("completed", "u1")]))
-    face["n"] = 3
-    face["vertex_indices"] = mesh.triangles
-    face["completed"] = mesh.triangle_completed
-    head = ["ply", "format binary_little_endian 1.0", "comment written by o3d-cpun",
-            f"element vertex {k}"]
-    head += [f"property {names[a.dtype.str[1:]]} {name}" for name, a in cols]
-    head += [f"element face {nt}", "property list uchar int vertex_indices",
-             "property uchar completed", "end_header"]
-    try:
-        with atomic_path(path) as tmp:
-            with open(tmp, "wb") as f:
-                f.write(("\n".join(head) + "\n").encode("ascii"))
-                f.write(vertex.tobytes())
-                f.write(face.tobytes())
-    except OSError as e:
-        raise CloudFileError(f"{path}: the mesh could not be written: {e}") from e
-    return path

@@ -10,123 +10,44 @@ its scan's page. Both are written atomically (:mod:`o3d_cpun.atomic`).
 A page also carries its own index row (counts, time, thumbnail) in its ``<head>``, so a
 batch can build its index from the pages its workers wrote (:func:`page_row`,
 :func:`batch_rows`).
+
+The index and its rows live in :mod:`o3d_cpun.review_index`, the thumbnail in
+:mod:`o3d_cpun.thumbnail`; both are importable from here too.
 """
 
 from __future__ import annotations
 
 import base64
-import html
-import json
-import math
 import os
-import posixpath
-import re
-import struct
-import zlib
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Iterable, Sequence
-from urllib.parse import quote
+from typing import Any, Sequence
 
 import numpy as np
 
-from .atomic import to_jsonable, write_text
+from .atomic import write_text
 from .colors import OBSERVED_COLOR, check_color
 from .core.result import CompletionResult
-from .errors import ConfigError, InputError
+from .errors import ConfigError
 from .optional import require
 from .preview import view_axes
+from .review_format import (_COLORSCALE, _STYLE, _check_result, _esc, _fmt_count,
+                            _fmt_seconds, _num, _scale, _script_json)
+from .review_index import (_ROW_FORMAT, _ROW_ID, ROW_KEYS, batch_rows, page_row,
+                           write_review_index)
+from .thumbnail import THUMBNAIL_SIZE, thumbnail_png
 
 __all__ = ["review_html", "write_review_index", "review_row", "page_row", "batch_rows",
-           "thumbnail_png", "ROW_KEYS", "PLOT_DIV_ID"]
+           "thumbnail_png", "ROW_KEYS", "PLOT_DIV_ID", "THUMBNAIL_SIZE"]
 
-#: The keys of an index row (:func:`write_review_index`); ``note`` and ``error`` are
-#: optional extras shown under the status.
-ROW_KEYS = ("name", "page", "points_in", "points_added", "regions", "seconds", "status",
-            "thumbnail_png_bytes")
 #: The id of the plotly figure's ``<div>`` in a review page.
 PLOT_DIV_ID = "o3d-cpun-view"
-_ROW_ID = "o3d-cpun-review-row"
-_ROW_FORMAT = "o3d-cpun review row 1"
-_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-#: A thumbnail's size in pixels (width, height).
-THUMBNAIL_SIZE = (160, 120)
-#: The colour scale of the confidence, 0 to 1 (the one of the PNG previews).
-_COLORSCALE = "Plasma"
-
-_STYLE = """
-body { font-family: system-ui, sans-serif; margin: 1.2em 2em; color: #222; }
-h1 { font-size: 1.35em; margin: 0 0 .3em 0; }
-p.display { color: #555; margin: .2em 0 .6em 0; }
-#o3d-cpun-view { height: 72vh; min-height: 420px; border: 1px solid #ddd; }
-table { border-collapse: collapse; margin-top: 1em; font-size: .92em; }
-th, td { border: 1px solid #ddd; padding: .25em .6em; text-align: left; vertical-align: top; }
-th { background: #f3f4f6; }
-td.num { text-align: right; font-variant-numeric: tabular-nums; }
-th[data-key] { cursor: pointer; user-select: none; }
-th[aria-sort=ascending]::after { content: " \\25B2"; }
-th[aria-sort=descending]::after { content: " \\25BC"; }
-.warn { color: #a15c00; }
-.failed { color: #b00020; }
-.small { color: #666; font-size: .85em; }
-"""
 
 
 # --- small helpers ----------------------------------------------------------------------
 
 def _plotly():
     return require("plotly.graph_objects", "review", "plotly")
-
-
-def _esc(x: Any) -> str:
-    return html.escape(str(x), quote=True)
-
-
-def _num(x: Any) -> float | None:
-    """``x`` as a finite float, or None."""
-    if x is None or isinstance(x, (bool, str)):
-        return None
-    try:
-        v = float(x)
-    except (TypeError, ValueError):
-        return None
-    return v if math.isfinite(v) else None
-
-
-def _fmt_seconds(s: Any) -> str:
-    v = _num(s)
-    if v is None:
-        return "\u2014"
-    return f"{v:.2f} s" if v < 100 else f"{v:.0f} s"
-
-
-def _fmt_count(n: Any) -> str:
-    v = _num(n)
-    return "\u2014" if v is None else f"{int(v):,}"
-
-
-def _script_json(data: Any) -> str:
-    """JSON that is safe inside a ``<script>`` element (no ``</script>``, no ``<!--``)."""
-    text = json.dumps(to_jsonable(data), allow_nan=False, separators=(",", ":"))
-    return text.replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
-
-
-def _check_result(result: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    try:
-        pts = np.asarray(result.points)
-        mask = np.asarray(result.completed_mask)
-        conf = np.asarray(result.confidence, dtype=np.float64)
-        result.report
-    except AttributeError as e:
-        raise InputError(f"result must be a CompletionResult, got {type(result).__name__} "
-                         f"({e})") from None
-    n = pts.shape[0] if pts.ndim == 2 else -1
-    if pts.ndim != 2 or pts.shape[1] != 3 or mask.shape != (n,) or conf.shape != (n,):
-        raise InputError(f"result.points (n, 3), completed_mask (n,) and confidence (n,) "
-                         f"must agree, got {pts.shape}, {mask.shape} and {conf.shape}")
-    if n == 0:
-        raise InputError("result holds no points to show")
-    return pts.astype(np.float64, copy=False), mask.astype(bool, copy=False), conf
 
 
 def _check_max_points(max_points: Any) -> int:
@@ -152,89 +73,6 @@ def _pick(idx: np.ndarray, k: int, rng: np.random.Generator) -> np.ndarray:
     if idx.shape[0] <= k:
         return idx
     return np.sort(rng.choice(idx, k, replace=False))
-
-
-def _hex_rgb(color: str) -> tuple[int, int, int]:
-    c = color.lstrip("#")
-    if c.startswith("rgb"):
-        return tuple(int(float(v)) for v in re.findall(r"[\d.]+", c)[:3])  # type: ignore
-    return int(c[0:2], 16), int(c[2:4], 16), int(c[4:6], 16)
-
-
-def _scale(colorscale: str) -> tuple[np.ndarray, np.ndarray]:
-    """The stops (k,) and colours (k, 3) of a named plotly colour scale; ConfigError for
-    a name plotly does not know."""
-    colors = require("plotly.colors", "review", "plotly")
-    try:
-        pairs = colors.get_colorscale(colorscale)
-    except Exception:                   # plotly raises its own PlotlyError
-        raise ConfigError(f"colorscale must name a plotly colour scale (such as "
-                          f"'Plasma' or 'Viridis'), got {colorscale!r}") from None
-    stops = np.array([float(p) for p, _ in pairs])
-    rgb = np.array([_hex_rgb(c) for _, c in pairs], dtype=np.float64)
-    return stops, rgb
-
-
-def _scale_rgb(values: np.ndarray, colorscale: str) -> np.ndarray:
-    """(k,) values in [0, 1] -> (k, 3) uint8 colours of the plotly colour scale."""
-    stops, rgb = _scale(colorscale)
-    t = np.clip(np.nan_to_num(values, nan=0.0), 0.0, 1.0)
-    out = np.stack([np.interp(t, stops, rgb[:, i]) for i in range(3)], axis=1)
-    return np.round(out).astype(np.uint8)
-
-
-# --- the thumbnail ----------------------------------------------------------------------
-
-def _png(rgb: np.ndarray) -> bytes:
-    """(h, w, 3) uint8 -> the bytes of an 8-bit RGB PNG."""
-    h, w, _ = rgb.shape
-    raw = b"".join(b"\x00" + rgb[y].tobytes() for y in range(h))
-
-    def chunk(tag: bytes, data: bytes) -> bytes:
-        return (struct.pack(">I", len(data)) + tag + data
-                + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF))
-
-    return (_PNG_SIGNATURE + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
-            + chunk(b"IDAT", zlib.compress(raw, 9)) + chunk(b"IEND", b""))
-
-
-def thumbnail_png(result: CompletionResult, size: tuple[int, int] = THUMBNAIL_SIZE, *,
-                  observed_color: Sequence[float] = OBSERVED_COLOR,
-                  colorscale: str = _COLORSCALE, max_points: int = 50_000) -> bytes:
-    """A small PNG of ``result`` (the bytes), seen as :func:`o3d_cpun.preview.view_axes`
-    orients it: observed points in ``observed_color``, lighter further back; completed
-    points on top, coloured by confidence (the plotly ``colorscale``, 0 to 1). Drawn with
-    NumPy alone; ``max_points`` bounds the points drawn (a seeded subsample)."""
-    pts, mask, conf = _check_result(result)
-    seen = np.asarray(check_color("observed_color", observed_color)) * 255.0
-    w, h = (int(size[0]), int(size[1]))
-    if w < 8 or h < 8 or w > 2000 or h > 2000:
-        raise ConfigError(f"size must be two whole numbers from 8 to 2000, got {size!r}")
-    rot = view_axes(pts, toward=pts[mask] if mask.any() else None)
-    v = (pts - pts.mean(axis=0)) @ rot.T
-    rng = np.random.default_rng(0)
-    keep = np.sort(rng.choice(len(v), max_points, replace=False)) if len(v) > max_points \
-        else np.arange(len(v))
-    lo, hi = v[:, :2].min(axis=0), v[:, :2].max(axis=0)
-    span = np.maximum(hi - lo, 1e-300)
-    scale = min((w - 4) / span[0], (h - 4) / span[1])
-    px = np.clip(((v[:, 0] - lo[0]) * scale + (w - span[0] * scale) / 2).astype(int), 0, w - 1)
-    py = np.clip(((hi[1] - v[:, 1]) * scale + (h - span[1] * scale) / 2).astype(int), 0, h - 1)
-    dz = v[:, 2]
-    depth = (dz - dz.min()) / max(float(np.ptp(dz)), 1e-300)     # 0 back, 1 front
-    img = np.full((h, w, 3), 255, dtype=np.uint8)
-    obs = keep[~mask[keep]]
-    obs = obs[np.argsort(dz[obs], kind="stable")]                # back first
-    fade = (0.55 * (1 - depth[obs]))[:, None]
-    img[py[obs], px[obs]] = np.round(seen * (1 - fade) + 255.0 * fade).astype(np.uint8)
-    new = keep[mask[keep]]
-    new = new[np.argsort(dz[new], kind="stable")]
-    if new.shape[0]:
-        col = _scale_rgb(conf[new], colorscale)
-        for dy in (0, 1):                                        # 2 x 2 dots, on top
-            for dx in (0, 1):
-                img[np.minimum(py[new] + dy, h - 1), np.minimum(px[new] + dx, w - 1)] = col
-    return _png(img)
 
 
 # --- one scan's page --------------------------------------------------------------------
@@ -451,210 +289,5 @@ point is its confidence (0 to 1).</p>
 </html>
 """
     path = Path(path)
-    write_text(path, page)
-    return path
-
-
-# --- reading a page's row back ----------------------------------------------------------
-
-def page_row(page: str | os.PathLike, *, name: str | None = None) -> dict[str, Any]:
-    """The index row a page written by :func:`review_html` carries (``page`` set to the
-    page's absolute path, ``status`` "done"; ``name`` replaces the page's title when
-    given).
-
-    Raises InputError when the file cannot be read or was not written by
-    :func:`review_html`."""
-    head = b""
-    try:
-        with open(page, "rb") as f:
-            while b"</head>" not in head and len(head) < (8 << 20):
-                block = f.read(1 << 16)
-                if not block:
-                    break
-                head += block
-    except OSError as e:
-        raise InputError(f"{page}: the review page cannot be read ({e.strerror or e})") \
-            from None
-    m = re.search(rb'<script type="application/json" id="' + _ROW_ID.encode()
-                  + rb'">(.*?)</script>', head, re.S)
-    try:
-        data = json.loads(m.group(1)) if m else None
-    except ValueError:
-        data = None
-    if not isinstance(data, dict) or data.get("format") != _ROW_FORMAT:
-        raise InputError(f"{page}: not a review page written by o3d_cpun.review_html (its "
-                         "index row is missing or damaged)")
-    thumb = data.pop("thumbnail_png_base64", None)
-    data.pop("format")
-    data["thumbnail_png_bytes"] = base64.b64decode(thumb) if thumb else None
-    data["page"] = os.path.abspath(page)     # so that the index links it from anywhere
-    if name is not None:
-        data["name"] = str(name)
-    return data
-
-
-def batch_rows(outcomes: Iterable[Any], pages: Iterable[str | os.PathLike | None],
-               names: Iterable[str] | None = None) -> list[dict[str, Any]]:
-    """Index rows for a batch: one per outcome (``o3d_cpun.batch.Outcome``: ``input``,
-    ``status``, ``points_in``, ``points_added``, ``seconds``, ``error``, ``note``), with
-    the regions and thumbnail of its page (``pages``, one per outcome, None where none was
-    written) when that page exists and is readable. ``names`` (one per outcome) name the
-    rows; the outcome's input otherwise."""
-    outcomes = list(outcomes)
-    pages = list(pages)
-    names = [None] * len(outcomes) if names is None else list(names)
-    if not (len(pages) == len(names) == len(outcomes)):
-        raise InputError(f"batch_rows needs one page and one name per outcome, got "
-                         f"{len(outcomes)} outcomes, {len(pages)} pages, {len(names)} names")
-    rows = []
-    for o, p, n in zip(outcomes, pages, names):
-        row: dict[str, Any] = {"name": n or getattr(o, "input", "?"), "page": None,
-                               "regions": None, "thumbnail_png_bytes": None}
-        if p is not None and getattr(o, "status", "") in ("done", "skipped") \
-                and os.path.isfile(p):
-            try:
-                row.update(page_row(p, name=row["name"]))
-            except InputError:
-                pass                            # listed without its page's extras
-        row.update(status=getattr(o, "status", "?"), points_in=getattr(o, "points_in", None),
-                   points_added=getattr(o, "points_added", None),
-                   seconds=getattr(o, "seconds", None), error=getattr(o, "error", ""),
-                   note=getattr(o, "note", "") or row.get("note", ""))
-        rows.append(row)
-    return rows
-
-
-# --- the index --------------------------------------------------------------------------
-
-_SORT_JS = """
-(function () {
-  var table = document.getElementById("scans");
-  var body = table.tBodies[0];
-  Array.prototype.forEach.call(body.rows, function (r, i) { r.dataset.i = i; });
-  table.querySelectorAll("th[data-key]").forEach(function (th) {
-    th.addEventListener("click", function () {
-      var col = th.cellIndex, num = th.dataset.type === "number";
-      var dir = th.getAttribute("aria-sort") === "ascending" ? -1 : 1;
-      table.querySelectorAll("th[data-key]").forEach(function (h) {
-        h.removeAttribute("aria-sort"); });
-      th.setAttribute("aria-sort", dir === 1 ? "ascending" : "descending");
-      var rows = Array.prototype.slice.call(body.rows);
-      rows.sort(function (a, b) {
-        var x = a.cells[col].dataset.v, y = b.cells[col].dataset.v, c;
-        if (num) {
-          var fx = x === "" ? NaN : parseFloat(x), fy = y === "" ? NaN : parseFloat(y);
-          if (isNaN(fx) || isNaN(fy)) {          // empty cells last, either way
-            c = isNaN(fx) - isNaN(fy);
-            return c || (a.dataset.i - b.dataset.i);
-          }
-          c = fx - fy;
-        } else {
-          c = x.localeCompare(y);
-        }
-        return dir * c || (a.dataset.i - b.dataset.i);
-      });
-      rows.forEach(function (r) { body.appendChild(r); });
-    });
-  });
-})();
-"""
-
-_COLUMNS = (("name", "scan", "text"), ("status", "status", "text"),
-            ("points_in", "points in", "number"), ("points_added", "points added", "number"),
-            ("regions", "regions", "number"), ("seconds", "seconds", "number"))
-
-
-def _href(page: str | os.PathLike, folder: Path) -> str:
-    p = os.fspath(page)
-    if os.path.isabs(p):
-        p = os.path.relpath(p, os.path.abspath(folder))
-    p = p.replace(os.sep, "/")
-    return quote(posixpath.normpath(p), safe="/")
-
-
-def write_review_index(rows: Iterable[Mapping[str, Any]], path: str | os.PathLike, *,
-                       title: str | None = None) -> Path:
-    """Write one HTML page that lists many scans (a batch), atomically.
-
-    Parameters
-    ----------
-    rows : mappings with the keys :data:`ROW_KEYS`:
-        ``name`` (str, required), ``page`` (the scan's review page as a file path,
-        relative to the index's folder or absolute; None: no link), ``points_in``,
-        ``points_added``, ``regions`` (a count), ``seconds``, ``status`` ("done",
-        "skipped", "failed", ...), ``thumbnail_png_bytes`` (PNG bytes or None); optional
-        ``note`` and ``error`` are shown under the status. Missing values show as a dash.
-        :func:`review_row`, :func:`page_row` and :func:`batch_rows` make them.
-    path : where the index goes (``.html``); replaced atomically.
-    title : the heading (default "Completion review: N scans").
-
-    The page needs no network: thumbnails are inline data URIs and a few lines of inline
-    JavaScript sort the table when a column header is clicked (again: the other way).
-    Rows link to their pages relative to the index, so the folder can be moved whole.
-    """
-    path = Path(path)
-    folder = path.parent
-    rows = list(rows)
-    body = []
-    n_status: dict[str, int] = {}
-    for i, r in enumerate(rows):
-        if not isinstance(r, Mapping):
-            raise InputError(f"rows[{i}] must be a mapping with keys {ROW_KEYS}, got "
-                             f"{type(r).__name__}")
-        if not isinstance(r.get("name"), str) or not r.get("name"):
-            raise InputError(f"rows[{i}] needs a non-empty 'name' string, got "
-                             f"{r.get('name')!r}")
-        thumb = r.get("thumbnail_png_bytes")
-        if thumb is not None and not (isinstance(thumb, (bytes, bytearray))
-                                      and bytes(thumb[:8]) == _PNG_SIGNATURE):
-            raise InputError(f"rows[{i}] ({r['name']}): thumbnail_png_bytes must be the "
-                             "bytes of a PNG file or None")
-        status = str(r.get("status") or "")
-        n_status[status] = n_status.get(status, 0) + 1
-        img = (f'<img src="data:image/png;base64,{base64.b64encode(bytes(thumb)).decode()}"'
-               f' width="{THUMBNAIL_SIZE[0]}" height="{THUMBNAIL_SIZE[1]}" alt="">'
-               if thumb is not None else "")
-        page = r.get("page")
-        name = _esc(r["name"])
-        link = f'<a href="{_esc(_href(page, folder))}">{name}</a>' if page else name
-        extra = [f"<br><span class=small>{_esc(r[k])}</span>" for k in ("note", "error")
-                 if r.get(k)]
-        cls = ' class="failed"' if status == "failed" else ""
-        cells = [f"<td>{img}</td>", f'<td data-v="{name}">{link}</td>',
-                 f'<td data-v="{_esc(status)}"><span{cls}>{_esc(status) or "&mdash;"}'
-                 f"</span>{''.join(extra)}</td>"]
-        for key in ("points_in", "points_added", "regions", "seconds"):
-            v = _num(r.get(key))
-            shown = f"{v:.2f}" if key == "seconds" and v is not None else _fmt_count(v)
-            cells.append(f'<td class="num" data-v="{"" if v is None else repr(v)}">'
-                         f"{shown}</td>")
-        body.append("<tr>" + "".join(cells) + "</tr>")
-    heading = title or f"Completion review: {len(rows)} scan{'s' if len(rows) != 1 else ''}"
-    counts = ", ".join(f"{n} {_esc(s or 'no status')}" for s, n in sorted(n_status.items()))
-    added = sum(int(v) for v in (_num(r.get("points_added")) for r in rows) if v is not None)
-    heads = "".join(f'<th data-key="{k}" data-type="{t}" title="sort by {_esc(label)}">'
-                    f"{_esc(label)}</th>" for k, label, t in _COLUMNS)
-    page = f"""<!DOCTYPE html>
-<html lang="en">
-<head>
-<meta charset="utf-8">
-<meta name="generator" content="o3d-cpun">
-<title>{_esc(heading)}</title>
-<style>{_STYLE}</style>
-</head>
-<body>
-<h1>{_esc(heading)}</h1>
-<p class="display">{counts or "no scans"}; {added:,} points added in all. Click a column
-header to sort by it; click a scan to open its review page.</p>
-<table id="scans">
-<thead><tr><th>view</th>{heads}</tr></thead>
-<tbody>
-{chr(10).join(body)}
-</tbody>
-</table>
-<script>{_SORT_JS}</script>
-</body>
-</html>
-"""
     write_text(path, page)
     return path
