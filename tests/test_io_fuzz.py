@@ -782,7 +782,7 @@ def test_the_check_catches_a_reader_that_lies_refuses_or_crashes(tmp_path, bad):
 
 
 def test_the_lzf_encoder_and_decoders_agree():
-    from o3d_cpun.io import _lzf_decompress
+    from o3d_cpun.io.pcd import _lzf_decompress
     rng = np.random.default_rng(1)
     for _ in range(20):
         raw = bytes(rng.integers(0, 4, int(rng.integers(1, 3000)), dtype=np.uint8))
