@@ -49,8 +49,8 @@ def main() -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     o3d_cpun.write_completed(args.out / "bottle_completed.ply", res)
     o3d_cpun.save_preview(res, args.out / "bottle_fig5.png", truth=case["truth"],
-                          title=f"mustard bottle, {args.network.upper()}: observed (blue), "
-                          "completed (orange), removed truth (grey)",
+                          title=f"mustard bottle, {args.network.upper()}: observed (blue-grey), "
+                          "completed (by confidence), removed truth (grey)",
                           views=((15, -90), (15, 0)))
     write_text(args.out / "report.json", json.dumps(res.report.to_dict(), indent=1))
     print(f"wrote {args.out}/bottle_completed.ply, bottle_fig5.png, report.json")

@@ -64,7 +64,7 @@ def main() -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     ply = o3d_cpun.write_completed(args.out / "demo_completed.ply", res)
     png = o3d_cpun.save_preview(res, args.out / "demo_completed.png",
-                                title="ellipsoid: observed (blue), completed (orange)")
+                                title="ellipsoid: observed (blue-grey), completed (coloured by confidence)")
     write_text(args.out / "demo_report.json", json.dumps(res.report.to_dict(), indent=2))
     print(f"wrote {ply}, {png}, {args.out / 'demo_report.json'}")
     fit = res.report["fit"]
