@@ -7,13 +7,15 @@ seed=seed))``), and Open3D's Poisson reconstruction at depth 9 of the same cloud
 in the same process (normals estimated, oriented by a consistent tangent plane,
 reconstruction, 1 % density trim: benchmarks/common.py's ``open3d_poisson``, the
 ``o3d-poisson-9`` of benchmarks/real_scans.py). Per case and preset: complete()'s wall
-time, Poisson's, their ratio, the epochs the fit ran, and the completed points' accuracy
+time, Poisson's, their ratio, the epochs the fit ran, the completed points' accuracy
 (mean distance to the true removed surface), completeness and F-score at 1 % of the
-diagonal (``core.metrics.completion_metrics``, as real_scans.py scores them).
+diagonal (``core.metrics.completion_metrics``, as real_scans.py scores them), and the
+Spearman rho between their confidence and their true error (benchmarks/confidence.py's
+measure; -0.5 or below is its target).
 
 Prints the machine line (CPU model, cores, load average), one line per case and preset,
 then two markdown tables: every case, and per preset the median time ratio, the mean
-accuracy, completeness and F, and the mean over boxes of the accuracy relative to the
+accuracy, completeness, F and rho, and the mean over boxes of the accuracy relative to the
 first preset's on the same box. Prints "skipped" without ../shared/data/scans.
 
     python -m benchmarks.presets [--presets default fast] [--held-out]
@@ -30,6 +32,8 @@ import statistics
 import time
 
 import o3d_cpun
+from scipy.stats import spearmanr
+
 from o3d_cpun.atomic import write_text
 from o3d_cpun.core.metrics import completion_metrics
 from o3d_cpun.errors import ConfigError
@@ -37,6 +41,7 @@ from o3d_cpun.presets import PRESETS, apply_preset
 
 from benchmarks import common
 from benchmarks.common import cpu_model, incomplete_scan, machine, open3d_poisson, parse_set
+from benchmarks.confidence import true_error
 
 
 def parse_box(text: str) -> tuple[str, int | str]:
@@ -71,12 +76,24 @@ def run_case(name: str, box: int | str, seed: int, presets: list[str], points: i
         row["presets"][preset] = {
             "seconds": secs, "cpu_seconds": cpu, "over_poisson": secs / max(poisson_s, 1e-12),
             "stages": dict(res.report["seconds"]), "epochs_run": fit.get("epochs_run"),
-            "points_added": res.report["points_added"], "load": _load(), **m}
+            "points_added": res.report["points_added"], "load": _load(),
+            "confidence_rho": confidence_rho(res, case), **m}
         print(f"{name} box {box} seed {seed} ({100 * case['fraction']:.1f} %) {preset:8s} "
               f"{secs:6.1f} s = {row['presets'][preset]['over_poisson']:.2f} x Poisson "
               f"{depth} ({poisson_s:.1f} s)  acc {100 * m['accuracy_rel']:.2f} %  "
-              f"comp {100 * m['completeness_rel']:.2f} %  F {m['fscore']:.3f}", flush=True)
+              f"comp {100 * m['completeness_rel']:.2f} %  F {m['fscore']:.3f}  "
+              f"rho {_fmt(row['presets'][preset]['confidence_rho'])}", flush=True)
     return row
+
+
+def confidence_rho(res, case: dict) -> float | None:
+    """Spearman rho between the completed points' confidence and their distance to the
+    removed truth; None with fewer than 3 points or a constant confidence."""
+    new = res.completed_points
+    if new.shape[0] < 3:
+        return None
+    rho = float(spearmanr(res.confidence[res.completed_mask], true_error(case, new)).statistic)
+    return rho if rho == rho else None          # NaN: a constant confidence
 
 
 def _load() -> float | None:
@@ -99,8 +116,18 @@ def summary(rows: list[dict], presets: list[str]) -> dict:
                   "mean_completeness_rel": statistics.fmean(m["completeness_rel"] for m in ms),
                   "mean_fscore": statistics.fmean(m["fscore"] for m in ms),
                   "accuracy_vs_first": statistics.fmean(rel) if rel else None,
+                  "mean_confidence_rho": _mean([m.get("confidence_rho") for m in ms]),
                   "cases": len(ms)}
     return out
+
+
+def _fmt(v: float | None) -> str:
+    return "-" if v is None else f"{v:.2f}"
+
+
+def _mean(values: list) -> float | None:
+    kept = [v for v in values if v is not None]
+    return statistics.fmean(kept) if kept else None
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -137,8 +164,9 @@ def main(argv: list[str] | None = None) -> dict:
     print(f"\nCPU: {cpu_model()}; {args.points} points sampled per scan; overrides "
           f"{overrides or 'none'}\n")
     print(f"| preset | object | box | seed | removed | complete() [s] | Poisson {d} [s] | "
-          f"ratio | epochs run | accuracy [% diag] | completeness [% diag] | F (tau 1 %) |\n"
-          "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+          f"ratio | epochs run | accuracy [% diag] | completeness [% diag] | F (tau 1 %) | "
+          "confidence rho |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- "
+          "| --- | --- |")
     for p in args.presets:
         for r in rows:
             m = r["presets"][p]
@@ -146,16 +174,16 @@ def main(argv: list[str] | None = None) -> dict:
                   f"{100 * r['removed_fraction']:.1f} % | {m['seconds']:.1f} | "
                   f"{r['poisson_seconds']:.1f} | {m['over_poisson']:.2f} | {m['epochs_run']} | "
                   f"{100 * m['accuracy_rel']:.2f} | {100 * m['completeness_rel']:.2f} | "
-                  f"{m['fscore']:.3f} |")
+                  f"{m['fscore']:.3f} | {_fmt(m['confidence_rho'])} |")
     print(f"\n| preset | cases | median complete() / Poisson {d} | median complete() [s] | "
           f"mean accuracy [% diag] | accuracy / {args.presets[0]}'s (mean per box) | "
-          "mean completeness [% diag] | mean F |\n"
-          "| --- | --- | --- | --- | --- | --- | --- | --- |")
+          "mean completeness [% diag] | mean F | mean confidence rho |\n"
+          "| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for p, s in summ.items():
-        vs = f"{s['accuracy_vs_first']:.2f}" if s["accuracy_vs_first"] is not None else "-"
         print(f"| {p} | {s['cases']} | {s['median_over_poisson']:.2f} | "
-              f"{s['median_seconds']:.1f} | {100 * s['mean_accuracy_rel']:.2f} | {vs} | "
-              f"{100 * s['mean_completeness_rel']:.2f} | {s['mean_fscore']:.3f} |")
+              f"{s['median_seconds']:.1f} | {100 * s['mean_accuracy_rel']:.2f} | "
+              f"{_fmt(s['accuracy_vs_first'])} | {100 * s['mean_completeness_rel']:.2f} | "
+              f"{s['mean_fscore']:.3f} | {_fmt(s['mean_confidence_rho'])} |")
     out = {"machine": machine(), "cpu": cpu_model(), "points": args.points,
            "poisson_depth": d, "presets": {p: dict(PRESETS[p]) for p in args.presets},
            "overrides": overrides, "rows": rows, "summary": summ}

@@ -23,7 +23,12 @@ __all__ = ["PRESETS", "apply_preset", "preset_names"]
 #: Each preset's CompletionConfig field overrides (read-only).
 PRESETS: Mapping[str, Mapping[str, Any]] = MappingProxyType({
     "default": MappingProxyType({}),
-    "fast": MappingProxyType({"epochs": 300, "restarts": 2}),
+    # a short schedule: the held-out loss keeps falling to the last of 2500 epochs, but
+    # the completed points follow the residual spline around the hole more than the
+    # network's last digits; 2 restarts halve training and prediction; the confidence's
+    # second model at degree 8 and the spline on 2000 points halve the stages after
+    "fast": MappingProxyType({"epochs": 300, "restarts": 2, "sh_max_degree": 8,
+                              "spline_points": 2000}),
 })
 
 

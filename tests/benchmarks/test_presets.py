@@ -24,6 +24,7 @@ def test_presets_times_each_preset_against_poisson_on_the_same_cloud(scans, tmp_
         assert m["over_poisson"] == pytest.approx(m["seconds"] / row["poisson_seconds"])
         assert m["epochs_run"] <= 5 and 0 <= m["fscore"] <= 1 and m["accuracy_rel"] >= 0
         assert m["stages"]["total"] <= m["seconds"]
+        assert m["confidence_rho"] is None or -1 <= m["confidence_rho"] <= 1
     s = out["summary"]
     assert s["default"]["accuracy_vs_first"] == pytest.approx(1.0)
     assert s["fast"]["median_over_poisson"] == row["presets"]["fast"]["over_poisson"]
