@@ -7,41 +7,33 @@ removed, the cloud written, then the surface mesh, the preview and the review pa
 report last; so a report that parses and names its output marks a finished file (what
 ``batch --resume`` checks, :func:`is_complete`).
 
-:func:`check_outputs` is the guard both commands run before any work: no output may be an
-input (compared by real path, and by inode for existing files), no two outputs may share
-a path, and every output's folder must exist or be creatable and be writable.
+The output-path guard both commands run before any work is :func:`check_outputs`
+(:mod:`o3d_cpun.paths`); the report's completion record and the resume check live in
+:mod:`o3d_cpun.resume`.
 """
 
 from __future__ import annotations
 
 import contextlib
-import hashlib
-import json
 import os
 import re
-import tempfile
 import time
 import warnings
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any, Callable
 
-from .atomic import to_jsonable, write_json
+from .atomic import write_json
 from .config import CompletionConfig
 from .errors import CompletionError
+from .paths import OutputPathError, check_outputs
+from .resume import completion_record, is_complete, sha256
 
 __all__ = ["Job", "JobOptions", "Outcome", "OutputPathError", "execute", "run_job",
            "is_complete", "check_outputs", "completion_record", "nothing_to_complete",
            "one_line", "sha256", "torch_threads", "Color"]
 
 Color = tuple[float, float, float]
-#: Bytes read at a time when hashing a file.
-_CHUNK = 1 << 20
-
-
-class OutputPathError(CompletionError, ValueError):
-    """An output would replace an input, two outputs would share a path, or an output
-    cannot be written where it is asked for (a folder in the way, a read-only folder)."""
 
 
 @dataclass(frozen=True)
@@ -246,33 +238,6 @@ def _retitled(e: CompletionError, message: str) -> CompletionError:
         return e
 
 
-def completion_record(job: Job, options: JobOptions, notes: Sequence[str], input_sha256: str,
-                      input_bytes: int, note: str = "") -> dict[str, Any]:
-    """The report keys that tie a report to its input, output and the files beside it
-    (mesh, preview, html: the name and SHA-256 of each one written), checked on resume."""
-    import torch
-    o = Path(job.output)
-    extras: dict[str, Any] = {}
-    for what, p in job.extras():
-        extras[what] = Path(p).name
-        extras[f"{what}_sha256"] = sha256(p)
-    return {
-        "input": job.rel,
-        "input_bytes": input_bytes,
-        "input_sha256": input_sha256,
-        "sample": options.sample,
-        "output": o.name,
-        "output_bytes": o.stat().st_size,
-        "output_sha256": sha256(o),
-        "completed_color": to_jsonable(options.completed_color),
-        "observed_color": to_jsonable(options.observed_color),
-        "warnings": list(notes),
-        "note": note,
-        "threads": torch.get_num_threads(),
-        **extras,
-    }
-
-
 def nothing_to_complete(report: Any) -> str:
     """Why nothing was added, as one sentence starting "nothing to complete: " ("" when
     points were): the core's own reason (``nothing_completed``) where the report has
@@ -296,155 +261,6 @@ def nothing_to_complete(report: Any) -> str:
     return (f"nothing to complete: {len(regions)} missing region(s) found but no point "
             "generated in them (see --density-scale and --max-new-points)")
 
-
-# --- resume -----------------------------------------------------------------------------
-
-def is_complete(job: Job, options: JobOptions) -> bool:
-    """True when the job's output and report (and its mesh, preview and page, where
-    wanted) exist, the report parses, names the output, matches the output's and the
-    input's size and SHA-256 (and the name and SHA-256 of each wanted mesh, preview and
-    page), and was made with the same sample, colours and configuration (threads aside)."""
-    if not job.report:
-        return False
-    o = Path(job.output)
-    if not all(os.path.isfile(p) for _, p in job.extras()):
-        return False
-    try:
-        rep = json.loads(Path(job.report).read_text(encoding="utf-8"))
-        if not (isinstance(rep, dict) and rep.get("output") == o.name
-                and rep.get("output_bytes") == o.stat().st_size
-                and rep.get("input_bytes") == os.path.getsize(job.source)
-                and rep.get("sample") == options.sample
-                and rep.get("completed_color") == to_jsonable(options.completed_color)
-                and rep.get("observed_color") == to_jsonable(options.observed_color)
-                and _same_config(rep.get("config"), options.config)):
-            return False
-        if not all(rep.get(what) == Path(p).name for what, p in job.extras()):
-            return False
-        # the sizes agree: now the content (an edited input of the same size is redone)
-        return (rep.get("input_sha256") == sha256(job.source)
-                and rep.get("output_sha256") == sha256(o)
-                and all(rep.get(f"{what}_sha256") == sha256(p) for what, p in job.extras()))
-    except (OSError, ValueError):
-        return False
-
-
-def _same_config(saved: Any, cfg: CompletionConfig) -> bool:
-    """Whether a report's ``config`` is ``cfg`` (threads aside). A field the report lacks
-    counts at its default; a field the report has and ``cfg`` lacks makes them differ."""
-    if not isinstance(saved, dict):
-        return False
-    now = to_jsonable(cfg.to_dict())
-    defaults = to_jsonable(CompletionConfig().to_dict())
-    saved = {**{k: v for k, v in defaults.items() if k not in saved}, **saved}
-    saved.pop("threads", None)
-    now.pop("threads", None)
-    return saved == now
-
-
-# --- outputs never replace inputs ------------------------------------------------------
-
-def check_outputs(inputs: Iterable[str | os.PathLike],
-                  outputs: Iterable[tuple[str, str | os.PathLike]], *,
-                  probe: bool = False) -> None:
-    """Refuse, before any work, outputs that would replace an input or each other.
-
-    Parameters
-    ----------
-    inputs : every file the run reads (clouds, a configuration file)
-    outputs : (what, path) of every file the run writes; ``what`` names it in messages
-        ("--report", "report")
-    probe : also check that every output's folder is, or can be made, a writable folder
-        (a temporary file is created and removed in its nearest existing folder)
-
-    Raises
-    ------
-    OutputPathError : an output is an input (the same real path, or an existing file that
-        is the same file: a hard link), two outputs share a real path, an output is a
-        folder, a file stands where an output's folder should be, or (``probe``) a folder
-        is not writable.
-    """
-    by_key: dict[str, str] = {}
-    by_inode: dict[tuple[int, int], str] = {}
-    for p in inputs:
-        p = os.fspath(p)
-        by_key.setdefault(_key(p), p)
-        with contextlib.suppress(OSError):
-            st = os.stat(p)
-            by_inode.setdefault((st.st_dev, st.st_ino), p)
-    outs = [(what, os.fspath(p)) for what, p in outputs]
-    folders: dict[str, tuple[str, str]] = {}
-    for what, p in outs:
-        k = _key(p)
-        inp = by_key.get(k)
-        if inp is None:
-            with contextlib.suppress(OSError):
-                st = os.stat(p)
-                inp = by_inode.get((st.st_dev, st.st_ino))
-        if inp is not None:
-            how = "is" if _key(inp) == k else "is a hard link to"
-            raise OutputPathError(f"{what} {p} {how} the input {inp}: an output never "
-                                  "replaces an input; choose another output path")
-        if os.path.isdir(p):
-            raise OutputPathError(f"{what} {p} is a folder; it must be a file path")
-        folders.setdefault(os.path.dirname(os.path.abspath(p)), (what, p))
-    insensitive = False
-    if probe:
-        probed: set[str] = set()
-        for folder, (what, p) in folders.items():
-            base = _existing_ancestor(folder, what, p)
-            if base not in probed:
-                probed.add(base)
-                insensitive |= _probe(base, what, p)
-    else:
-        for folder, (what, p) in folders.items():
-            _existing_ancestor(folder, what, p)
-    seen: dict[str, tuple[str, str]] = {}
-    for what, p in outs:
-        k = _key(p)
-        if insensitive:
-            k = k.casefold()              # A.ply and a.ply are one file there
-        if k in seen:
-            w0, p0 = seen[k]
-            raise OutputPathError(f"{w0} {p0} and {what} {p} are the same file: every output "
-                                  "of a run needs its own path")
-        seen[k] = (what, p)
-
-
-def _key(p: str) -> str:
-    return os.path.normcase(os.path.realpath(p))
-
-
-def _existing_ancestor(folder: str, what: str, p: str) -> str:
-    """The deepest existing folder at or above ``folder``; a file on the way is an error."""
-    d = folder
-    while not os.path.exists(d):
-        parent = os.path.dirname(d)
-        if parent == d:
-            break
-        d = parent
-    if not os.path.isdir(d):
-        raise OutputPathError(f"{what} {p}: {d} is a file, not a folder, so the output "
-                              "cannot be written below it")
-    return d
-
-
-def _probe(folder: str, what: str, p: str) -> bool:
-    """Create and remove a temporary file in ``folder`` (OutputPathError when that fails);
-    returns whether the folder's file system ignores case."""
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=".o3d-cpun-Probe.", dir=folder)
-    except OSError as e:
-        raise OutputPathError(f"{what} {p}: cannot write in {folder} "
-                              f"({e.strerror or e})") from None
-    try:
-        os.close(fd)
-        name = os.path.basename(tmp)
-        other = os.path.join(folder, name.swapcase())
-        return os.path.exists(other)
-    finally:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
 
 
 # --- helpers ----------------------------------------------------------------------------
@@ -473,14 +289,6 @@ def cli_spelling(msg: str) -> str:
         return f"--{m.group(1).replace('_', '-')} {value}"
     return pat.sub(flag, msg)
 
-
-def sha256(path: str | os.PathLike) -> str:
-    """The SHA-256 of a file, read in 1 MiB chunks."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(_CHUNK), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def _unlink(p: str | None) -> None:

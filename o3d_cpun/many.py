@@ -23,12 +23,12 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from .batch import WorkerDiedError, run_local, threads_per_worker
 from .colors import COMPLETED_COLOR, OBSERVED_COLOR, check_color
 from .config import CompletionConfig
 from .core.result import CompletionResult
-from .errors import CompletionError, ConfigError, InputError
+from .errors import CompletionError, ConfigError, InputError, WorkerDiedError
 from .jobs import JobOptions, torch_threads
+from .pool import run_local, threads_per_worker
 
 __all__ = ["complete_many", "Failure", "ON_ERROR"]
 

@@ -670,14 +670,14 @@ def test_dask_and_local_runs_give_identical_outputs(tmp_path):
 def test_a_pool_that_never_reports_a_dead_worker_counts_as_broken(tmp_path, monkeypatch):
     # cpython gh-125451: the executor's manager thread can wedge after a worker is killed,
     # so its futures never finish; the batch must notice the death itself and move on
-    import o3d_cpun.batch as batch
+    import o3d_cpun.pool as pool
     from collections import deque
     make_tree(tmp_path / "in", 2, corrupt=False)
     jobs = plan_jobs([tmp_path / "in"], tmp_path / "out")
-    monkeypatch.setattr(batch, "WEDGE_CHECK_S", 0.05)
-    monkeypatch.setattr(batch, "wait", lambda running, timeout, return_when: (set(), set()))
-    monkeypatch.setattr(batch, "_a_worker_died", lambda pool: True)
-    lost = batch._pool_pass(jobs, deque(range(len(jobs))), JobOptions(FAST_CFG), 2,
+    monkeypatch.setattr(pool, "WEDGE_CHECK_S", 0.05)
+    monkeypatch.setattr(pool, "wait", lambda running, timeout, return_when: (set(), set()))
+    monkeypatch.setattr(pool, "_a_worker_died", lambda pool: True)
+    lost = pool._pool_pass(jobs, deque(range(len(jobs))), JobOptions(FAST_CFG), 2,
                             lambda i, outcome: None)
     assert sorted(lost) == list(range(len(jobs)))
 
@@ -685,20 +685,20 @@ def test_a_pool_that_never_reports_a_dead_worker_counts_as_broken(tmp_path, monk
 def test_exit_is_immediate_only_when_a_manager_thread_is_wedged(monkeypatch):
     import threading
 
-    import o3d_cpun.batch as batch
+    import o3d_cpun.pool as pool
     calls = []
-    monkeypatch.setattr(batch.os, "_exit", lambda status: calls.append(("_exit", status)))
-    monkeypatch.setattr(batch, "WEDGED_MANAGERS", [])
+    monkeypatch.setattr(pool.os, "_exit", lambda status: calls.append(("_exit", status)))
+    monkeypatch.setattr(pool, "WEDGED_MANAGERS", [])
     with pytest.raises(SystemExit) as e:
-        batch.exit_status(1)
+        pool.exit_status(1)
     assert e.value.code == 1 and not calls
     stop = threading.Event()
     alive = threading.Thread(target=stop.wait, daemon=True)
     alive.start()
-    monkeypatch.setattr(batch, "WEDGED_MANAGERS", [alive])
+    monkeypatch.setattr(pool, "WEDGED_MANAGERS", [alive])
     try:
         with pytest.raises(SystemExit):      # the mocked _exit returns; the real one does not
-            batch.exit_status(3)
+            pool.exit_status(3)
     finally:
         stop.set()
     assert calls == [("_exit", 3)]
