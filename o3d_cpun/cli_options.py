@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any, Iterator, Sequence
 
 from .config import CompletionConfig, allowed, config_fields
+from .presets import apply_preset, preset_names
 from .errors import CompletionError, ConfigError
 
 __all__ = ["build_parser", "add_config_arguments", "config_from_args", "to_toml",
@@ -93,6 +94,9 @@ def add_config_arguments(parser: argparse.ArgumentParser, show_all: bool = False
     parser.add_argument("--config", metavar="FILE.toml", type=Path,
                         help="read settings from a TOML file (keys as below with _ for -); "
                              "options override it")
+    parser.add_argument("--preset", choices=preset_names(), default=None,
+                        help="start from a preset: 'fast' trades some accuracy for time; "
+                             "the TOML file and options override it")
     main = parser.add_argument_group("main settings")
     for f in config_fields("main"):
         _add_field(main, f, True)
@@ -235,8 +239,11 @@ def build_parser(show_all: bool = False) -> argparse.ArgumentParser:
 # --- configuration ------------------------------------------------------------------------
 
 def config_from_args(args: argparse.Namespace) -> CompletionConfig:
-    """Defaults, then the TOML file, then the options; raises UsageError naming the source."""
+    """Defaults (or ``--preset``'s), then the TOML file, then the options; raises
+    UsageError naming the source."""
     cfg = CompletionConfig()
+    if getattr(args, "preset", None):
+        cfg = apply_preset(args.preset)
     if args.config is not None:
         values = _read_toml(args.config)
         for key, opt in _WRITER_OPTIONS.items():
@@ -244,7 +251,7 @@ def config_from_args(args: argparse.Namespace) -> CompletionConfig:
                 raise UsageError(f"{args.config}: {key} is not a setting of the completion; "
                                  f"give the colour on the command line: {opt}")
         try:
-            cfg = CompletionConfig.from_mapping(values)
+            cfg = cfg.replace(**values)
         except ConfigError as e:
             raise UsageError(f"{args.config}: {e}") from e
     for f in config_fields():

@@ -20,7 +20,9 @@ from .colors import COMPLETED_COLOR, OBSERVED_COLOR, check_color, result_colors
 from .config import CompletionConfig
 from .core.complete import complete_points
 from .core.result import CompletionResult
-from .errors import AttributeRenamedWarning, CloudFileError, DisplayError, InputError
+from .errors import (AttributeRenamedWarning, CloudFileError, ConfigError, DisplayError,
+                     InputError)
+from .presets import apply_preset
 from .io import OUTPUT_SUFFIXES, check_attribute_name, storable_attribute, write_cloud
 from .optional import require
 
@@ -61,7 +63,7 @@ def _kind(cloud: Any) -> str:
 
 
 def complete(cloud: Any, config: CompletionConfig | None = None,
-             progress: Any = None, *, region: Any = None,
+             progress: Any = None, *, region: Any = None, preset: str | None = None,
              completed_color: Any = COMPLETED_COLOR, observed_color: Any = OBSERVED_COLOR,
              **overrides: Any) -> CompletionResult:
     """Complete an incomplete point cloud.
@@ -73,6 +75,10 @@ def complete(cloud: Any, config: CompletionConfig | None = None,
     config : CompletionConfig, optional
         Keyword ``overrides`` (CompletionConfig fields) are applied on top
         (``complete(pcd, epochs=500)``).
+    preset : str, optional
+        Start from a preset instead of the defaults (:data:`o3d_cpun.presets.PRESETS`:
+        ``"fast"`` trades some accuracy for time); ``overrides`` still win. Not together
+        with ``config``.
     progress : True for a tqdm bar over the stages, or a callable (epoch, epochs, loss)
     region : optional, complete only the holes it touches: an axis-aligned box
         ``(min, max)`` or ``open3d.geometry.AxisAlignedBoundingBox``, a boolean mask over
@@ -104,9 +110,16 @@ def complete(cloud: Any, config: CompletionConfig | None = None,
     """
     done = check_color("completed_color", completed_color)
     seen = check_color("observed_color", observed_color)
-    cfg = config if config is not None else CompletionConfig()
-    if overrides:
-        cfg = cfg.replace(**overrides)
+    if preset is not None:
+        if config is not None:
+            raise ConfigError("give a config or a preset, not both (a config sets every "
+                              "field; pass the changes as keywords: complete(pcd, "
+                              "preset='fast', epochs=500))")
+        cfg = apply_preset(preset, **overrides)
+    else:
+        cfg = config if config is not None else CompletionConfig()
+        if overrides:
+            cfg = cfg.replace(**overrides)
     kind = _kind(cloud)
     if kind == "array":
         return complete_points(np.asarray(cloud), cfg, progress=progress, region=region)

@@ -78,3 +78,24 @@ def test_a_preset_gives_bit_identical_completions_for_the_same_seed():
     assert a.report["config"] == b.report["config"] == cfg.to_dict()
     c = complete_points(obs, cfg.replace(seed=1))      # and the seed does matter
     assert c.points.shape != a.points.shape or not np.array_equal(c.points, a.points)
+
+
+def test_complete_and_the_command_line_take_a_preset(tmp_path):
+    """complete(pcd, preset=...) and --preset start from the preset's values, and explicit
+    fields still win; a config and a preset together are refused."""
+    import numpy as np
+
+    import o3d_cpun
+    from o3d_cpun.cli_options import build_parser, config_from_args
+    from o3d_cpun.core import shapes
+    pts, _ = shapes.sample_shape("ellipsoid", 1200, 0)
+    obs = pts[pts[:, 2] < np.quantile(pts[:, 2], 0.8)]
+    res = o3d_cpun.complete(obs, preset="fast", epochs=5, max_fit_points=200)
+    cfg = res.report["config"]
+    assert cfg["epochs"] == 5 and cfg["restarts"] == PRESETS["fast"]["restarts"]
+    with pytest.raises(ConfigError, match="not both"):
+        o3d_cpun.complete(obs, o3d_cpun.CompletionConfig(), preset="fast")
+    args = build_parser().parse_args(["complete", "in.ply", "-o", "out.ply",
+                                      "--preset", "fast", "--epochs", "7"])
+    got = config_from_args(args)
+    assert got.epochs == 7 and got.restarts == PRESETS["fast"]["restarts"]
