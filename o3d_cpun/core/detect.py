@@ -22,7 +22,7 @@ import numpy as np
 from scipy import ndimage
 
 __all__ = ["Grid", "MissingRegion", "Detection", "make_grid", "detect_missing", "detect_holes",
-           "missing_share", "restrict_regions"]
+           "missing_share", "restrict_regions", "grow_cells"]
 
 #: Cells next to a missing cell are missing below RIM_FACTOR * threshold of their
 #: neighbourhood mean (capped at 1): a cut through a cell leaves it partly observed.
@@ -131,6 +131,12 @@ class MissingRegion:
                 "theta_range_deg": [round(math.degrees(t), 3) for t in self.theta_range],
                 "phi_range_deg": [round(math.degrees(t), 3) for t in self.phi_range],
                 "direction": [round(float(v), 6) for v in self.direction]}
+
+    def mask(self, grid: "Grid") -> np.ndarray:
+        """(n_theta, n_phi) bool: this region's cells on ``grid``."""
+        out = np.zeros(grid.shape, dtype=bool)
+        out[self.cells[:, 0], self.cells[:, 1]] = True
+        return out
 
 
 @dataclass(frozen=True)
@@ -312,6 +318,16 @@ def detect_missing(theta: np.ndarray, phi: np.ndarray, grid: Grid, threshold: fl
                      iterations=it)
 
 
+def grow_cells(mask: np.ndarray, ring: int) -> np.ndarray:
+    """``mask`` (n_theta, n_phi) bool grown by ``ring`` cells (chessboard steps), wrapping
+    round in phi."""
+    grown = mask.copy()
+    for _ in range(ring):
+        grown = ndimage.binary_dilation(np.pad(grown, ((0, 0), (1, 1)), mode="wrap"),
+                                        structure=np.ones((3, 3)))[:, 1:-1]
+    return grown
+
+
 def detect_holes(sph, cfg) -> Detection:
     """The detection stage: the missing cells and regions of the observed samples ``sph``
     on the grid ``cfg`` asks for (``grid_theta``, ``points_per_cell``), with
@@ -351,12 +367,8 @@ def restrict_regions(det: Detection, theta: np.ndarray, phi: np.ndarray,
         inside[ei, ej] = True
     kept, missing = [], np.zeros(g.shape, dtype=bool)
     for reg in det.regions:
-        mask = np.zeros(g.shape, dtype=bool)
-        mask[reg.cells[:, 0], reg.cells[:, 1]] = True
-        grown = mask.copy()
-        for _ in range(REGION_RING):        # dilate with phi wrap-around
-            grown = ndimage.binary_dilation(np.pad(grown, ((0, 0), (1, 1)), mode="wrap"),
-                                            structure=np.ones((3, 3)))[:, 1:-1]
+        mask = reg.mask(g)
+        grown = grow_cells(mask, REGION_RING)
         if (grown & hit).any() or (mask & inside).any():
             kept.append(reg)
             missing |= mask

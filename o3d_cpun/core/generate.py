@@ -18,10 +18,9 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-from scipy import ndimage
 from scipy.spatial import cKDTree
 
-from .detect import Detection
+from .detect import Detection, grow_cells
 from .spherical import nearest_angle, unit_directions
 
 __all__ = ["surface_frame", "cell_areas", "generate_directions", "Generated",
@@ -137,12 +136,7 @@ def generate_directions(predict: Predict, det: Detection, obs_theta: np.ndarray,
     # candidate is drawn, so generation stays bounded
     planned, dens = [], {}
     for reg in det.regions:
-        mask = np.zeros(g.shape, dtype=bool)
-        mask[reg.cells[:, 0], reg.cells[:, 1]] = True
-        grown = mask.copy()
-        for _ in range(ring):     # dilate with phi wrap-around
-            grown = ndimage.binary_dilation(np.pad(grown, ((0, 0), (1, 1)), mode="wrap"),
-                                            structure=np.ones((3, 3)))[:, 1:-1]
+        grown = grow_cells(reg.mask(g), ring)
         near = dens_map[grown & occupied]
         near = near[np.isfinite(near)]
         rho = float(np.median(near)) if near.size else global_density
