@@ -20,6 +20,7 @@ from o3d_cpun import CompletionConfig
 from o3d_cpun.colors import COMPLETED_COLOR, OBSERVED_COLOR, check_color
 from o3d_cpun.config import GROUPS, allowed, config_fields
 from o3d_cpun.errors import ConfigError
+from o3d_cpun.presets import PRESETS, apply_preset
 
 from .errors import FilterParameterError
 
@@ -29,16 +30,18 @@ Color = tuple[float, float, float]
 
 
 def _opt(default: Any, doc: str, *, lo: float | None = None, hi: float | None = None,
-         kind: str = "", group: str = "main") -> Any:
+         kind: str = "", group: str = "main", choices: tuple | None = None) -> Any:
     """A field with the same metadata keys as CompletionConfig's, so one lister serves both."""
     return field(default=default, metadata={"doc": doc, "lo": lo, "hi": hi, "lo_open": False,
-                                            "choices": None, "kind": kind, "group": group})
+                                            "choices": choices, "kind": kind, "group": group})
 
 
 @dataclass(frozen=True)
 class FilterOptions:
     """The filter's own parameters, which are not completion settings."""
 
+    preset: str = _opt("default", "start from a preset ('fast' trades some accuracy for "
+                       "time); the settings given win", choices=tuple(PRESETS))
     selected: bool = _opt(False, "complete only the holes that meet the current vertex "
                           "selection; the whole cloud still informs the fit")
     completed_color: Color = _opt(COMPLETED_COLOR, "colour of the completed vertices",
@@ -62,7 +65,9 @@ class FilterOptions:
                 except ConfigError as e:
                     raise FilterParameterError(str(e)) from None
                 continue
-            if isinstance(f.default, bool):
+            if f.metadata["choices"]:
+                ok = isinstance(v, str) and v in f.metadata["choices"]
+            elif isinstance(f.default, bool):
                 ok = isinstance(v, bool)
             else:
                 ok = (isinstance(v, numbers.Integral) and not isinstance(v, bool)
@@ -215,7 +220,8 @@ def resolve_parameters(params: Mapping[str, Any], filter_name: str
         for k, v in params.items():
             f, origin = by_name[k]
             (cfg_kw if origin == "CompletionConfig" else opt_kw)[k] = _coerce(f, v)
-        return CompletionConfig(**cfg_kw), FilterOptions(**opt_kw)
+        opts = FilterOptions(**opt_kw)
+        return apply_preset(opts.preset, **cfg_kw), opts
     except FilterParameterError as e:
         raise FilterParameterError(f"{filter_name}: {e}") from None
     except ConfigError as e:

@@ -440,7 +440,7 @@ def test_adding_layers_is_all_or_nothing(small_ms, capped):
 
 # --- parameters: the main / expert split -------------------------------------------------
 
-OWN_MAIN = ["selected", "completed_color", "observed_color", "reconstruct_surface",
+OWN_MAIN = ["preset", "selected", "completed_color", "observed_color", "reconstruct_surface",
             "poisson_depth"]
 OWN_EXPERT = ["poisson_threads"]
 
@@ -582,3 +582,14 @@ def test_docs_are_short_and_without_history():
     assert not re.search(r"[Ss]ession \d|[Ii]ssue #?\d|#\d{2,}|\b20\d\d-\d\d-\d\d\b", doc)
     for word in ("selected=True", "vertex quality", "PercentageValue", "expert", "faces"):
         assert word in doc
+
+
+def test_the_filter_takes_a_preset_and_given_settings_win():
+    from o3d_cpun.presets import PRESETS
+    from meshlab_filter.parameters import resolve_parameters
+    cfg, opts = resolve_parameters({"preset": "fast", "epochs": 7}, FILTER_NAME)
+    assert opts.preset == "fast" and cfg.epochs == 7
+    assert cfg.restarts == PRESETS["fast"]["restarts"]
+    assert resolve_parameters({}, FILTER_NAME)[0].epochs == 2500      # no preset: defaults
+    with pytest.raises(mf.FilterParameterError, match="preset"):
+        resolve_parameters({"preset": "turbo"}, FILTER_NAME)
