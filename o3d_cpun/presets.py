@@ -5,9 +5,13 @@ field overrides.
 >>> cfg = apply_preset("fast")                 # the fast preset's values
 >>> cfg = apply_preset("fast", seed=3)         # explicitly given fields win
 
-``"default"`` is the paper's settings (no overrides). ``"fast"`` trains a short schedule
-on fewer points; ``python -m benchmarks.presets`` measures what it costs and gains on the
-real-scan boxes against Open3D's Poisson reconstruction (docs/RESULTS.md, "Presets").
+``"default"`` is the paper's settings (no overrides). ``"fast"`` trains 300 epochs with 2
+restarts and lightens the stages after the fit: on the real-scan boxes (50,000 points,
+2-core AMD EPYC) it took 4-21 s where the default took 23-72 s, about the time of Open3D's
+Poisson reconstruction at depth 9, with the accuracy 5-7 % worse per box on average and a
+weaker confidence ranking on some boxes. ``python -m benchmarks.presets`` measures it.
+There is no slower "best" preset: nothing slower was measured to be better
+(``network="auto"`` is behind the better fixed choice on both box sets).
 """
 
 from __future__ import annotations
@@ -23,10 +27,12 @@ __all__ = ["PRESETS", "apply_preset", "preset_names"]
 #: Each preset's CompletionConfig field overrides (read-only).
 PRESETS: Mapping[str, Mapping[str, Any]] = MappingProxyType({
     "default": MappingProxyType({}),
-    # a short schedule: the held-out loss keeps falling to the last of 2500 epochs, but
-    # the completed points follow the residual spline around the hole more than the
-    # network's last digits; 2 restarts halve training and prediction; the confidence's
-    # second model at degree 8 and the spline on 2000 points halve the stages after
+    # the held-out loss falls until the last of 2500 epochs, but the completed points
+    # barely follow it (the residual spline carries the rim across the hole): 300 epochs;
+    # 2 restarts halve training and prediction; the confidence's second model searches
+    # degrees up to 8 (its ranking was as good or better on the real scans where that
+    # changed its choice) and the residual spline is thinned to 2000 points (its solve
+    # grows as the cube)
     "fast": MappingProxyType({"epochs": 300, "restarts": 2, "sh_max_degree": 8,
                               "spline_points": 2000}),
 })
