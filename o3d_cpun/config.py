@@ -8,6 +8,7 @@ from here and a parameter has one name and one default everywhere.
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
 from dataclasses import dataclass, field
 from typing import Any, Iterator, Mapping
@@ -145,11 +146,7 @@ class CompletionConfig:
             _validate(f, v)
             # NumPy scalars (np.int64 from an array, say) become plain Python numbers, so
             # the report stays JSON and hashing and equality behave
-            if isinstance(v, (int, float)) and not isinstance(v, bool) \
-                    and type(v) not in (int, float):
-                object.__setattr__(self, f.name, int(v) if isinstance(f.default, int)
-                                   else float(v))
-            elif type(v).__module__ == "numpy" and not isinstance(v, bool):
+            if _is_real(v) and type(v) not in (int, float):
                 object.__setattr__(self, f.name, int(v) if isinstance(f.default, int)
                                    else float(v))
             elif f.metadata["kind"] == "layers" and v is not None:
@@ -224,7 +221,7 @@ def _init(self, *args: Any, **kwargs: Any) -> None:
 
 
 _init.__doc__ = _dataclass_init.__doc__
-_init.__signature__ = __import__("inspect").signature(_dataclass_init)  # type: ignore
+_init.__signature__ = inspect.signature(_dataclass_init)  # type: ignore[attr-defined]
 CompletionConfig.__init__ = _init  # type: ignore[method-assign]
 
 

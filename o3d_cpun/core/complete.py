@@ -89,7 +89,9 @@ def _complete_about(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig,
                     with_confidence: bool = True, rim: bool = True,
                     region: Region | None = None, frame_of=None) -> _Pass:
     """Detect, fit, generate (and score) about the centre ``c_q`` of the unit-frame
-    points ``q``; the new points in the unit frame (relative to its origin)."""
+    points ``q``; the new points in the unit frame (relative to its origin).
+    ``frame_of(points, centre)``: input points -> spherical coordinates about a unit-frame
+    centre (needed only for a box ``region``)."""
     seconds: dict[str, float] = {}
     sph = to_spherical(q, centre=c_q)
     if len(sph) < cfg.min_points:
@@ -99,7 +101,8 @@ def _complete_about(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig,
     star, star_msg = (_check_star(sph, cfg) if check_star
                       else (non_star_share(sph.theta, sph.phi, sph.r), None))
     announce(progress, "detect")
-    det, region_info = _restrict(detect_holes(sph, cfg), sph, region, frame_of)
+    det, region_info = _restrict(detect_holes(sph, cfg), sph, region,
+                                 lambda p: frame_of(p, c_q))
     seconds["detect"] = time.perf_counter() - t
     ps = _Pass(sph=sph, det=det, star=star, seconds=seconds)
     ps.extra["region"] = region_info
@@ -161,7 +164,7 @@ def _passes(q_f: np.ndarray, cfg: CompletionConfig, progress: Progress | None,
     passes = []
     for rnd in range(cfg.recenter_rounds + 1):
         ps = _complete_about(q_f, c_q, cfg, progress, check_star=(rnd == 0), region=region,
-                             frame_of=(lambda p, c=c_q: frame_of(p, c)) if frame_of else None)
+                             frame_of=frame_of)
         passes.append(ps)
         if rnd == cfg.recenter_rounds or not ps.new_q.shape[0]:
             break

@@ -20,7 +20,7 @@ from typing import Callable
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .detect import Detection, grow_cells
+from .detect import Detection, grow_cells, missing_share
 from .spherical import nearest_angle, unit_directions
 
 __all__ = ["surface_frame", "cell_areas", "generate_directions", "Generated",
@@ -197,7 +197,6 @@ PROPORTION_LIMIT = 10.0
 def proportional_limit(n_observed: int, det: Detection, cfg) -> float:
     """The expected count :func:`generate_points` allows (see ``PROPORTION_LIMIT``): at
     least 1000 points times ``density_scale``."""
-    from .detect import missing_share
     share = min(missing_share(det), 0.99)
     sphere = n_observed * share / (1.0 - share)
     return PROPORTION_LIMIT * max(sphere, 1000.0) * cfg.density_scale

@@ -60,7 +60,7 @@ class CompletionReport(Mapping):
     nothing_completed: str | None = None
     warnings: list = field(default_factory=list)
     region: dict | None = None
-    _json: dict = field(default=None, repr=False, compare=False)  # type: ignore[assignment]
+    _json: dict = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
