@@ -6,29 +6,41 @@ at the observed density, and the result is written as a coloured PLY and a PNG.
 
     bash scripts/demo.sh            # = python samples/demo.py
     python samples/demo.py --epochs 500 --out out/
+    python samples/demo.py --preset fast --no-poisson
+
+It also times Open3D Poisson depth 9 (normals, orientation, reconstruction) on the same
+cloud and prints the completion's time as a multiple of it, with the CPU model.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 from scipy.spatial import cKDTree
 
-import o3d_cpun
-from o3d_cpun.atomic import write_text
-from o3d_cpun.core import shapes
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import o3d_cpun  # noqa: E402
+from o3d_cpun.atomic import write_text  # noqa: E402
+from o3d_cpun.core import shapes  # noqa: E402
+from o3d_cpun.presets import apply_preset, preset_names  # noqa: E402
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("out"))
-    ap.add_argument("--epochs", type=int, default=o3d_cpun.CompletionConfig().epochs)
+    ap.add_argument("--epochs", type=int, default=None, help="default: the preset's")
     ap.add_argument("--network", default="cpun", choices=list(o3d_cpun.config.NETWORKS))
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--preset", default="default", choices=preset_names())
+    ap.add_argument("--no-poisson", action="store_true",
+                    help="skip timing Open3D Poisson depth 9 on the same cloud as a yardstick")
     args = ap.parse_args()
 
     pts, nrm = shapes.ellipsoid(20000, seed=args.seed)
@@ -38,7 +50,8 @@ def main() -> None:
     print(f"input: {len(pcd.points)} observed points, {removed.sum()} removed (ground truth)")
 
     from tqdm import tqdm
-    bar = tqdm(total=args.epochs, desc="fitting", unit="epoch", leave=False, disable=None)
+    epochs = args.epochs or apply_preset(args.preset).epochs
+    bar = tqdm(total=epochs, desc="fitting", unit="epoch", leave=False, disable=None)
 
     def progress(epoch, epochs, loss):
         bar.n = epoch
@@ -46,11 +59,20 @@ def main() -> None:
         bar.refresh()
 
     t = time.perf_counter()
-    res = o3d_cpun.complete(pcd, epochs=args.epochs, network=args.network, seed=args.seed,
-                            progress=progress)
+    res = o3d_cpun.complete(pcd, preset=args.preset, epochs=epochs, network=args.network,
+                            seed=args.seed, progress=progress)
     bar.close()
-    print(f"completed in {time.perf_counter() - t:.1f} s: {res.n_completed} points added in "
+    secs = time.perf_counter() - t
+    print(f"completed in {secs:.1f} s: {res.n_completed} points added in "
           f"{len(res.missing_regions)} region(s)")
+    if not args.no_poisson:
+        from benchmarks.common import cpu_model, open3d_poisson
+        t = time.perf_counter()
+        open3d_poisson(np.asarray(pcd.points), 9)
+        poisson = time.perf_counter() - t
+        print(f"yardstick: Open3D Poisson depth 9 (normals, orientation, reconstruction) on the "
+              f"same cloud took {poisson:.1f} s; this completion took {secs / poisson:.1f}x that "
+              f"({cpu_model()})")
 
     truth = pts[removed]
     new = res.completed_points
