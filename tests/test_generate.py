@@ -179,3 +179,32 @@ def test_the_proportional_limit_is_ten_spheres_worth():
     assert proportional_limit(u.shape[0], det, cfg) == pytest.approx(
         PROPORTION_LIMIT * u.shape[0] * share / (1 - share) * 2.0)
     assert proportional_limit(10, det, cfg) == PROPORTION_LIMIT * 1000 * 2.0
+
+
+def test_ring_densities_equal_those_of_the_whole_observed_grid(ellipsoid_stages):
+    """Only the ring around each hole has its cell areas computed; the densities are
+    those of a map over every occupied cell (the slow, obviously-correct reference), to
+    float32 rounding (the network's last bit depends on the batch a direction rides in)."""
+    from o3d_cpun.core.detect import grow_cells
+    sph, det, model, _ = ellipsoid_stages
+    occupied = (~det.missing) & (det.counts > 0)
+    full = np.full(det.grid.shape, np.nan)
+    full[occupied] = det.counts[occupied] / cell_areas(model.predict, det,
+                                                       np.argwhere(occupied))
+    gen = generate_directions(model.predict, det, sph.theta, sph.phi,
+                              np.random.default_rng(0))
+    assert det.regions
+    for reg in det.regions:
+        near = full[grow_cells(reg.mask(det.grid), 2) & occupied]
+        assert gen.density[reg.label] == pytest.approx(
+            float(np.median(near[np.isfinite(near)])), rel=1e-6)
+
+
+def test_a_hole_without_an_observed_ring_takes_the_whole_surfaces_density(holed_directions):
+    """With no occupied cell within the ring (ring=0: the hole's own cells, all missing),
+    the density is the median over every occupied cell."""
+    th, ph, det = holed_directions
+    occupied = (~det.missing) & (det.counts > 0)
+    gen = generate_directions(_radius(1.0), det, th, ph, np.random.default_rng(0), ring=0)
+    areas = cell_areas(_radius(1.0), det, np.argwhere(occupied))
+    assert gen.density[1] == float(np.median(det.counts[occupied] / areas))

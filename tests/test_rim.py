@@ -185,3 +185,20 @@ def test_the_rim_correction_closes_the_step_where_the_model_misses_the_observed_
     assert on.points.shape[0] > 20 and off.points.shape[0] > 20
     assert on.rim_report["mean_abs"] > 0 and off.rim_report is None
     assert g_on < 0.6 * g_off, (g_on, g_off)           # measured: 0.2
+
+
+def test_rim_residuals_of_a_network_equal_those_of_predicting_every_point(cuboid_stages):
+    """Only the observed points that are a neighbour are predicted: the residuals are
+    those of predicting every observed point (the reference) to float32 rounding (a
+    float32 network's last bit depends on the batch a point rides in: torch's vectorised
+    element-wise kernels take a scalar path for a tensor's last elements)."""
+    from scipy.spatial import cKDTree
+    sph, det, model, _ = cuboid_stages
+    from o3d_cpun.core.pose import missing_cell_samples
+    u = missing_cell_samples(det)
+    th, ph = np.arccos(np.clip(u[:, 2], -1, 1)), np.arctan2(u[:, 1], u[:, 0])
+    resid, angle = rim_neighbours(model, sph, th, ph)
+    full = sph.r - model.predict(sph.theta, sph.phi)
+    _, j = cKDTree(unit_directions(sph.theta, sph.phi)).query(u, k=NEIGHBOURS)
+    assert resid.shape == (th.shape[0], NEIGHBOURS)
+    np.testing.assert_allclose(resid, full[j], rtol=0, atol=1e-6 * model.r_max_)

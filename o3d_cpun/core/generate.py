@@ -78,6 +78,18 @@ def cell_areas(predict: Predict, det: Detection, cells: np.ndarray, sub: int = 3
     return af.reshape(cells.shape[0], sub * sub).mean(1) * g.cell_solid_angle
 
 
+def _density_map(predict: Predict, det: Detection, occupied: np.ndarray,
+                 where: np.ndarray) -> np.ndarray:
+    """Observed points per unit fitted-surface area of the occupied cells in ``where``
+    (a grid-shaped bool mask), NaN elsewhere; grid-shaped float64. A cell's area depends
+    on that cell alone, so any subset gives the same numbers as the whole grid."""
+    cells = where & occupied
+    out = np.full(det.grid.shape, np.nan)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out[cells] = det.counts[cells] / cell_areas(predict, det, np.argwhere(cells))
+    return out
+
+
 @dataclass(frozen=True)
 class Generated:
     """Directions of the new points and what they were derived from.
@@ -122,12 +134,11 @@ def generate_directions(predict: Predict, det: Detection, obs_theta: np.ndarray,
     if not det.regions:
         return empty
     occupied = (~det.missing) & (det.counts > 0)
-    occ_cells = np.argwhere(occupied)
-    occ_area = cell_areas(predict, det, occ_cells)
-    dens_map = np.full(g.shape, np.nan)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        dens_map[occupied] = det.counts[occupied] / occ_area
-    global_density = float(np.nanmedian(dens_map)) if occupied.any() else 0.0
+    # the densities are needed in the ring around each hole only; the whole observed
+    # surface's (the fallback of a region without an occupied ring cell) on demand
+    rings = [grow_cells(reg.mask(g), ring) & occupied for reg in det.regions]
+    dens_map = _density_map(predict, det, occupied, np.logical_or.reduce(rings))
+    global_density = None
     obs_dirs = unit_directions(obs_theta, obs_phi)
     tree = cKDTree(obs_dirs)
 
@@ -135,10 +146,12 @@ def generate_directions(predict: Predict, det: Detection, obs_theta: np.ndarray,
     # proportion (a surface that is no radial function) is scaled down before any
     # candidate is drawn, so generation stays bounded
     planned, dens = [], {}
-    for reg in det.regions:
-        grown = grow_cells(reg.mask(g), ring)
-        near = dens_map[grown & occupied]
+    for reg, near_cells in zip(det.regions, rings):
+        near = dens_map[near_cells]
         near = near[np.isfinite(near)]
+        if not near.size and global_density is None:
+            everywhere = _density_map(predict, det, occupied, occupied)
+            global_density = float(np.nanmedian(everywhere)) if occupied.any() else 0.0
         rho = float(np.median(near)) if near.size else global_density
         dens[reg.label] = rho
         if rho <= 0:

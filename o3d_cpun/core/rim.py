@@ -43,14 +43,10 @@ def rim_neighbours(model: RadialRegressor, sph, theta: np.ndarray, phi: np.ndarr
     chord, j = cKDTree(unit_directions(sph.theta, sph.phi)).query(
         unit_directions(theta, phi), k=k)
     chord, j = chord.reshape(m, k), j.reshape(m, k)
-    if isinstance(model, RadialRegressor) and model.config.network == "spline":
-        # a spline's evaluation costs its support size per point: only the neighbours
-        # (the networks predict every point, in the batches their results were measured in)
-        used, inv = np.unique(j, return_inverse=True)
-        resid = (sph.r[used] - model.predict(sph.theta[used], sph.phi[used]))[inv]
-        return resid.reshape(m, k), 2.0 * np.arcsin(np.clip(chord / 2.0, 0.0, 1.0))
-    resid = sph.r - model.predict(sph.theta, sph.phi)
-    return resid[j], 2.0 * np.arcsin(np.clip(chord / 2.0, 0.0, 1.0))
+    # only the observed points that are someone's neighbour are predicted
+    used, inv = np.unique(j, return_inverse=True)
+    resid = (sph.r[used] - model.predict(sph.theta[used], sph.phi[used]))[inv]
+    return resid.reshape(m, k), 2.0 * np.arcsin(np.clip(chord / 2.0, 0.0, 1.0))
 
 
 def rim_correction(resid: np.ndarray, angle: np.ndarray, decay: float) -> np.ndarray:
