@@ -68,3 +68,17 @@ def test_sh_completes_an_ellipsoid_cap_through_the_pipeline():
 def test_sh_config_is_validated():
     with pytest.raises(ValueError, match="sh_max_degree"):
         CompletionConfig(sh_max_degree=-1)
+
+
+def test_the_recurrence_basis_equals_scipys_harmonics_to_1e_12():
+    """The fast basis (three-term recurrences) against one ``sph_harm_y`` call per column,
+    the poles and the seam of phi included."""
+    from o3d_cpun.core.harmonics import real_sph_basis_reference
+    rng = np.random.default_rng(3)
+    th = np.concatenate([[0.0, np.pi, 1e-12, np.pi / 2], np.arccos(rng.uniform(-1, 1, 500))])
+    ph = np.concatenate([[0.0, np.pi, -np.pi, 2.5], rng.uniform(-np.pi, np.pi, 500)])
+    for degree in (0, 1, 2, 7, 16, 30):
+        fast = real_sph_basis(th, ph, degree)
+        assert fast.shape == (th.shape[0], (degree + 1) ** 2)
+        np.testing.assert_allclose(fast, real_sph_basis_reference(th, ph, degree),
+                                   rtol=0, atol=1e-12)

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import linalg, special
 
-__all__ = ["real_sph_basis", "SHFit", "fit_degree", "n_coefficients"]
+__all__ = ["real_sph_basis", "real_sph_basis_reference", "SHFit", "fit_degree", "n_coefficients"]
 
 #: Ridge weight relative to the mean diagonal of the normal matrix: keeps the solve stable
 #: where the observed directions leave some harmonics unconstrained (a hole), small enough
@@ -33,9 +33,52 @@ def real_sph_basis(theta: np.ndarray, phi: np.ndarray, degree: int) -> np.ndarra
     """Real orthonormal spherical harmonics, (k, (degree + 1)^2) float64.
 
     Columns are ordered by degree l, then order m = -l..l: ``sqrt(2) Im Y_l^|m|`` for
-    m < 0, ``Y_l^0``, ``sqrt(2) Re Y_l^m`` for m > 0 (theta polar, phi azimuth), so the
-    first (L + 1)^2 columns are the basis of degree L.
+    m < 0, ``Y_l^0``, ``sqrt(2) Re Y_l^m`` for m > 0 (theta polar, phi azimuth, the
+    Condon-Shortley phase included as in ``scipy.special.sph_harm_y``), so the first
+    (L + 1)^2 columns are the basis of degree L.
+
+    The normalised associated Legendre functions come from the standard three-term
+    recurrence in l at fixed m, the sectoral ones (l = m) from the one in m, and the
+    azimuthal factors from the angle-addition recurrence: a few element-wise passes per
+    column instead of a special-function call each. The columns agree with
+    :func:`real_sph_basis_reference` to about 1e-13 up to degree 60 (a test checks it).
     """
+    theta = np.asarray(theta, dtype=np.float64)
+    phi = np.asarray(phi, dtype=np.float64)
+    k = theta.shape[0]
+    out = np.empty((k, n_coefficients(degree)))
+    x, s = np.cos(theta), np.sin(theta)
+    cos_m, sin_m = [np.ones(k)], [np.zeros(k)]               # cos(m phi), sin(m phi)
+    c1, s1 = np.cos(phi), np.sin(phi)
+    for _ in range(degree):
+        c, si = cos_m[-1], sin_m[-1]
+        cos_m.append(c * c1 - si * s1)
+        sin_m.append(si * c1 + c * s1)
+    root2 = np.sqrt(2.0)
+    p_mm = np.full(k, 1.0 / np.sqrt(4.0 * np.pi))            # normalised P_m^m, m = 0
+    for m in range(degree + 1):
+        if m > 0:
+            p_mm = -np.sqrt((2.0 * m + 1.0) / (2.0 * m)) * s * p_mm
+        p_prev, p_cur = None, p_mm
+        for lv in range(m, degree + 1):
+            if lv == m + 1:
+                p_prev, p_cur = p_cur, np.sqrt(2.0 * m + 3.0) * x * p_cur
+            elif lv > m + 1:
+                a = np.sqrt((4.0 * lv * lv - 1.0) / (lv * lv - m * m))
+                b = np.sqrt(((lv - 1.0) ** 2 - m * m) / (4.0 * (lv - 1.0) ** 2 - 1.0))
+                p_prev, p_cur = p_cur, a * (x * p_cur - b * p_prev)
+            centre = lv * lv + lv                            # the column of m = 0
+            if m == 0:
+                out[:, centre] = p_cur
+            else:
+                out[:, centre + m] = root2 * p_cur * cos_m[m]
+                out[:, centre - m] = root2 * p_cur * sin_m[m]
+    return out
+
+
+def real_sph_basis_reference(theta: np.ndarray, phi: np.ndarray, degree: int) -> np.ndarray:
+    """:func:`real_sph_basis` from ``scipy.special.sph_harm_y``, one call per (l, m): the
+    slow, obviously-correct version the recurrence is checked against."""
     theta = np.asarray(theta, dtype=np.float64)
     phi = np.asarray(phi, dtype=np.float64)
     out = np.empty((theta.shape[0], n_coefficients(degree)))
