@@ -169,3 +169,29 @@ def test_second_differences_vanish_on_a_linear_stencil_and_measure_curvature():
     curved = torch.cat([c, c + 0.5, c + 0.5, c, c])[None]                  # d1 = 1, d2 = 0
     assert second_differences(curved).item() == pytest.approx(1.0)
     assert second_differences(torch.zeros(3, 5 * M, dtype=torch.float64)).shape == (3,)
+
+
+def test_training_threads_follow_the_cores_other_work_leaves_free():
+    from o3d_cpun.core.train import training_threads
+    top = torch.get_num_threads()
+    assert training_threads(3, cores=2, load=9.0) == 3                  # asked for
+    assert training_threads(0, cores=2, load=1.0) == min(2, top)        # idle: all
+    assert training_threads(0, cores=2, load=2.1) == 1                  # one core busy
+    assert training_threads(0, cores=2, load=7.5) == 1                  # never below 1
+    assert training_threads(0, cores=16, load=0.2) == min(16, top)
+
+
+def test_the_fit_is_the_same_on_one_and_on_two_threads():
+    """The thread count chosen for the fit changes its time, not its numbers."""
+    from o3d_cpun import RadialRegressor
+    rng = np.random.default_rng(0)
+    th, ph = np.arccos(rng.uniform(-1, 1, 1500)), rng.uniform(-np.pi, np.pi, 1500)
+    r = 1.0 + 0.2 * np.cos(th) ** 2
+    before = torch.get_num_threads()
+    one = RadialRegressor(epochs=30, threads=1).fit(th, ph, r)
+    two = RadialRegressor(epochs=30, threads=2).fit(th, ph, r)
+    assert torch.get_num_threads() == before                           # restored
+    assert (one.threads_, two.threads_) == (1, 2)
+    for k in one.params_:
+        assert torch.equal(one.params_[k], two.params_[k])
+    assert np.array_equal(one.predict(th, ph), two.predict(th, ph))

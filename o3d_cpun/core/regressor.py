@@ -15,7 +15,7 @@ from ..errors import (ConfigError, InputError, NotFittedError, TooFewPointsError
 from . import baselines, harmonics, product_units, spline
 from .inputs import (BENDING_STEP_DEG, INPUT_DIMS, bending_stencil, frame_inputs,
                      restart_frames, rim_holdout)
-from .train import TrainResult, forward_r, train_fast, train_reference
+from .train import TrainResult, forward_r, train_fast, train_reference, training_threads
 
 __all__ = ["RadialRegressor", "Prediction"]
 
@@ -86,6 +86,7 @@ class RadialRegressor:
     restart_scores_ : (R,) float64, held-out loss of each restart (inf: diverged).
     best_restart_ : int
     training_seconds_ : float
+    threads_ : int, torch threads the training ran on (:func:`.train.training_threads`).
     epochs_run_ : int
     retries_ : int, divergence retries needed.
     r_scale_ : float
@@ -227,13 +228,12 @@ class RadialRegressor:
                 bend = (torch.as_tensor(xb, dtype=dtype),
                         cfg.bending / math.radians(BENDING_STEP_DEG) ** 4)
         threads_before = torch.get_num_threads()
-        if cfg.threads:
-            torch.set_num_threads(cfg.threads)
+        self.threads_ = training_threads(cfg.threads)
+        torch.set_num_threads(self.threads_)
         try:
             res, retries = self._train_with_retries(xt, yt, xv, yv, dtype, progress, bend)
         finally:
-            if cfg.threads:
-                torch.set_num_threads(threads_before)
+            torch.set_num_threads(threads_before)
         self.dtype_ = dtype
         self.params_ = res.params
         self.restart_scores_ = res.best_val

@@ -16,6 +16,7 @@ Two engines:
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass
 
@@ -25,7 +26,7 @@ import torch
 from . import baselines, product_units
 
 __all__ = ["FlatAdam", "TrainResult", "linear_lr", "train_fast", "train_reference", "forward_r",
-           "network_loss", "bending_penalty"]
+           "network_loss", "bending_penalty", "training_threads"]
 
 
 @dataclass
@@ -59,6 +60,35 @@ class TrainResult:
     diverged: np.ndarray
     seconds: float
     epochs_run: int = 0
+
+
+def training_threads(requested: int = 0, cores: int | None = None,
+                     load: float | None = None) -> int:
+    """Torch threads for a fit: ``requested`` where it is positive; otherwise one per core
+    that other work leaves free, at least 1 and at most torch's setting.
+
+    The free cores are the cores this process may use (``os.sched_getaffinity``) less the
+    1-minute load average beyond this process's own one runnable thread. The per-epoch
+    tensors are small (4 x 1,080 x 120): a second thread that has to wait for a busy core
+    stalls every one of the epoch's few dozen operations at its barrier (on a 2-core AMD
+    EPYC at load 3.6, 300 epochs took 8.6-10.5 s with 1 thread and 52-81 s with 2:
+    docs/RESULTS.md, "Speed"). The fitted numbers do not depend on the thread count (a
+    test checks it), so the choice changes the time only.
+    """
+    if requested > 0:
+        return int(requested)
+    if cores is None:
+        try:
+            cores = len(os.sched_getaffinity(0))
+        except (AttributeError, OSError):
+            cores = os.cpu_count() or 1
+    if load is None:
+        try:
+            load = os.getloadavg()[0]
+        except (AttributeError, OSError):
+            load = 0.0
+    free = int(math.floor(cores - max(load - 1.0, 0.0) + 0.5))
+    return max(1, min(free, torch.get_num_threads()))
 
 
 #: The learning rate at the last epoch, as a fraction of the first (the paper's linear decay
