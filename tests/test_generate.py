@@ -208,3 +208,17 @@ def test_a_hole_without_an_observed_ring_takes_the_whole_surfaces_density(holed_
     gen = generate_directions(_radius(1.0), det, th, ph, np.random.default_rng(0), ring=0)
     areas = cell_areas(_radius(1.0), det, np.argwhere(occupied))
     assert gen.density[1] == float(np.median(det.counts[occupied] / areas))
+
+
+def test_the_surface_frame_in_chunks_equals_it_in_one_piece(monkeypatch):
+    from o3d_cpun.core import generate
+    rng = np.random.default_rng(2)
+    th, ph = np.arccos(rng.uniform(-1, 1, 100)), rng.uniform(-np.pi, np.pi, 100)
+
+    def predict(t, p):
+        return 1.0 + 0.3 * np.cos(t) ** 2 + 0.1 * np.sin(2 * p)
+    whole = generate.surface_frame(predict, th, ph)
+    monkeypatch.setattr(generate, "FRAME_CHUNK", 7)
+    chunked = generate.surface_frame(predict, th, ph)
+    for a, b in zip(whole, chunked):
+        assert np.array_equal(a, b)

@@ -32,6 +32,11 @@ Predict = Callable[[np.ndarray, np.ndarray], np.ndarray]
 FD_STEP = 1e-3
 
 
+#: Directions per chunk of :func:`surface_frame` (its stencil predicts five times as many
+#: points; the chunks bound the memory of a 10-million-point cloud's generation).
+FRAME_CHUNK = 65536
+
+
 def surface_frame(predict: Predict, theta: np.ndarray, phi: np.ndarray):
     """Radius, area factor dA/dOmega and outward unit normal of the fitted surface.
 
@@ -40,7 +45,19 @@ def surface_frame(predict: Predict, theta: np.ndarray, phi: np.ndarray):
     r : (k,) float64
     area_factor : (k,) float64, dA / dOmega = r * sqrt(r^2 + r_t^2 + r_p^2 / sin^2 theta).
     normals : (k, 3) float64, unit, P_theta x P_phi oriented away from the centre.
+
+    More than ``FRAME_CHUNK`` directions are done in chunks of that many.
     """
+    k = theta.shape[0]
+    if k > FRAME_CHUNK:
+        parts = [_surface_frame(predict, theta[s:s + FRAME_CHUNK], phi[s:s + FRAME_CHUNK])
+                 for s in range(0, k, FRAME_CHUNK)]
+        return tuple(np.concatenate(a) for a in zip(*parts))
+    return _surface_frame(predict, theta, phi)
+
+
+def _surface_frame(predict: Predict, theta: np.ndarray, phi: np.ndarray):
+    """:func:`surface_frame` in one piece."""
     h = FD_STEP
     k = theta.shape[0]
     th = np.clip(theta, h, math.pi - h)          # central differences stay inside [0, pi]

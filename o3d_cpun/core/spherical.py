@@ -63,7 +63,9 @@ def to_spherical(points: np.ndarray, centre: np.ndarray | None = None) -> Spheri
     r = np.sqrt(np.einsum("ij,ij->i", d, d))
     ok = r > 0.0
     idx = np.flatnonzero(ok)
-    d, rr = d[idx], r[idx]
+    if idx.shape[0] < r.shape[0]:       # a copy only where points lie at the centre
+        d, r = d[idx], r[idx]
+    rr = r
     # clip guards arccos against |z/r| exceeding 1 by one ulp
     theta = np.arccos(np.clip(d[:, 2] / rr, -1.0, 1.0))
     phi = np.arctan2(d[:, 1], d[:, 0])
