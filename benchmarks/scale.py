@@ -1,11 +1,13 @@
-"""Time and peak resident memory of one completion at 10k, 100k and 1M points.
+"""Time and peak resident memory of one completion at 100k, 1M, 3M and 10M points.
 
 Each size runs in a fresh subprocess (an ellipsoid with a 35-degree cap removed, default
-settings), so the peak RSS is that of one completion, interpreter and libraries included.
-Prints a markdown table: points in, points added, seconds, peak RSS [MB].
+settings), so the peak RSS is that of one completion, interpreter, libraries and the
+input cloud included. Prints the machine (CPU model, cores, load) and a markdown table:
+points in, points added, seconds, seconds per million points in, peak RSS [MB], and the
+stages' seconds (fit, generation, confidence, the rest).
 
-    python -m benchmarks.scale [--sizes 10000 100000 1000000] [--set network=spline]
-        [--json out/scale.json]
+    python -m benchmarks.scale [--sizes 100000 1000000 3000000 10000000]
+        [--set network=spline] [--json out/scale.json]
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ n = int(sys.argv[1])
 overrides = json.loads(sys.argv[2]) if len(sys.argv) > 2 else {}
 p, _ = shapes.ellipsoid(n, seed=0)
 obs = p[~shapes.cut_cap(p, [0.6, -0.5, 0.6], np.radians(35))]
+del p                       # the sampled surface is no part of the completion's memory
 t = time.perf_counter()
 res = o3d_cpun.complete(obs, **overrides)
 secs = time.perf_counter() - t
@@ -58,7 +61,8 @@ def run_size(n: int, overrides: dict) -> dict:
 def main(argv: list[str] | None = None) -> list[dict]:
     ap = argparse.ArgumentParser(prog="python -m benchmarks.scale",
                                  description=__doc__.splitlines()[0])
-    ap.add_argument("--sizes", type=int, nargs="+", default=[10000, 100000, 1000000],
+    ap.add_argument("--sizes", type=int, nargs="+",
+                    default=[100000, 1000000, 3000000, 10000000],
                     help="points sampled per run (the cap removes about 9 %%)")
     ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
                     help="CompletionConfig overrides for every size")
@@ -67,14 +71,19 @@ def main(argv: list[str] | None = None) -> list[dict]:
     overrides = parse_set(args.set)
     CompletionConfig(**overrides)           # a bad value fails here, not in each child
     print(f"machine: {machine()}")
-    print("| points in | points added | seconds | peak RSS [MB] |")
-    print("| --- | --- | --- | --- |")
+    print("| points in | points added | seconds | s per M points | peak RSS [MB] | fit | "
+          "generate | confidence | other |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     rows = []
     for n in args.sizes:
         r = run_size(n, overrides)
         rows.append(r)
-        print(f"| {r['points']:,} | {r['added']:,} | {r['seconds']:.1f} | {r['peak_rss_mb']:.0f} |",
-              flush=True)
+        st = r["stages"]
+        other = st["total"] - sum(st.get(k, 0.0) for k in ("fit", "generate", "confidence"))
+        print(f"| {r['points']:,} | {r['added']:,} | {r['seconds']:.1f} | "
+              f"{1e6 * r['seconds'] / r['points']:.1f} | {r['peak_rss_mb']:.0f} | "
+              f"{st.get('fit', 0.0):.1f} | {st.get('generate', 0.0):.1f} | "
+              f"{st.get('confidence', 0.0):.1f} | {other:.1f} |", flush=True)
     if args.json:
         write_text(args.json, json.dumps({"machine": machine(), "overrides": overrides,
                                           "rows": rows}, indent=1))
