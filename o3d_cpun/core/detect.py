@@ -21,6 +21,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage
 
+from ..errors import InputError
+
 __all__ = ["Grid", "MissingRegion", "Detection", "make_grid", "detect_missing", "detect_holes",
            "missing_share", "restrict_regions", "grow_cells"]
 
@@ -256,7 +258,8 @@ def _phi_range(cols: np.ndarray, grid: Grid) -> tuple[float, float]:
 
 
 def detect_missing(theta: np.ndarray, phi: np.ndarray, grid: Grid, threshold: float,
-                   min_region_cells: int = 1, max_iterations: int = 100) -> Detection:
+                   min_region_cells: int = 1, max_iterations: int = 100,
+                   unobserved: np.ndarray | None = None) -> Detection:
     """Missing cells and regions of the directions (theta, phi) on ``grid``.
 
     Parameters
@@ -266,12 +269,23 @@ def detect_missing(theta: np.ndarray, phi: np.ndarray, grid: Grid, threshold: fl
     threshold : float in (0, 1], the fraction of the neighbourhood mean below which a cell
         is missing (``CompletionConfig.density_threshold / 100``).
     min_region_cells : int, smaller connected regions are dropped as noise.
+    unobserved : (n_theta, n_phi) bool, optional: cells nothing could have been observed
+        in (a camera's far side, :func:`.view.unseen_cells`). They never serve as
+        reference, and are missing from the start when below ``threshold`` of the
+        observed cells around them; the density rule still decides every other cell.
     """
     i, j = grid.cell_of(theta, phi)
     counts = np.zeros(grid.shape, dtype=np.int64)
     np.add.at(counts, (i, j), 1)
     max_k = max(grid.n_theta, grid.n_phi // 2)
     missing = np.zeros(grid.shape, dtype=bool)
+    if unobserved is not None:
+        if unobserved.shape != grid.shape:
+            raise InputError(f"unobserved has shape {unobserved.shape}, the grid "
+                             f"{grid.shape}")
+        ref0 = _reference_density(counts, ~unobserved & (counts > 0), min_valid=3,
+                                  max_k=max_k)
+        missing = unobserved & (counts < threshold * ref0)
     ref = np.zeros(grid.shape)
     it = 0
     for it in range(1, max_iterations + 1):
@@ -284,7 +298,8 @@ def detect_missing(theta: np.ndarray, phi: np.ndarray, grid: Grid, threshold: fl
         missing = new
     lab, n = _label_regions(missing)
     for lbl in range(1, n + 1):       # noise: too small to be a hole
-        if (lab == lbl).sum() < min_region_cells:
+        if (lab == lbl).sum() < min_region_cells and not (
+                unobserved is not None and (unobserved & (lab == lbl)).any()):
             missing[lab == lbl] = False
     if missing.any():
         # partly observed cells on the rim of a hole: next to a missing cell a smaller
@@ -328,13 +343,16 @@ def grow_cells(mask: np.ndarray, ring: int) -> np.ndarray:
     return grown
 
 
-def detect_holes(sph, cfg) -> Detection:
+def detect_holes(sph, cfg, unobserved=None) -> Detection:
     """The detection stage: the missing cells and regions of the observed samples ``sph``
     on the grid ``cfg`` asks for (``grid_theta``, ``points_per_cell``), with
-    ``cfg.density_threshold`` and ``cfg.min_region_cells``."""
+    ``cfg.density_threshold`` and ``cfg.min_region_cells``. ``unobserved``: None, or a
+    callable ``grid -> (n_theta, n_phi) bool`` of the cells nothing could have been
+    observed in (see :func:`detect_missing`)."""
     grid = make_grid(len(sph), cfg.grid_theta, cfg.points_per_cell)
     return detect_missing(sph.theta, sph.phi, grid, cfg.density_threshold / 100.0,
-                          cfg.min_region_cells)
+                          cfg.min_region_cells,
+                          unobserved=None if unobserved is None else unobserved(grid))
 
 
 def missing_share(det: Detection) -> float:
