@@ -132,6 +132,8 @@ class CompletionConfig:
     auto_margin: float = _f(2.0, "network='auto': standard errors by which another model must "
                             "beat the CPUN on the pseudo-hole", lo=0.0, hi=100.0,
                             group="expert")
+    local_centres: bool = _f(True, "complete a hole hidden from the centre (behind another "
+                             "part) about a local centre behind its rim", group="expert")
     recenter_min_missing: float = _f(
         25.0, "re-centre only when the holes cover at least this percentage of the directions",
         lo=0.0, hi=100.0, kind="percent", group="expert")

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import platform
 import time
@@ -26,7 +27,9 @@ from .progress import announce, as_progress
 from .regressor import RadialRegressor
 from .result import CompletionReport, CompletionResult
 from .spherical import to_spherical
-from .star import non_star_share, separate_pieces
+from .centres import complete_rims
+from .pieces import complete_pieces
+from .star import non_star_share, piece_labels, separate_pieces
 from .validate import Region, check_points, check_region
 
 __all__ = ["complete_points"]
@@ -87,11 +90,13 @@ def _restrict(det: Detection, sph, region: Region | None, frame_of) -> tuple[Det
 def _complete_about(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig,
                     progress: Progress | None, check_star: bool,
                     with_confidence: bool = True, rim: bool = True,
-                    region: Region | None = None, frame_of=None) -> _Pass:
+                    region: Region | None = None, frame_of=None,
+                    detect: Callable | None = None) -> _Pass:
     """Detect, fit, generate (and score) about the centre ``c_q`` of the unit-frame
     points ``q``; the new points in the unit frame (relative to its origin).
     ``frame_of(points, centre)``: input points -> spherical coordinates about a unit-frame
-    centre (needed only for a box ``region``)."""
+    centre (needed only for a box ``region``). ``detect``: ``sph -> Detection`` in place
+    of the density rule (a local centre's rim)."""
     seconds: dict[str, float] = {}
     sph = to_spherical(q, centre=c_q)
     if len(sph) < cfg.min_points:
@@ -101,7 +106,8 @@ def _complete_about(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig,
     star, star_msg = (_check_star(sph, cfg) if check_star
                       else (non_star_share(sph.theta, sph.phi, sph.r), None))
     announce(progress, "detect")
-    det, region_info = _restrict(detect_holes(sph, cfg), sph, region,
+    found = detect_holes(sph, cfg) if detect is None else detect(sph)
+    det, region_info = _restrict(found, sph, region,
                                  lambda p: frame_of(p, c_q))
     seconds["detect"] = time.perf_counter() - t
     ps = _Pass(sph=sph, det=det, star=star, seconds=seconds)
@@ -180,6 +186,37 @@ def _passes(q_f: np.ndarray, cfg: CompletionConfig, progress: Progress | None,
     return passes, c_q
 
 
+def _local_passes(q_f: np.ndarray, ps: _Pass, c_q: np.ndarray, cfg: CompletionConfig,
+                  progress: Progress | None, region: Region | None
+                  ) -> tuple[list[dict], list[_Pass]]:
+    """The holes the global centre ``c_q`` cannot see, completed about local centres
+    (:mod:`.centres`): one report entry per rim found and the local passes. With a
+    ``region``, only the rims it selects a point of."""
+    if not cfg.local_centres:
+        return [], []
+    selected = None if region is None else region.selected
+    return complete_rims(q_f, c_q, ps.new_q, cfg, _complete_about, progress, selected)
+
+
+def _with_local(ps: _Pass, local: list[_Pass]) -> tuple[np.ndarray, np.ndarray,
+                                                        np.ndarray]:
+    """The global pass's new points, confidences and normals, then the local passes'."""
+    every = [ps] + [p_ for p_ in local if p_.new_q.shape[0]]
+    return (np.concatenate([p_.new_q for p_ in every]),
+            np.concatenate([p_.conf_new for p_ in every]),
+            np.concatenate([p_.new_n for p_ in every]))
+
+
+def _centre_in_units(entry: dict, rot: np.ndarray, origin: np.ndarray, scale: float) -> dict:
+    """A rim's report entry with its points in the input's axes and units."""
+    out = dict(entry)
+    for key in ("rim_centroid", "local_centre"):
+        if key in out:
+            out[key] = (np.asarray(out[key]) @ rot * scale + origin).tolist()
+    out["rim_radius"] = out["rim_radius"] * scale
+    return out
+
+
 def _nothing_completed(ps: _Pass) -> str | None:
     """Why no point was added, in words (None when points were added)."""
     if ps.new_q.shape[0]:
@@ -230,8 +267,9 @@ def complete_points(points: Any, config: CompletionConfig | None = None,
 
 
 def _complete(points: Any, cfg: CompletionConfig, normals: np.ndarray | None,
-              progress: Progress | None, region: Any) -> CompletionResult:
-    """:func:`complete_points` with ``progress`` resolved."""
+              progress: Progress | None, region: Any, split: bool = True) -> CompletionResult:
+    """:func:`complete_points` with ``progress`` resolved; ``split=False`` completes
+    the cloud as one piece (each piece of a split cloud is completed so)."""
     t_start = time.perf_counter()
     seconds: dict[str, float] = {}
     chk = check_points(points, min_points=cfg.min_points, on_invalid=cfg.on_invalid)
@@ -247,12 +285,17 @@ def _complete(points: Any, cfg: CompletionConfig, normals: np.ndarray | None,
 
     # frame: centred, unit scale; with pose="auto" detect and fit in a canonical frame
     mean, scale, q = unit_frame(pts_in)
-    pieces = separate_pieces(q, cfg.seed)
+    pieces = separate_pieces(q, cfg.seed) if split else [n]
     if len(pieces) > 1:
-        raise SeparatePiecesError(
-            f"the cloud is made of {len(pieces)} separate pieces (of {pieces} points in a "
-            "subsample): no single radial function describes them; complete each piece on "
-            "its own (split it first, for example with Open3D's cluster_dbscan)")
+        if cfg.on_not_star == "raise":
+            raise SeparatePiecesError(
+                f"the cloud is made of {len(pieces)} separate pieces (of {pieces} points in "
+                "a subsample): no single radial function describes them (on_not_star="
+                "'raise'; with 'warn' each piece is completed on its own; to choose the "
+                "pieces yourself, split the cloud first, e.g. with Open3D's cluster_dbscan)")
+        return complete_pieces(chk, piece_labels(q, cfg.seed), cfg, normals, progress, reg,
+                               functools.partial(_complete, split=False),
+                               int(np.asarray(points).shape[0]), t_start, mean, scale)
     seconds["prepare"] = time.perf_counter() - t_start
     rot, pose_info = np.eye(3), {}
     if cfg.pose == "auto":
@@ -269,11 +312,13 @@ def _complete(points: Any, cfg: CompletionConfig, normals: np.ndarray | None,
 
     passes, c_q = _passes(q_f, cfg, progress, reg, frame_of)
     ps = passes[-1]
-    messages = [m_ for p_ in passes for m_ in p_.warnings]
+    centres, local = _local_passes(q_f, ps, c_q, cfg, progress, reg)
+    new_q, conf_new, new_n = _with_local(ps, local)
+    messages = [m_ for p_ in passes + local for m_ in p_.warnings]
     for msg, kind in dict.fromkeys(messages):
         warnings.warn(msg, kind, stacklevel=3)
     for key in ("detect", "fit", "generate", "confidence"):
-        seconds[key] = sum(p_.seconds.get(key, 0.0) for p_ in passes)
+        seconds[key] = sum(p_.seconds.get(key, 0.0) for p_ in passes + local)
     det, model, fit_rep = ps.det, ps.model, ps.fit_report
     if fit_rep:
         fit_rep["train_mse"] = _in_units(fit_rep["train_mse"], scale, 2)
@@ -282,8 +327,8 @@ def _complete(points: Any, cfg: CompletionConfig, normals: np.ndarray | None,
 
     t = time.perf_counter()
     announce(progress, "merge")
-    all_pts, mask, conf, out_normals = merge(pts_in, ps.new_q, ps.conf_new, frame, mean,
-                                             normals, ps.new_n)
+    all_pts, mask, conf, out_normals = merge(pts_in, new_q, conf_new, frame, mean,
+                                             normals, new_n)
     m = int(mask.sum())
     seconds["merge"] = time.perf_counter() - t
     seconds["total"] = time.perf_counter() - t_start
@@ -312,13 +357,16 @@ def _complete(points: Any, cfg: CompletionConfig, normals: np.ndarray | None,
         seconds=seconds, seed=cfg.seed, config=cfg.to_dict(), versions=_versions(),
         nothing_completed=_nothing_completed(ps),
         warnings=list(dict.fromkeys(m_ for m_, _ in messages)),
-        region=ps.extra.get("region"))
+        region=ps.extra.get("region"),
+        centres=[_centre_in_units(e, rot, mean, scale) for e in centres])
     res = CompletionResult(points=all_pts, completed_mask=mask, confidence=conf,
                            normals=out_normals, source_index=chk.source_index,
                            missing_regions=regions, model=model, report=report, frame=frame,
                            cloud=all_pts, detection=det)
     if cfg.strict:
-        check_result(res, pts_in)
+        # the global detection holds only the global pass's points; a local centre's are
+        # checked against its own detection in centres.complete_rims
+        check_result(dataclasses.replace(res, detection=None) if local else res, pts_in)
     return res
 
 

@@ -25,7 +25,10 @@ class CompletionReport(Mapping):
     confidence, merge, total); ``fit`` what was fitted and how it trained (empty when
     nothing was missing); ``nothing_completed`` says why no point was added (None when
     points were added); ``warnings`` the messages of the warnings the completion gave;
-    ``region`` which holes a ``region=`` restriction kept (None without one).
+    ``region`` which holes a ``region=`` restriction kept (None without one);
+    ``centres`` one entry per hole found by its rim (:mod:`.centres`): completed about the
+    global centre or a local one (``centre``), and why; ``pieces`` the report summary of
+    each separate piece completed on its own (None for one piece).
     """
 
     points_in: int
@@ -60,6 +63,8 @@ class CompletionReport(Mapping):
     nothing_completed: str | None = None
     warnings: list = field(default_factory=list)
     region: dict | None = None
+    centres: list = field(default_factory=list)
+    pieces: list | None = None
     _json: dict = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -105,6 +110,9 @@ class CompletionResult:
     cloud : the augmented cloud in the caller's type (set by the adapters; the array
         ``points`` for array input).
     detection : Detection, the grid, counts and missing cells (in the working frame).
+    pieces : tuple of CompletionResult, one per separate piece completed on its own (empty
+        for one piece); then ``model`` and ``detection`` are None and ``frame`` is the
+        whole cloud's mean and scale.
     """
 
     points: np.ndarray
@@ -118,6 +126,7 @@ class CompletionResult:
     frame: Frame
     cloud: Any = None
     detection: Detection | None = field(default=None, repr=False)
+    pieces: tuple = field(default=(), repr=False)
 
     @property
     def rotation(self) -> np.ndarray:

@@ -6,7 +6,7 @@ import numpy as np
 
 from .detect import make_grid
 
-__all__ = ["non_star_share", "separate_pieces"]
+__all__ = ["non_star_share", "separate_pieces", "piece_labels"]
 
 
 def non_star_share(theta: np.ndarray, phi: np.ndarray, r: np.ndarray,
@@ -60,6 +60,29 @@ def separate_pieces(points: np.ndarray, seed: int = 0) -> list[int]:
     the connected components of the points at a few times their spacing that hold at
     least ``PIECES_MIN_SHARE`` of them. One entry for a single object; two or more for a
     cloud of separate objects, which no single radial function describes."""
+    return _components(points, seed)[0]
+
+
+def piece_labels(points: np.ndarray, seed: int = 0) -> np.ndarray:
+    """(n,) int64: the separate piece of each point of ``points`` (n, 3), 0 for the
+    largest piece of :func:`separate_pieces`, 1 for the next and so on, -1 for the
+    specks below ``PIECES_MIN_SHARE`` (each point takes the piece of its nearest point
+    in the subsample)."""
+    from scipy.spatial import cKDTree
+
+    p = np.asarray(points, dtype=np.float64)
+    sizes, sample, labels = _components(p, seed)
+    if sample is None:
+        return np.zeros(p.shape[0], dtype=np.int64)
+    _, near = cKDTree(sample).query(p)
+    return labels[near]
+
+
+def _components(points: np.ndarray, seed: int
+                ) -> tuple[list[int], np.ndarray | None, np.ndarray | None]:
+    """The piece sizes (largest first), the subsample (k, 3) and its labels (k,) (the
+    piece's rank, -1 for specks); None for both when the cloud is too small or too
+    degenerate to split."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
     from scipy.spatial import cKDTree
@@ -67,19 +90,24 @@ def separate_pieces(points: np.ndarray, seed: int = 0) -> list[int]:
     p = np.asarray(points, dtype=np.float64)
     if p.shape[0] > PIECES_SAMPLE:
         rng = np.random.default_rng([seed, PIECES_SEED])
-        p = p[rng.choice(p.shape[0], PIECES_SAMPLE, replace=False)]
+        p = p[np.sort(rng.choice(p.shape[0], PIECES_SAMPLE, replace=False))]
     if p.shape[0] < 3:
-        return [int(p.shape[0])]
+        return [int(p.shape[0])], None, None
     tree = cKDTree(p)
     d, _ = tree.query(p, k=2)
     spacing = float(np.median(d[:, 1]))
     if not spacing > 0:
-        return [int(p.shape[0])]
+        return [int(p.shape[0])], None, None
     pairs = tree.query_pairs(PIECES_GAP * spacing, output_type="ndarray")
     n = p.shape[0]
     graph = coo_matrix((np.ones(pairs.shape[0], dtype=np.int8), (pairs[:, 0], pairs[:, 1])),
                        shape=(n, n))
     _, labels = connected_components(graph, directed=False)
-    sizes = np.sort(np.bincount(labels))[::-1]
-    big = sizes[sizes >= PIECES_MIN_SHARE * n]
-    return [int(s) for s in big] if big.size else [int(sizes[0])]
+    counts = np.bincount(labels)
+    order = np.argsort(-counts, kind="stable")
+    big = order[counts[order] >= PIECES_MIN_SHARE * n]
+    if big.size == 0:
+        big = order[:1]
+    rank = np.full(counts.shape[0], -1, dtype=np.int64)
+    rank[big] = np.arange(big.size)
+    return [int(counts[b]) for b in big], p, rank[labels]

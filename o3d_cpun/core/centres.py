@@ -1,0 +1,348 @@
+"""Local centres: holes that the global centre cannot complete, completed about a centre
+of their own.
+
+The global pass sees a hole only as empty directions from its centre. Where other parts
+of the object lie along those directions (an ear's cut tip behind the head, seen from
+the body's centre), the hole casts no shadow on the grid and is never completed. Holes
+are therefore also found without any centre, as *rims*: observed points whose neighbours
+in their tangent plane leave a wide angular gap (the edge of the surface). A rim that the
+global pass did not close gets a local centre inside the surface just behind it, the
+observed points this centre sees without a second surface along the same direction, and
+the ordinary stages (detect, fit, generate, confidence) on them, restricted to the holes
+that the rim touches.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+__all__ = ["Rim", "boundary_points", "find_rims", "local_patch", "RIM_GAP_DEG",
+           "RIM_NEIGHBOURS", "RIM_MIN_POINTS", "RIM_CLOSED_SHARE"]
+
+#: Neighbours of each point that decide whether it lies on the surface's edge.
+RIM_NEIGHBOURS = 30
+#: A point is on a rim when its neighbours, seen in its tangent plane, leave an angular
+#: gap wider than this (an interior point's widest gap stays well under it).
+RIM_GAP_DEG = 120.0
+#: Rims of fewer points are noise (a few points of a sparse patch).
+RIM_MIN_POINTS = 20
+#: A rim counts as closed by the global pass when at least this share of its points has a
+#: completed point within RIM_REACH spacings.
+RIM_CLOSED_SHARE = 0.3
+#: A rim needs a local centre when at least this share of the observed points along its
+#: hole's directions from the global centre lie at another depth than the rim (the hole
+#: is hidden behind, or in front of, another part of the surface).
+RIM_OCCLUDED_SHARE = 0.05
+#: Depths differing by more than this share of the rim's distance are another surface.
+RIM_DEPTH_GAP = 0.2
+#: How near (in observed spacings) a completed point must come to a rim point to close it.
+RIM_REACH = 4.0
+#: Rim points closer than this many spacings belong to one rim.
+RIM_LINK = 8.0
+#: Seed offset of the rim's subsample (its own stream: the completion's draws are unchanged).
+RIM_SEED = 0x41E5
+
+
+@dataclass(frozen=True)
+class Rim:
+    """One hole's edge, found without a centre.
+
+    Attributes
+    ----------
+    index : (k,) int64, rows (of the points given to :func:`find_rims`) on this rim.
+    centroid : (3,) float64.
+    normal : (3,) float64, unit: the side of the rim the hole lies on (away from the
+        observed surface next to it).
+    radius : float, RMS distance of the rim's points from its centroid.
+    """
+
+    index: np.ndarray
+    centroid: np.ndarray
+    normal: np.ndarray
+    radius: float
+    extra: dict = field(default_factory=dict, compare=False)
+
+
+def _neighbours(p: np.ndarray, k: int):
+    from scipy.spatial import cKDTree
+    tree = cKDTree(p)
+    d, nb = tree.query(p, k=k + 1)
+    return tree, d[:, 1:], nb[:, 1:]
+
+
+def boundary_points(p: np.ndarray, k: int = RIM_NEIGHBOURS,
+                    gap_deg: float = RIM_GAP_DEG) -> tuple[np.ndarray, float]:
+    """Which points lie on the surface's edge, and the median spacing.
+
+    ``p`` (n, 3) float64. Each point's ``k`` nearest neighbours are projected onto its
+    tangent plane (their principal plane); the point is on the edge when the widest angle
+    between consecutive neighbours exceeds ``gap_deg``. Returns ``(edge (n,) bool,
+    spacing)``."""
+    _, d, nb = _neighbours(p, k)
+    spacing = float(np.median(d[:, 0]))
+    rel = p[nb] - p[:, None, :]                          # (n, k, 3)
+    cov = np.einsum("nki,nkj->nij", rel, rel)
+    _, vec = np.linalg.eigh(cov)                         # ascending: vec[..., 0] the normal
+    u, v = vec[:, :, 2], vec[:, :, 1]
+    a = np.arctan2(np.einsum("nki,ni->nk", rel, v), np.einsum("nki,ni->nk", rel, u))
+    a = np.sort(a, axis=1)
+    gaps = np.diff(np.concatenate([a, a[:, :1] + 2 * np.pi], axis=1), axis=1)
+    return gaps.max(axis=1) > np.radians(gap_deg), spacing
+
+
+def find_rims(p: np.ndarray, min_points: int = RIM_MIN_POINTS) -> tuple[list[Rim], float]:
+    """The rims of the holes in ``p`` (n, 3) float64, largest first, and the spacing:
+    edge points (:func:`boundary_points`) linked within ``RIM_LINK`` spacings, groups of at
+    least ``min_points``. A rim's normal points away from the observed surface within
+    two rim radii of its centroid."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    edge, spacing = boundary_points(p)
+    idx = np.flatnonzero(edge)
+    if idx.size < min_points or not spacing > 0:
+        return [], spacing
+    e = p[idx]
+    pairs = cKDTree(e).query_pairs(RIM_LINK * spacing, output_type="ndarray")
+    g = coo_matrix((np.ones(pairs.shape[0], dtype=np.int8), (pairs[:, 0], pairs[:, 1])),
+                   shape=(idx.size, idx.size))
+    _, labels = connected_components(g, directed=False)
+    tree = cKDTree(p)
+    rims = []
+    for lab in np.argsort(-np.bincount(labels)):
+        members = idx[labels == lab]
+        if members.size < min_points:
+            break
+        rp = p[members]
+        c = rp.mean(axis=0)
+        radius = float(np.sqrt(((rp - c) ** 2).sum(axis=1).mean()))
+        # the rim's plane: its least principal axis; the hole lies on the side the nearby
+        # surface does not
+        _, _, vt = np.linalg.svd(rp - c, full_matrices=False)
+        nrm = vt[2]
+        near = p[tree.query_ball_point(c, 2.0 * radius)]
+        side = float(np.mean((near - c) @ nrm)) if near.shape[0] else 0.0
+        if side > 0:
+            nrm = -nrm
+        rims.append(Rim(index=members.astype(np.int64), centroid=c, normal=nrm,
+                        radius=radius, extra={"planarity": float(_planarity(rp - c))}))
+    return rims, spacing
+
+
+def _planarity(d: np.ndarray) -> float:
+    s = np.linalg.svd(d, compute_uv=False)
+    return float(s[2] / s[0]) if s[0] > 0 else 0.0
+
+
+def rim_occluded_share(p: np.ndarray, rim: Rim, centre: np.ndarray) -> float:
+    """Share (0..1) of the observed points of ``p`` whose direction from ``centre`` lies
+    within the rim's angular hull (its hole's directions) and whose distance differs
+    from the rim's by more than ``RIM_DEPTH_GAP``: the hole is hidden behind another part
+    of the surface from there (0 when no point lies along the hole)."""
+    from scipy.spatial import Delaunay, QhullError, cKDTree
+
+    d = p - centre
+    r = np.linalg.norm(d, axis=1)
+    ok = r > 0
+    u = np.zeros_like(d)
+    u[ok] = d[ok] / r[ok, None]
+    m = u[rim.index].mean(axis=0)
+    if not np.linalg.norm(m) > 0:
+        return 0.0
+    m /= np.linalg.norm(m)
+    a = np.cross(m, [0.0, 0.0, 1.0] if abs(m[2]) < 0.9 else [0.0, 1.0, 0.0])
+    a /= np.linalg.norm(a)
+    b = np.cross(m, a)
+    front = ok & (u @ m > 0.1)
+    if not front[rim.index].all():
+        return 0.0
+    # gnomonic projection about the rim's mean direction: the hull of the rim's directions
+    plane = lambda v: np.stack([v @ a, v @ b], axis=1) / (v @ m)[:, None]  # noqa: E731
+    try:
+        hull = Delaunay(plane(u[rim.index]))
+    except (QhullError, ValueError):
+        return 0.0
+    along = np.flatnonzero(front)
+    along = np.setdiff1d(along[hull.find_simplex(plane(u[along])) >= 0], rim.index)
+    if along.size == 0:
+        return 0.0
+    # each compared with the rim point nearest in direction (the rim's depth varies
+    # round an elongated object)
+    _, k = cKDTree(plane(u[rim.index])).query(plane(u[along]))
+    depth = r[rim.index][k]
+    return float(np.mean(np.abs(r[along] - depth) > RIM_DEPTH_GAP * depth))
+
+
+def rim_closed_share(p: np.ndarray, rim: Rim, new: np.ndarray, spacing: float) -> float:
+    """Share (0..1) of the rim's points with a completed point of ``new`` (m, 3) within
+    ``RIM_REACH`` spacings."""
+    if new.shape[0] == 0:
+        return 0.0
+    from scipy.spatial import cKDTree
+    d, _ = cKDTree(new).query(p[rim.index], distance_upper_bound=RIM_REACH * spacing)
+    return float(np.isfinite(d).mean())
+
+
+#: The local centre lies this many rim radii behind the rim's centroid.
+CENTRE_DEPTH = 0.5
+#: The local patch: observed points within this many rim radii of the rim's centroid.
+PATCH_RADIUS = 3.0
+#: Along one direction from the local centre only the nearest surface is kept: points
+#: beyond the nearest radius by more than this share of it are hidden.
+VISIBLE_GAP = 0.2
+
+
+def local_patch(p: np.ndarray, rim: Rim, depth: float = CENTRE_DEPTH,
+                radius: float = PATCH_RADIUS) -> tuple[np.ndarray, np.ndarray]:
+    """The local centre of ``rim`` and the rows of ``p`` it sees: the centre is
+    ``depth`` rim radii behind the rim's centroid (against its normal); the patch is the
+    points within ``radius`` rim radii of the rim's centroid that are the nearest surface along their
+    direction (on a grid of about 12 points per cell). Returns ``(centre (3,), rows)``."""
+    from .detect import make_grid
+    from .spherical import to_spherical
+
+    c = rim.centroid - depth * rim.radius * rim.normal
+    d = np.linalg.norm(p - rim.centroid, axis=1)
+    rows = np.flatnonzero((d < radius * rim.radius) & (np.linalg.norm(p - c, axis=1) > 0))
+    if rows.size == 0:
+        return c, rows
+    s = to_spherical(p[rows], centre=c)
+    g = make_grid(len(s), 0, 12.0)
+    i, j = g.cell_of(s.theta, s.phi)
+    cell = i * g.n_phi + j
+    nearest = np.full(g.n_theta * g.n_phi, np.inf)
+    np.minimum.at(nearest, cell, s.r)
+    seen = s.r <= (1.0 + VISIBLE_GAP) * nearest[cell]
+    return c, rows[s.index[seen]]
+
+
+def _facing(normal: np.ndarray) -> np.ndarray:
+    """(3, 3) orthonormal rotation taking ``normal`` to +x (the hole at theta = 90 deg,
+    phi = 0: off the poles and the seam)."""
+    n = normal / np.linalg.norm(normal)
+    a = np.array([0.0, 0.0, 1.0]) if abs(n[2]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    b = np.cross(n, a)
+    b /= np.linalg.norm(b)
+    return np.stack([n, b, np.cross(n, b)])
+
+
+def complete_rims(q: np.ndarray, centre: np.ndarray, new_global: np.ndarray, cfg,
+                  about: Callable, progress=None, selected: np.ndarray | None = None
+                  ) -> tuple[list[dict], list]:
+    """Complete about a local centre every rim of ``q`` (n, 3) (the working frame) that
+    is hidden from the global ``centre`` (:func:`rim_occluded_share`) and that the global
+    pass's points ``new_global`` (m, 3) did not close.
+
+    ``about(points, centre, cfg, progress, check_star, region=...)`` is one completion
+    about one centre (:func:`o3d_cpun.core.complete._complete_about`). Returns one entry
+    per rim (``centre``: "global" or "local", ``why``, counts; centres in the working
+    frame) and the local passes, their new points turned back into the working frame.
+    ``selected`` (n,) bool: only the rims with a selected point are completed (``region=``).
+    """
+    from .validate import Region
+
+    rims, spacing = find_rims(q)
+    entries, passes = [], []
+    for k, rim in enumerate(rims):
+        hidden = rim_occluded_share(q, rim, centre)
+        closed = rim_closed_share(q, rim, new_global, spacing)
+        entry = {"rim": k, "rim_points": int(rim.index.size),
+                 "rim_centroid": rim.centroid.tolist(), "rim_radius": rim.radius,
+                 "hidden_share": hidden, "closed_by_global": closed, "centre": "global",
+                 "points_added": 0}
+        if selected is not None and not selected[rim.index].any():
+            entry["why"] = "the given region selects no point of this rim"
+            entries.append(entry)
+            continue
+        if hidden < RIM_OCCLUDED_SHARE:
+            entry["why"] = (f"the hole is in view of the global centre ({100 * hidden:.0f} % "
+                            "of the points along its directions lie at another depth, "
+                            f"under {100 * RIM_OCCLUDED_SHARE:.0f} %)")
+            entries.append(entry)
+            continue
+        if closed >= RIM_CLOSED_SHARE:
+            entry["why"] = (f"the global pass closed {100 * closed:.0f} % of the rim "
+                            f"(at least {100 * RIM_CLOSED_SHARE:.0f} % needed)")
+            entries.append(entry)
+            continue
+        c, rows = local_patch(q, rim)
+        entry["local_centre"] = c.tolist()
+        entry["patch_points"] = int(rows.size)
+        if rows.size < cfg.min_points:
+            entry["why"] = (f"the global pass closed {100 * closed:.0f} % of the rim; the "
+                            f"local centre sees only {rows.size} point(s), fewer than "
+                            f"min_points={cfg.min_points}: left open")
+            entries.append(entry)
+            continue
+        rot = _facing(rim.normal)
+        local = (q[rows] - c) @ rot.T
+        on_rim = np.isin(rows, rim.index)
+        ps = about(local, np.zeros(3), cfg, progress, False,
+                   region=Region(on_rim, None, "rim"),
+                   detect=lambda sph: rim_detection(sph, on_rim, cfg))
+        ps.new_q = ps.new_q @ rot + c
+        if ps.new_n.shape[0]:
+            ps.new_n = ps.new_n @ rot
+        entry.update(centre="local", points_added=int(ps.new_q.shape[0]),
+                     regions=len(ps.det.regions), non_star_share=ps.star,
+                     why=(f"{100 * hidden:.0f} % of the points along the hole's directions "
+                          "from the global centre lie at another depth (the hole is hidden "
+                          f"there) and the global pass closed {100 * closed:.0f} % of its "
+                          f"rim: completed about a centre {CENTRE_DEPTH:g} rim radius behind "
+                          f"it, from the {rows.size} observed points it sees"))
+        entries.append(entry)
+        passes.append(ps)
+    return entries, passes
+
+
+#: The local grid: rows of the equal-area grid about a local centre (the rim, about 45
+#: degrees off its axis, spans some twenty cells across).
+LOCAL_GRID_THETA = 18
+
+
+def rim_detection(sph, on_rim: np.ndarray, cfg):
+    """The hole about a local centre: the cells the rim's directions enclose, where the
+    density rule finds them missing. ``sph``: the patch about the centre (the rim's side
+    facing +x, so that its loop crosses neither pole nor seam); ``on_rim`` (k,) bool over
+    the patch's rows. Returns a Detection of at most one region."""
+    from .detect import Detection, MissingRegion, detect_missing, make_grid
+
+    from scipy.spatial import Delaunay, QhullError
+
+    grid = make_grid(len(sph), LOCAL_GRID_THETA)
+    sel = on_rim[sph.index]
+    # the rim's angular hull (near the equator and off the seam (theta, phi) is nearly a
+    # plane): a loop with gaps, where the rim is hidden or sparse, still encloses its hole
+    tc = np.arccos(0.5 * (grid.cos_edges[:-1] + grid.cos_edges[1:]))
+    pc = 0.5 * (grid.phi_edges[:-1] + grid.phi_edges[1:])
+    cells = np.stack(np.meshgrid(tc, pc, indexing="ij"), axis=-1).reshape(-1, 2)
+    try:
+        hull = Delaunay(np.stack([sph.theta[sel], sph.phi[sel]], axis=1))
+        inside = (hull.find_simplex(cells) >= 0).reshape(grid.shape)
+    except (QhullError, ValueError):
+        inside = np.zeros(grid.shape, dtype=bool)
+    det = detect_missing(sph.theta, sph.phi, grid, cfg.density_threshold / 100.0,
+                         cfg.min_region_cells)
+    missing = det.missing & inside
+    if missing.sum() < cfg.min_region_cells:
+        return Detection(grid=grid, counts=det.counts, reference=det.reference,
+                         missing=np.zeros(grid.shape, dtype=bool), regions=[],
+                         iterations=det.iterations)
+    cells = np.argwhere(missing)
+    t_lo, _ = grid.theta_bounds(cells[:, 0].min())
+    _, t_hi = grid.theta_bounds(cells[:, 0].max())
+    p_lo = float(grid.phi_edges[cells[:, 1].min()])
+    p_hi = float(grid.phi_edges[cells[:, 1].max() + 1])
+    tc = np.arccos(0.5 * (grid.cos_edges[cells[:, 0]] + grid.cos_edges[cells[:, 0] + 1]))
+    pc = 0.5 * (grid.phi_edges[cells[:, 1]] + grid.phi_edges[cells[:, 1] + 1])
+    d = np.stack([np.sin(tc) * np.cos(pc), np.sin(tc) * np.sin(pc), np.cos(tc)], 1).sum(0)
+    region = MissingRegion(label=1, cells=cells.astype(np.int64),
+                           solid_angle=cells.shape[0] * grid.cell_solid_angle,
+                           theta_range=(float(t_lo), float(t_hi)), phi_range=(p_lo, p_hi),
+                           direction=d / np.linalg.norm(d))
+    return Detection(grid=grid, counts=det.counts, reference=det.reference, missing=missing,
+                     regions=[region], iterations=det.iterations)
