@@ -4,6 +4,10 @@ On the product-unit tensors of a default fit (4 restarts, 1,080 points, 120 unit
 float32) it times, best of several repeats, in one process:
 
 * one loss-and-gradient call of the fast engine (``product_units.loss_and_grad_pairs``);
+* one whole epoch at the defaults (the call with the bending stencil's 640 points, then
+  the flat Adam step), its floating-point work counted from the layer sizes, a square
+  single-precision matrix product of the same work (the machine's measured peak for it)
+  and the ratio of the two times;
 * ``exp`` of a real tensor against ``exp`` of a complex64 one, and ``torch.polar``;
 * ``sin`` on a contiguous tensor against ``sin`` on one half of a stacked [re | im] tensor;
 * in a fresh interpreter that has imported torch, the time ``torch.optim.Adam``'s first use
@@ -19,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import subprocess
 import sys
 import time
@@ -29,6 +34,21 @@ from o3d_cpun.atomic import write_text
 from o3d_cpun.core import product_units as pu
 
 R, N, H1, H2 = 4, 1080, 10, 120
+#: Points of the default bending stencil (``inputs.BENDING_POINTS`` centres, 5 each).
+STENCIL = 640
+
+
+def epoch_flop(points: int, restarts: int = R, h1: int = H1, h2: int = H2,
+               n_in: int = 2) -> float:
+    """Floating-point operations (2 per multiply-add) of one loss-and-gradient call of
+    ``product_units.loss_and_grad_pairs`` on ``points`` points per restart: forward
+    ``(n_in + 1) 2 h1`` (layer 1), ``2 (2 h1) h2`` (the exponents) and ``2 h2 2`` (the
+    output) multiply-adds per point; backward ``2 h2 2`` (output weights), ``2 h2 (2 h1)``
+    twice (exponents, logarithms) and ``2 h1 (n_in + 1)`` (layer 1). The element-wise
+    steps are not counted."""
+    forward = (n_in + 1) * 2 * h1 + 2 * (2 * h1) * h2 + 2 * h2 * 2
+    backward = 2 * h2 * 2 + 2 * (2 * h2 * 2 * h1) + 2 * h1 * (n_in + 1)
+    return 2.0 * (forward + backward) * points * restarts
 
 
 def best_ms(f, calls: int = 30, repeats: int = 10) -> float:
@@ -75,8 +95,29 @@ def main(argv: list[str] | None = None) -> dict:
     s = torch.randn(R, N, H2, generator=g)
     sc = torch.complex(0.1 * s, s)
     stacked = torch.randn(R, N, 2 * H2, generator=g)
+    from o3d_cpun.core.train import FlatAdam
+    # as a default fit sees them: each restart its own frame's inputs
+    xr = torch.rand(R, N, 2, generator=g) * 2 - 1
+    xb = torch.rand(R, STENCIL, 2, generator=g) * 2 - 1
+    opt = FlatAdam(p)
+
+    def epoch() -> None:
+        _, grads = pu.loss_and_grad_pairs(opt.views, xr, y, (xb, 1e-3 / math.radians(3.0) ** 4))
+        grad = opt.flatten(grads)
+        grad.nan_to_num_(nan=0.0, posinf=0.0, neginf=0.0)
+        opt.step(grad, 1e-6)
+    flop = epoch_flop(N + STENCIL)
+    side = max(1, round((flop / 2.0) ** (1.0 / 3.0)))       # side^3 multiply-adds
+    a = torch.randn(side, side, generator=g)
+    b = torch.randn(side, side, generator=g)
+    epoch_ms = best(epoch)
+    sgemm_ms = best(lambda: torch.mm(a, b))
     out = {
         "threads": args.threads,
+        "epoch_mflop": flop / 1e6,
+        "epoch_ms": epoch_ms,
+        "sgemm_same_work_ms": sgemm_ms,
+        "epoch_over_sgemm": epoch_ms / sgemm_ms,
         "loss_and_grad_ms": best(lambda: pu.loss_and_grad_pairs(p, x, y)),
         "exp_real_ms": best(lambda: torch.exp(s)),
         "exp_complex64_ms": best(lambda: torch.exp(sc)),

@@ -8,7 +8,8 @@ import torch
 
 from benchmarks import kernels
 
-MEASURES = ("loss_and_grad_ms", "exp_real_ms", "exp_complex64_ms", "polar_ms",
+MEASURES = ("epoch_mflop", "epoch_ms", "sgemm_same_work_ms", "epoch_over_sgemm",
+            "loss_and_grad_ms", "exp_real_ms", "exp_complex64_ms", "polar_ms",
             "sin_contiguous_ms", "sin_strided_half_ms", "first_torch_optim_adam_s")
 
 
@@ -37,3 +38,9 @@ def test_best_ms_keeps_the_fastest_repeats_mean_call(monkeypatch):
     calls = []
     assert kernels.best_ms(lambda: calls.append(1), calls=2, repeats=3) == 1e3
     assert len(calls) == 3 + 2 * 3                         # three warm-up calls first
+
+
+def test_the_epochs_work_is_the_documented_count():
+    """134 MFLOP at the default sizes without the stencil, 213 with its 640 points."""
+    assert kernels.epoch_flop(1080) / 1e6 == pytest.approx(133.8, abs=0.1)
+    assert kernels.epoch_flop(1080 + kernels.STENCIL) / 1e6 == pytest.approx(213.1, abs=0.1)
