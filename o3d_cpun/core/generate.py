@@ -135,7 +135,8 @@ def generate_directions(predict: Predict, det: Detection, obs_theta: np.ndarray,
                         obs_phi: np.ndarray, rng: np.random.Generator, density_scale: float = 1.0,
                         max_points: int = 2_000_000, ring: int = 2,
                         fill_predict: Predict | None = None,
-                        max_expected: float | None = None) -> Generated:
+                        max_expected: float | None = None,
+                        tree: cKDTree | None = None) -> Generated:
     """Directions for new points in the missing regions of ``det``.
 
     The density of each region is the median of count / area over the occupied, not
@@ -144,6 +145,7 @@ def generate_directions(predict: Predict, det: Detection, obs_theta: np.ndarray,
     spacing kept from observed directions, come from ``fill_predict`` (the surface the
     new points will lie on; None: ``predict``). Where the expected count of all regions
     exceeds ``max_expected``, every region's is scaled down to it (``limited``).
+    ``tree``: a k-d tree of the observed unit directions, when the caller has one.
     """
     fill = predict if fill_predict is None else fill_predict
     g = det.grid
@@ -156,8 +158,8 @@ def generate_directions(predict: Predict, det: Detection, obs_theta: np.ndarray,
     rings = [grow_cells(reg.mask(g), ring) & occupied for reg in det.regions]
     dens_map = _density_map(predict, det, occupied, np.logical_or.reduce(rings))
     global_density = None
-    obs_dirs = unit_directions(obs_theta, obs_phi)
-    tree = cKDTree(obs_dirs)
+    if tree is None:
+        tree = cKDTree(unit_directions(obs_theta, obs_phi))
 
     # first the expected count of every region, then the sampling: a count out of all
     # proportion (a surface that is no radial function) is scaled down before any
@@ -275,7 +277,8 @@ def generate_points(model, sph, det: Detection, cfg, rng: np.random.Generator,
     gen = generate_directions(model.predict, det, sph.theta, sph.phi, rng,
                               density_scale=cfg.density_scale, max_points=cfg.max_new_points,
                               fill_predict=surface,
-                              max_expected=proportional_limit(len(sph), det, cfg))
+                              max_expected=proportional_limit(len(sph), det, cfg),
+                              tree=None if surface is None else surface.tree)
     zero = np.zeros((0, 3))
     if not gen.theta.size:
         return GeneratedPoints(gen, zero, zero, np.zeros(0), np.zeros(0), np.zeros(0), 0, 0,
@@ -287,7 +290,7 @@ def generate_points(model, sph, det: Detection, cfg, rng: np.random.Generator,
     neighbours = (None, None)
     r_new, rim_report = r_model, None
     if surface is not None:
-        neighbours = rim_neighbours(model, sph, gen.theta, gen.phi)
+        neighbours = rim_neighbours(model, sph, gen.theta, gen.phi, tree=surface.tree)
         corr = surface.correction(gen.theta, gen.phi, neighbours=neighbours)
         r_new = corrected_radius(r_model, corr, spread, surface.cap)
         s = max(model.r_scale_, 1e-300)

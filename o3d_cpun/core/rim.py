@@ -31,17 +31,19 @@ RIM_FADE_DEG = 180.0
 
 
 def rim_neighbours(model: RadialRegressor, sph, theta: np.ndarray, phi: np.ndarray,
-                   k: int = NEIGHBOURS) -> tuple[np.ndarray, np.ndarray]:
+                   k: int = NEIGHBOURS, tree=None) -> tuple[np.ndarray, np.ndarray]:
     """The ``k`` observed points whose directions are nearest to each direction
     ``(theta, phi)``: their signed fit residuals ``r - r_model`` (m, k), in the units of
-    ``sph.r``, and their angles from the direction (m, k) in radians, nearest first."""
+    ``sph.r``, and their angles from the direction (m, k) in radians, nearest first.
+    ``tree``: a ``cKDTree`` of ``sph``'s unit directions, when the caller has one."""
     from scipy.spatial import cKDTree
     m = theta.shape[0]
     if m == 0 or len(sph) == 0:
         return np.zeros((m, 0)), np.zeros((m, 0))
     k = min(k, len(sph))
-    chord, j = cKDTree(unit_directions(sph.theta, sph.phi)).query(
-        unit_directions(theta, phi), k=k)
+    if tree is None:
+        tree = cKDTree(unit_directions(sph.theta, sph.phi))
+    chord, j = tree.query(unit_directions(theta, phi), k=k)
     chord, j = chord.reshape(m, k), j.reshape(m, k)
     # only the observed points that are someone's neighbour are predicted
     used, inv = np.unique(j, return_inverse=True)
@@ -168,7 +170,7 @@ class CompletedSurface:
         if m == 0 or self.n_observed == 0:
             return np.zeros(m)
         if neighbours is None and self.fit is None:
-            neighbours = rim_neighbours(self.model, self.sph, theta, phi)
+            neighbours = rim_neighbours(self.model, self.sph, theta, phi, tree=self.tree)
         if self.fit is not None:
             near = (nearest_angle(self.tree, theta, phi) if neighbours is None
                     else neighbours[1][:, 0])
