@@ -10,6 +10,9 @@ float32) it times, best of several repeats, in one process:
   and the ratio of the two times;
 * ``exp`` of a real tensor against ``exp`` of a complex64 one, and ``torch.polar``;
 * ``sin`` on a contiguous tensor against ``sin`` on one half of a stacked [re | im] tensor;
+* the spherical-harmonics basis at degree 16 on 20,000 directions (the confidence's
+  second model), by recurrence (``harmonics.real_sph_basis``) and by one
+  ``scipy.special.sph_harm_y`` call per column (``real_sph_basis_reference``), best of 3;
 * in a fresh interpreter that has imported torch, the time ``torch.optim.Adam``'s first use
   takes (it imports ``torch._dynamo``), which ``train.FlatAdam`` avoids.
 
@@ -62,6 +65,26 @@ def best_ms(f, calls: int = 30, repeats: int = 10) -> float:
             f()
         best = min(best, (time.perf_counter() - t) / calls)
     return 1e3 * best
+
+
+def sh_basis_ms(points: int = 20000, degree: int = 16, repeats: int = 3) -> dict:
+    """Best-of-``repeats`` milliseconds of the harmonics basis, recurrence and reference."""
+    import numpy as np
+
+    from o3d_cpun.core import harmonics
+    rng = np.random.default_rng(0)
+    th = np.arccos(rng.uniform(-1.0, 1.0, points))
+    ph = rng.uniform(-np.pi, np.pi, points)
+    out = {}
+    for name, f in (("sh_basis_ms", harmonics.real_sph_basis),
+                    ("sh_basis_reference_ms", harmonics.real_sph_basis_reference)):
+        best = float("inf")
+        for _ in range(repeats):
+            t = time.perf_counter()
+            f(th, ph, degree)
+            best = min(best, time.perf_counter() - t)
+        out[name] = 1e3 * best
+    return out
 
 
 FIRST_ADAM = """
@@ -124,6 +147,7 @@ def main(argv: list[str] | None = None) -> dict:
         "polar_ms": best(lambda: torch.polar(s.abs(), s)),
         "sin_contiguous_ms": best(lambda: torch.sin(s)),
         "sin_strided_half_ms": best(lambda: torch.sin(stacked[..., H2:])),
+        **sh_basis_ms(),
         "first_torch_optim_adam_s": first_adam_s(),
     }
     for k, v in out.items():

@@ -10,7 +10,8 @@ from benchmarks import kernels
 
 MEASURES = ("epoch_mflop", "epoch_ms", "sgemm_same_work_ms", "epoch_over_sgemm",
             "loss_and_grad_ms", "exp_real_ms", "exp_complex64_ms", "polar_ms",
-            "sin_contiguous_ms", "sin_strided_half_ms", "first_torch_optim_adam_s")
+            "sin_contiguous_ms", "sin_strided_half_ms", "sh_basis_ms", "sh_basis_reference_ms",
+            "first_torch_optim_adam_s")
 
 
 @pytest.fixture
