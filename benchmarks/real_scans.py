@@ -24,7 +24,10 @@ truth), completeness (truth -> prediction), F-score at tau, seconds (the whole m
 normals and orientation included for Poisson; detection and generation for the radial
 models). Writes a Fig. 5 style figure per object (one column per method, the largest box).
 
-Prints one line per case and method, then a markdown table of all of them and, where
+Prints one line per case and method (for the radial models also the completed points
+within 5 % of the diagonal of the box and their accuracy, a diagnostic: points filling
+the scan's own holes elsewhere count as errors in the score; and how many holes were
+completed about a local centre), then a markdown table of all of them and, where
 both ran, complete()'s wall time over Open3D Poisson depth 9's. Prints "skipped" without
 ../shared/data/scans.
 
@@ -78,6 +81,19 @@ def surface_in_box(v: np.ndarray, t: np.ndarray, box, density: float, seed: int)
     return p[in_box(p, box)]
 
 
+#: The completed points "near the box": within this share of the diagonal of the removed
+#: box (a diagnostic: the holes of the scan itself lie elsewhere and count as errors in
+#: the accuracy, which stays the score).
+NEAR_BOX = 0.05
+
+
+def near_box(pred: np.ndarray, box, diag: float) -> np.ndarray:
+    """(k,) bool: the points of ``pred`` within ``NEAR_BOX * diag`` of ``box``."""
+    lo, hi = box
+    gap = np.maximum(np.maximum(lo - pred, pred - hi), 0.0)
+    return np.linalg.norm(gap, axis=1) <= NEAR_BOX * diag
+
+
 def meshlab_poisson(obs: np.ndarray, depth: int = 9) -> tuple[np.ndarray, np.ndarray]:
     ml = require("pymeshlab", "meshlab", "pymeshlab")
     from meshlab_filter import poisson_threads
@@ -116,6 +132,14 @@ def run_case(name: str, box: int, methods, seed: int = 0, points: int = 50000,
             pred = res.completed_points
             extra = detection_metrics(res, obs, case["removed"])
             extra["epochs_run"] = res.report["fit"].get("epochs_run")
+            near = near_box(pred, case["box"], diag)
+            extra["points_near_box"] = int(near.sum())
+            extra["accuracy_near_box_rel"] = (
+                completion_metrics(pred[near], truth, diag, tau=0.01)["accuracy_rel"]
+                if near.any() else None)
+            extra["local_centres"] = [{k: e[k] for k in ("rim_points", "centre",
+                                                          "points_added", "why")}
+                                      for e in res.report["centres"]]
             if method in ("sh", "auto"):
                 extra["sh_degree"] = res.report["fit"].get("sh_degree")
             if method == "auto":
@@ -136,9 +160,14 @@ def run_case(name: str, box: int, methods, seed: int = 0, points: int = 50000,
         m = completion_metrics(pred, truth, diag, tau=0.01)
         out["methods"][method] = {"seconds": secs, **m, **extra}
         preds[method] = pred
+        near = ""
+        if extra.get("accuracy_near_box_rel") is not None:
+            near = (f"  near the box {extra['points_near_box']} of {pred.shape[0]} at "
+                    f"{100 * extra['accuracy_near_box_rel']:.2f} %, local centres "
+                    f"{sum(e['centre'] == 'local' for e in extra['local_centres'])}")
         print(f"{name} box {box} ({100 * case['fraction']:.1f} %) {method:16s} "
               f"acc {100 * m['accuracy_rel']:.2f} %  comp {100 * m['completeness_rel']:.2f} %  "
-              f"F {m['fscore']:.3f}  {secs:6.1f} s", flush=True)
+              f"F {m['fscore']:.3f}  {secs:6.1f} s{near}", flush=True)
     return out, obs, preds
 
 

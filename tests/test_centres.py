@@ -32,7 +32,7 @@ def hidden_hole():
     the inner wall first, so the density on the global grid shows no hole there."""
     p = _torus(6000, seed=1)
     cut = np.linalg.norm(p - [1.35, 0.0, 0.0], axis=1) < 0.25
-    res = complete_points(p[~cut], CFG)
+    res = complete_points(p[~cut], CFG.replace(strict=True))    # the invariants checked
     return p[~cut], p[cut], res
 
 

@@ -4,7 +4,7 @@ import numpy as np
 
 from o3d_cpun.core import shapes
 from o3d_cpun.core.spherical import to_spherical
-from o3d_cpun.core.star import non_star_share, separate_pieces
+from o3d_cpun.core.star import non_star_share, piece_labels, separate_pieces
 
 
 def _share(points, **kw):
@@ -70,3 +70,19 @@ def test_large_clouds_are_judged_on_a_seeded_subsample():
     sizes = separate_pieces(np.vstack([a, b + [5.0, 0.0, 0.0]]), seed=1)
     assert len(sizes) == 2 and sum(sizes) == PIECES_SAMPLE
     assert sizes == separate_pieces(np.vstack([a, b + [5.0, 0.0, 0.0]]), seed=1)
+
+
+def test_every_point_gets_its_piece_and_specks_none():
+    a, _ = shapes.sphere(2000, seed=15)
+    b, _ = shapes.sphere(1000, seed=16, radius=0.5)
+    speck = np.random.default_rng(17).normal(scale=0.01, size=(20, 3)) + [0.0, 0.0, 9.0]
+    labels = piece_labels(np.vstack([b + [4.0, 0.0, 0.0], a, speck]))
+    assert (labels[:1000] == 1).all() and (labels[1000:3000] == 0).all()   # largest is 0
+    assert (labels[3000:] == -1).all()
+
+
+def test_every_point_of_a_large_cloud_gets_the_piece_of_its_subsample_neighbour():
+    a, _ = shapes.sphere(30000, seed=18)
+    b, _ = shapes.sphere(10000, seed=19)
+    labels = piece_labels(np.vstack([a, b + [5.0, 0.0, 0.0]]), seed=2)
+    assert (labels[:30000] == 0).all() and (labels[30000:] == 1).all()

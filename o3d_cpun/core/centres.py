@@ -32,10 +32,10 @@ RIM_MIN_POINTS = 20
 #: A rim counts as closed by the global pass when at least this share of its points has a
 #: completed point within RIM_REACH spacings.
 RIM_CLOSED_SHARE = 0.3
-#: A rim needs a local centre when at least this share of the observed points along its
+#: A rim needs a local centre when at least this share (a quarter) of the points along its
 #: hole's directions from the global centre lie at another depth than the rim (the hole
 #: is hidden behind, or in front of, another part of the surface).
-RIM_OCCLUDED_SHARE = 0.05
+RIM_OCCLUDED_SHARE = 0.25
 #: Depths differing by more than this share of the rim's distance are another surface.
 RIM_DEPTH_GAP = 0.2
 #: How near (in observed spacings) a completed point must come to a rim point to close it.
@@ -220,6 +220,22 @@ def local_patch(p: np.ndarray, rim: Rim, depth: float = CENTRE_DEPTH,
     return c, rows[s.index[seen]]
 
 
+def _check_in_hole(ps) -> None:
+    """Strict mode: a local pass's new points (still in its own frame) lie in its hole
+    (or the one-cell border a float round trip can cross)."""
+    from ..errors import CompletionError
+    from .detect import grow_cells
+    from .spherical import to_spherical
+
+    if not ps.new_q.shape[0]:
+        return
+    s = to_spherical(ps.new_q, centre=np.zeros(3))
+    i, j = ps.det.grid.cell_of(s.theta, s.phi)
+    if s.at_centre.size or not grow_cells(ps.det.missing, 1)[i, j].all():
+        raise CompletionError("strict check failed: a local centre's completed points lie "
+                              "outside the hole its rim encloses")
+
+
 def _facing(normal: np.ndarray) -> np.ndarray:
     """(3, 3) orthonormal rotation taking ``normal`` to +x (the hole at theta = 90 deg,
     phi = 0: off the poles and the seam)."""
@@ -284,6 +300,8 @@ def complete_rims(q: np.ndarray, centre: np.ndarray, new_global: np.ndarray, cfg
         ps = about(local, np.zeros(3), cfg, progress, False,
                    region=Region(on_rim, None, "rim"),
                    detect=lambda sph: rim_detection(sph, on_rim, cfg))
+        if cfg.strict:
+            _check_in_hole(ps)
         ps.new_q = ps.new_q @ rot + c
         if ps.new_n.shape[0]:
             ps.new_n = ps.new_n @ rot

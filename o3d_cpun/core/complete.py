@@ -355,7 +355,7 @@ def _complete(points: Any, cfg: CompletionConfig, normals: np.ndarray | None,
                                                                      if gen else [])},
         max_extrapolation_deg=math.degrees(max_angle), fit=fit_rep,
         seconds=seconds, seed=cfg.seed, config=cfg.to_dict(), versions=_versions(),
-        nothing_completed=_nothing_completed(ps),
+        nothing_completed=_nothing_completed(ps) if not m else None,
         warnings=list(dict.fromkeys(m_ for m_, _ in messages)),
         region=ps.extra.get("region"),
         centres=[_centre_in_units(e, rot, mean, scale) for e in centres])
