@@ -64,6 +64,7 @@ def _kind(cloud: Any) -> str:
 
 def complete(cloud: Any, config: CompletionConfig | None = None,
              progress: Any = None, *, region: Any = None, preset: str | None = None,
+             viewpoint: Any = None,
              completed_color: Any = COMPLETED_COLOR, observed_color: Any = OBSERVED_COLOR,
              **overrides: Any) -> CompletionResult:
     """Complete an incomplete point cloud.
@@ -83,6 +84,12 @@ def complete(cloud: Any, config: CompletionConfig | None = None,
     region : optional, complete only the holes it touches: an axis-aligned box
         ``(min, max)`` or ``open3d.geometry.AxisAlignedBoundingBox``, a boolean mask over
         the points or their indices (see :func:`o3d_cpun.complete_points`).
+    viewpoint : optional, the cloud is one depth camera's view: the camera centre (3,) in
+        the cloud's units, or the 4 x 4 Open3D camera extrinsic (world -> camera, as
+        ``create_rays_pinhole`` and ``PinholeCameraParameters.extrinsic`` take it; the
+        centre is ``-R^T t``). The object's centre is then estimated behind the visible
+        side and the directions the camera could not see are completed;
+        ``report["view"]`` says how (see :mod:`o3d_cpun.core.view`).
     completed_color, observed_color : (r, g, b) in [0, 1]
         The colour of the completed points, and of the observed ones where the input has
         no colours (:data:`~o3d_cpun.colors.COMPLETED_COLOR`, orange, and
@@ -122,14 +129,16 @@ def complete(cloud: Any, config: CompletionConfig | None = None,
             cfg = cfg.replace(**overrides)
     kind = _kind(cloud)
     if kind == "array":
-        return complete_points(np.asarray(cloud), cfg, progress=progress, region=region)
+        return complete_points(np.asarray(cloud), cfg, progress=progress, region=region,
+                               viewpoint=viewpoint)
     if kind == "legacy":
         pts = np.array(cloud.points, dtype=np.float64)          # a copy, never a view
         nrm = np.array(cloud.normals) if cloud.has_normals() else None
         col = np.array(cloud.colors) if cloud.has_colors() else None
-        res = complete_points(pts, cfg, normals=nrm, progress=progress, region=region)
+        res = complete_points(pts, cfg, normals=nrm, progress=progress, region=region,
+                              viewpoint=viewpoint)
         return dataclasses.replace(res, cloud=_legacy_out(res, col, done, seen))
-    return _complete_tensor(cloud, cfg, progress, done, seen, region)
+    return _complete_tensor(cloud, cfg, progress, done, seen, region, viewpoint)
 
 
 def _legacy_out(res: CompletionResult, col: np.ndarray | None, done: tuple, seen: tuple):
@@ -185,7 +194,8 @@ def _input_attributes(cloud: Any) -> tuple[dict[str, np.ndarray], list[str]]:
 
 
 def _complete_tensor(cloud: Any, cfg: CompletionConfig, progress, done: tuple,
-                     seen: tuple, region: Any = None) -> CompletionResult:
+                     seen: tuple, region: Any = None,
+                     viewpoint: Any = None) -> CompletionResult:
     o3d = import_open3d()
     if "positions" not in cloud.point:
         raise InputError("the tensor point cloud has no 'positions' attribute")
@@ -194,7 +204,7 @@ def _complete_tensor(cloud: Any, cfg: CompletionConfig, progress, done: tuple,
     for msg in notes:
         warnings.warn(msg, AttributeRenamedWarning, stacklevel=3)
     res = complete_points(pts, cfg, normals=attrs.get("normals"), progress=progress,
-                          region=region)
+                          region=region, viewpoint=viewpoint)
     if notes:
         res = dataclasses.replace(res, report=dataclasses.replace(
             res.report, warnings=list(res.report.warnings) + notes))

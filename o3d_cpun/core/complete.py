@@ -31,6 +31,7 @@ from .centres import complete_rims
 from .pieces import complete_pieces
 from .star import non_star_share, piece_labels, separate_pieces
 from .validate import Region, check_points, check_region
+from .view import UnseenCells, camera_centre, view_frame, view_report
 
 __all__ = ["complete_points"]
 
@@ -91,12 +92,14 @@ def _complete_about(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig,
                     progress: Progress | None, check_star: bool,
                     with_confidence: bool = True, rim: bool = True,
                     region: Region | None = None, frame_of=None,
+                    camera: np.ndarray | None = None,
                     detect: Callable | None = None) -> _Pass:
     """Detect, fit, generate (and score) about the centre ``c_q`` of the unit-frame
     points ``q``; the new points in the unit frame (relative to its origin).
     ``frame_of(points, centre)``: input points -> spherical coordinates about a unit-frame
-    centre (needed only for a box ``region``). ``detect``: ``sph -> Detection`` in place
-    of the density rule (a local centre's rim)."""
+    centre (needed only for a box ``region``). ``camera`` (3,): the camera centre of a
+    one-view cloud in this frame; the cells it could not see are missing. ``detect``:
+    ``sph -> Detection`` in place of the density rule (a local centre's rim)."""
     seconds: dict[str, float] = {}
     sph = to_spherical(q, centre=c_q)
     if len(sph) < cfg.min_points:
@@ -106,12 +109,15 @@ def _complete_about(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig,
     star, star_msg = (_check_star(sph, cfg) if check_star
                       else (non_star_share(sph.theta, sph.phi, sph.r), None))
     announce(progress, "detect")
-    found = detect_holes(sph, cfg) if detect is None else detect(sph)
+    unseen = None if camera is None else UnseenCells(sph.theta, sph.phi, c_q, camera)
+    found = detect_holes(sph, cfg, unseen) if detect is None else detect(sph)
     det, region_info = _restrict(found, sph, region,
                                  lambda p: frame_of(p, c_q))
     seconds["detect"] = time.perf_counter() - t
     ps = _Pass(sph=sph, det=det, star=star, seconds=seconds)
     ps.extra["region"] = region_info
+    if unseen is not None:
+        ps.extra["unseen_share"] = unseen.share
     if star_msg:
         ps.warnings.append((star_msg, NotStarShapedWarning))
     if not det.regions:
@@ -162,7 +168,8 @@ RECENTER_TOLERANCE = 0.005
 
 
 def _passes(q_f: np.ndarray, cfg: CompletionConfig, progress: Progress | None,
-            region: Region | None = None, frame_of=None) -> tuple[list[_Pass], np.ndarray]:
+            region: Region | None = None, frame_of=None,
+            camera: np.ndarray | None = None) -> tuple[list[_Pass], np.ndarray]:
     """One pass about the mean; with ``recenter_rounds``, again about the completed
     cloud's centre, which the missing part no longer pulls toward the observed side.
     Returns the passes and the last centre (unit frame)."""
@@ -170,7 +177,7 @@ def _passes(q_f: np.ndarray, cfg: CompletionConfig, progress: Progress | None,
     passes = []
     for rnd in range(cfg.recenter_rounds + 1):
         ps = _complete_about(q_f, c_q, cfg, progress, check_star=(rnd == 0), region=region,
-                             frame_of=frame_of)
+                             frame_of=frame_of, camera=camera)
         passes.append(ps)
         if rnd == cfg.recenter_rounds or not ps.new_q.shape[0]:
             break
@@ -236,7 +243,8 @@ def _nothing_completed(ps: _Pass) -> str | None:
 
 def complete_points(points: Any, config: CompletionConfig | None = None,
                     normals: np.ndarray | None = None,
-                    progress: Any = None, region: Any = None) -> CompletionResult:
+                    progress: Any = None, region: Any = None,
+                    viewpoint: Any = None) -> CompletionResult:
     """Complete a cloud given as arrays.
 
     Parameters
@@ -252,6 +260,11 @@ def complete_points(points: Any, config: CompletionConfig | None = None,
         AxisAlignedBoundingBox), a boolean mask over the input points, or their row
         indices (a hole is touched when a selected point lies on its rim, within two grid
         cells, or the box reaches into it). The whole cloud still informs the fit.
+    viewpoint : optional; the cloud is one camera's view from here: the camera centre
+        (3,) in the input's units, or a 4 x 4 Open3D camera extrinsic (world -> camera;
+        the centre is ``-R^T t``). The centre of the spherical transform is then estimated
+        behind the visible side (:func:`.view.estimate_centre`) and the directions the
+        camera could not see are missing (:func:`.view.unseen_cells`).
 
     Returns
     -------
@@ -260,14 +273,15 @@ def complete_points(points: Any, config: CompletionConfig | None = None,
     cfg = config if config is not None else CompletionConfig()
     progress, bar = as_progress(progress)
     try:
-        return _complete(points, cfg, normals, progress, region)
+        return _complete(points, cfg, normals, progress, region, viewpoint)
     finally:
         if bar is not None:
             bar.close()
 
 
 def _complete(points: Any, cfg: CompletionConfig, normals: np.ndarray | None,
-              progress: Progress | None, region: Any, split: bool = True) -> CompletionResult:
+              progress: Progress | None, region: Any,
+              viewpoint: Any = None, split: bool = True) -> CompletionResult:
     """:func:`complete_points` with ``progress`` resolved; ``split=False`` completes
     the cloud as one piece (each piece of a split cloud is completed so)."""
     t_start = time.perf_counter()
@@ -282,6 +296,7 @@ def _complete(points: Any, cfg: CompletionConfig, normals: np.ndarray | None,
         normals = normals[chk.source_index]
     n = pts_in.shape[0]
     reg = check_region(region, pts_in, int(np.asarray(points).shape[0]), chk.source_index)
+    cam = None if viewpoint is None else camera_centre(viewpoint)
 
     # frame: centred, unit scale; with pose="auto" detect and fit in a canonical frame
     mean, scale, q = unit_frame(pts_in)
@@ -295,7 +310,15 @@ def _complete(points: Any, cfg: CompletionConfig, normals: np.ndarray | None,
                 "pieces yourself, split the cloud first, e.g. with Open3D's cluster_dbscan)")
         return complete_pieces(chk, piece_labels(q, cfg.seed), cfg, normals, progress, reg,
                                functools.partial(_complete, split=False),
-                               int(np.asarray(points).shape[0]), t_start, mean, scale)
+                               int(np.asarray(points).shape[0]), t_start, mean, scale,
+                               viewpoint=viewpoint)
+    view, origin = None, mean
+    if cam is not None:
+        # one camera's view: the object's centre lies behind the visible side, not at its
+        # mean; the working frame's origin moves there (:mod:`.view`)
+        view = view_frame(q, (cam - mean) / scale, seed=cfg.seed)
+        q = q - view.centre
+        origin = mean + view.centre * scale
     seconds["prepare"] = time.perf_counter() - t_start
     rot, pose_info = np.eye(3), {}
     if cfg.pose == "auto":
@@ -307,12 +330,14 @@ def _complete(points: Any, cfg: CompletionConfig, normals: np.ndarray | None,
 
     def frame_of(p: np.ndarray, c: np.ndarray):
         """Input points -> spherical coordinates about the unit-frame centre ``c``."""
-        return to_spherical(((np.asarray(p, dtype=np.float64) - mean) / scale) @ rot.T,
+        return to_spherical(((np.asarray(p, dtype=np.float64) - origin) / scale) @ rot.T,
                             centre=c)
 
-    passes, c_q = _passes(q_f, cfg, progress, reg, frame_of)
+    cam_f = None if view is None else (view.camera - view.centre) @ rot.T
+    passes, c_q = _passes(q_f, cfg, progress, reg, frame_of, camera=cam_f)
     ps = passes[-1]
-    centres, local = _local_passes(q_f, ps, c_q, cfg, progress, reg)
+    centres, local = ([], []) if cam_f is not None else _local_passes(q_f, ps, c_q, cfg,
+                                                                       progress, reg)
     new_q, conf_new, new_n = _with_local(ps, local)
     messages = [m_ for p_ in passes + local for m_ in p_.warnings]
     for msg, kind in dict.fromkeys(messages):
@@ -322,12 +347,12 @@ def _complete(points: Any, cfg: CompletionConfig, normals: np.ndarray | None,
     det, model, fit_rep = ps.det, ps.model, ps.fit_report
     if fit_rep:
         fit_rep["train_mse"] = _in_units(fit_rep["train_mse"], scale, 2)
-    frame = Frame(centre=mean + (c_q @ rot) * scale, scale=scale, rotation=rot)
+    frame = Frame(centre=origin + (c_q @ rot) * scale, scale=scale, rotation=rot)
     regions = [dataclasses.replace(r, direction=r.direction @ rot) for r in det.regions]
 
     t = time.perf_counter()
     announce(progress, "merge")
-    all_pts, mask, conf, out_normals = merge(pts_in, new_q, conf_new, frame, mean,
+    all_pts, mask, conf, out_normals = merge(pts_in, new_q, conf_new, frame, origin,
                                              normals, new_n)
     m = int(mask.sum())
     seconds["merge"] = time.perf_counter() - t
@@ -358,7 +383,10 @@ def _complete(points: Any, cfg: CompletionConfig, normals: np.ndarray | None,
         nothing_completed=_nothing_completed(ps) if not m else None,
         warnings=list(dict.fromkeys(m_ for m_, _ in messages)),
         region=ps.extra.get("region"),
-        centres=[_centre_in_units(e, rot, mean, scale) for e in centres])
+        centres=[_centre_in_units(e, rot, origin, scale) for e in centres],
+        view=None if view is None else view_report(view, cam, origin, mean, scale,
+                                                   passes[0].extra.get("unseen_share", 0.0),
+                                                   conf_new))
     res = CompletionResult(points=all_pts, completed_mask=mask, confidence=conf,
                            normals=out_normals, source_index=chk.source_index,
                            missing_regions=regions, model=model, report=report, frame=frame,

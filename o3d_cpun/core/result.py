@@ -28,7 +28,9 @@ class CompletionReport(Mapping):
     ``region`` which holes a ``region=`` restriction kept (None without one);
     ``centres`` one entry per hole found by its rim (:mod:`.centres`): completed about the
     global centre or a local one (``centre``), and why; ``pieces`` the report summary of
-    each separate piece completed on its own (None for one piece).
+    each separate piece completed on its own (None for one piece); ``view`` the camera of
+    a ``viewpoint=`` completion, the centre estimate and the low-confidence flag
+    (:mod:`.view`; None without a viewpoint).
     """
 
     points_in: int
@@ -65,6 +67,7 @@ class CompletionReport(Mapping):
     region: dict | None = None
     centres: list = field(default_factory=list)
     pieces: list | None = None
+    view: dict | None = None
     _json: dict = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:

@@ -4,11 +4,11 @@ directions the camera could not see.
 One depth view shows one side of an object, so the centroid of what it shows lies near
 the visible surface, far from the object's centre; and half the directions about that
 centre are unobserved rather than empty. ``complete(cloud, viewpoint=...)`` uses both:
-the spherical transform is taken about :func:`estimate_centre` (the least-squares meeting
-point of the visible surface's normal lines, pulled toward an estimate from the visible
-extent where the normals do not meet), and detection is told which cells lie beyond the
-silhouette (:func:`unseen_cells`), so that they are missing without waiting for the
-density rule to grow into them.
+the spherical transform is taken about :func:`estimate_centre` (by default the middle of
+the visible extent across the view, half the smaller lateral extent behind the nearest
+visible point; benchmarks/single_view.py ``--centre`` compares the others), and
+detection is told which cells lie beyond the silhouette (:func:`unseen_cells`), so that
+they are missing without waiting for the density rule to grow into them.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ __all__ = ["camera_centre", "CameraView", "estimate_centre", "CENTRE_METHODS",
 CENTRE_METHODS = ("centroid", "extent", "sphere", "normals")
 #: The estimate ``complete(..., viewpoint=...)`` uses (benchmarks/single_view.py
 #: ``--centre`` compares the others).
-CENTRE_METHOD = "normals"
+CENTRE_METHOD = "extent"
 #: Neighbours of each point for its normal (principal axes of the neighbourhood).
 NORMAL_NEIGHBOURS = 16
 #: Normals are estimated on a seeded subsample of at most this many points.
@@ -310,9 +310,11 @@ class UnseenCells:
         return 0.0 if self.mask is None else float(self.mask.mean())
 
 
-#: A completion from one view is flagged low-confidence when the mean confidence of its
-#: completed points is below this (see docs/RESULTS.md, "One camera's view").
-LOW_CONFIDENCE = 0.1
+#: A completion from one view is flagged low-confidence when the median confidence of its
+#: completed points is below this: exp(-1), where the completion's own error estimate
+#: (:mod:`.confidence`) exceeds ``CONF_ERROR`` = 5 % of the diagonal, five times the
+#: benchmarks' F-score tolerance (docs/RESULTS.md, "One camera's view").
+LOW_CONFIDENCE = math.exp(-1.0)
 
 
 def view_report(view: CameraView, camera: np.ndarray, origin: np.ndarray, mean: np.ndarray,
@@ -320,21 +322,25 @@ def view_report(view: CameraView, camera: np.ndarray, origin: np.ndarray, mean: 
     """The report's ``view`` entry (JSON-ready; points in the input's units):
     ``camera``, the estimated centre (``centre_estimate``, by ``centre_method``), its
     distance from the visible points' mean (``centre_shift``), the share of directions
-    the camera could not see about it (``unseen_share``), the completed points' mean
-    confidence and ``low_confidence`` (below :data:`LOW_CONFIDENCE`, or nothing added)
-    with the reason in words."""
+    the camera could not see about it (``unseen_share``), the completed points' mean and
+    median confidence and ``low_confidence`` (median below :data:`LOW_CONFIDENCE`, or
+    nothing added) with the reason in words."""
     mean_conf = float(np.mean(confidence)) if confidence.size else 0.0
-    low = mean_conf < LOW_CONFIDENCE
+    median_conf = float(np.median(confidence)) if confidence.size else 0.0
+    low = median_conf < LOW_CONFIDENCE
     reason = None
     if not confidence.size:
         reason = "no point was completed"
     elif low:
-        reason = (f"the completed points' mean confidence {mean_conf:.3f} is below "
-                  f"{LOW_CONFIDENCE}: the unseen side is poorly determined by the view")
+        reason = (f"the completed points' median confidence {median_conf:.3f} is below "
+                  f"{LOW_CONFIDENCE:.3f}: the completion's own error estimate exceeds 5 % "
+                  "of the diagonal for most of the unseen side")
     return {"camera": np.asarray(camera, dtype=np.float64).tolist(),
             "centre_method": view.method, "centre_estimate": np.asarray(origin).tolist(),
             "centre_shift": float(np.linalg.norm(np.asarray(origin) - mean)),
             "unseen_share": float(unseen_share), "mean_confidence": mean_conf,
+            "median_confidence": median_conf,
             "low_confidence": bool(low), "low_confidence_reason": reason,
             "estimate": {k: v for k, v in view.info.items()},
             "units": "input units; estimate: unit frame (RMS radii)"}
+
