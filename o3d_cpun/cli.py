@@ -116,7 +116,8 @@ def _cmd_complete(args: argparse.Namespace, cfg: CompletionConfig) -> int:
     job = Job(input=args.input, rel=Path(args.input).name, output=str(out),
               report=opt(args.report), preview=opt(args.preview), html=opt(args.html),
               mesh=opt(args.mesh), path=os.path.abspath(args.input))
-    opts = JobOptions(cfg, args.sample, cfg.threads, **_colors(args))
+    opts = JobOptions(cfg, args.sample, cfg.threads, **_colors(args),
+                      viewpoint=None if args.viewpoint is None else tuple(args.viewpoint))
     try:
         with _training_bar(args, cfg) as progress:
             o = execute(job, opts, progress)

@@ -193,6 +193,9 @@ def build_parser(show_all: bool = False) -> argparse.ArgumentParser:
                    help="write a review page: an offline 3-D view of the result and its report")
     c.add_argument("--mesh", metavar="FILE.ply", type=Path,
                    help="also write a screened Poisson surface of the completed cloud")
+    c.add_argument("--viewpoint", nargs=3, type=float, metavar=("X", "Y", "Z"),
+                   help="the cloud is one depth camera's view from this camera centre: "
+                        "complete the side it could not see")
     _writer_options(c)
     add_config_arguments(c, show_all)
 

@@ -80,13 +80,15 @@ class JobOptions:
 
     ``threads`` is the torch thread count for the whole job (0 = leave torch's setting);
     the colours are the writer's (None = :data:`o3d_cpun.colors.COMPLETED_COLOR` and
-    ``OBSERVED_COLOR``)."""
+    ``OBSERVED_COLOR``); ``viewpoint`` the camera centre of a one-view cloud
+    (``complete(..., viewpoint=...)``)."""
 
     config: CompletionConfig
     sample: int | None = None
     threads: int = 0
     completed_color: Color | None = None
     observed_color: Color | None = None
+    viewpoint: tuple[float, float, float] | None = None
 
 
 @dataclass
@@ -168,7 +170,7 @@ def _execute(job: Job, options: JobOptions, progress) -> Outcome:
         read_s = time.perf_counter() - t
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            result = complete(cloud, cfg, progress=progress)
+            result = complete(cloud, cfg, progress=progress, viewpoint=options.viewpoint)
         notes = [" ".join(str(w.message).split()) for w in caught]
         t = time.perf_counter()
         _write_cloud(job.output, result, options)
