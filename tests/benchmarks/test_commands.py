@@ -9,7 +9,8 @@ import pytest
 import benchmarks
 
 MAINTAINED = ("table1", "figures", "real_scans", "bottle_completion", "speed", "kernels",
-              "scale", "rotation", "confidence", "throughput", "mesh_surface", "presets")
+              "scale", "rotation", "confidence", "throughput", "mesh_surface", "presets",
+              "single_view")
 #: Modules beside the scripts: the shared helpers, and the file readers' fuzzing harness.
 OTHERS = {"__init__", "common", "fuzz_readers"}
 
