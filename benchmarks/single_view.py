@@ -246,7 +246,7 @@ def run_view(name: str, view: int, methods, points: int = 25000, truth: int = 20
         if "low_confidence" in extra:
             flag = (f"  centre {100 * extra['centre_error_rel']:.1f} %  conf "
                     f"{extra['mean_confidence']:.2f}  low {extra['low_confidence']}")
-        print(f"{name} view {view} {method:16s} acc {100 * m['accuracy_rel']:.2f} %  comp "
+        print(f"{name} view {row['view']} {method:16s} acc {100 * m['accuracy_rel']:.2f} %  comp "
               f"{100 * m['completeness_rel']:.2f} %  F {m['fscore']:.3f}  n {m['n_predicted']}"
               f"  {secs:6.1f} s{flag}", flush=True)
     return row
