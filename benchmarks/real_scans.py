@@ -31,7 +31,7 @@ completed about a local centre), then a markdown table of all of them and, where
 both ran, complete()'s wall time over Open3D Poisson depth 9's. Prints "skipped" without
 ../shared/data/scans.
 
-    python -m benchmarks.real_scans [--objects bottle bunny] [--boxes 0 1 2]
+    python -m benchmarks.real_scans [--objects bottle bunny] [--boxes 0 1 2 h0]
         [--methods cpun nn-l sh spline auto o3d-poisson-8 o3d-poisson-9
                    o3d-poisson-9-untrimmed meshlab-poisson]
         [--epochs N] [--set restarts=2] [--json out/real_scans.json] [--figures out]
@@ -210,12 +210,23 @@ def figure(name: str, box: int, fraction: float, obs: np.ndarray, preds: dict, p
 VIEWS = {"bottle": (15, -90), "bunny": (20, -60)}
 
 
+def _box(text: str) -> int | str:
+    """A ``--boxes`` item: an index into BOXES, or ``hK`` for HELD_OUT_BOXES[K]."""
+    if text.startswith("h") and text[1:].isdigit():
+        return text
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"a box is an index or hK, not {text!r}") from None
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m benchmarks.real_scans",
                                  description=__doc__.splitlines()[0])
     ap.add_argument("--objects", nargs="+", default=list(FILES), choices=list(FILES))
-    ap.add_argument("--boxes", nargs="+", type=int, default=None,
-                    help="box indices (default: all of benchmarks/common.py's BOXES)")
+    ap.add_argument("--boxes", nargs="+", type=_box, default=None,
+                    help="box indices (default: all of benchmarks/common.py's BOXES); hK for "
+                         "the held-out box K")
     ap.add_argument("--methods", nargs="+", default=list(METHODS),
                     choices=list(RADIAL + PEERS))
     ap.add_argument("--seed", type=int, default=0)
