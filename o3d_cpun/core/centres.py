@@ -9,18 +9,21 @@ in their tangent plane leave a wide angular gap (the edge of the surface). A rim
 global pass did not close gets a local centre inside the surface just behind it, the
 observed points this centre sees without a second surface along the same direction, and
 the ordinary stages (detect, fit, generate, confidence) on them, restricted to the holes
-that the rim touches.
+that the rim touches. The hole there is the cells that the rim's directions enclose
+(:func:`rim_detection`), not the patch's own edge. A rim the global centre sees
+(:func:`rim_occluded_share`), or that the global pass closed (:func:`rim_closed_share`),
+stays with the global completion.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
 
-__all__ = ["Rim", "boundary_points", "find_rims", "local_patch", "RIM_GAP_DEG",
-           "RIM_NEIGHBOURS", "RIM_MIN_POINTS", "RIM_CLOSED_SHARE"]
+__all__ = ["Rim", "boundary_points", "find_rims", "rim_occluded_share", "rim_closed_share",
+           "local_patch", "rim_detection", "complete_rims"]
 
 #: Neighbours of each point that decide whether it lies on the surface's edge.
 RIM_NEIGHBOURS = 30
@@ -42,8 +45,6 @@ RIM_DEPTH_GAP = 0.2
 RIM_REACH = 4.0
 #: Rim points closer than this many spacings belong to one rim.
 RIM_LINK = 8.0
-#: Seed offset of the rim's subsample (its own stream: the completion's draws are unchanged).
-RIM_SEED = 0x41E5
 
 
 @dataclass(frozen=True)
@@ -63,7 +64,6 @@ class Rim:
     centroid: np.ndarray
     normal: np.ndarray
     radius: float
-    extra: dict = field(default_factory=dict, compare=False)
 
 
 def _neighbours(p: np.ndarray, k: int):
@@ -129,13 +129,8 @@ def find_rims(p: np.ndarray, min_points: int = RIM_MIN_POINTS) -> tuple[list[Rim
         if side > 0:
             nrm = -nrm
         rims.append(Rim(index=members.astype(np.int64), centroid=c, normal=nrm,
-                        radius=radius, extra={"planarity": float(_planarity(rp - c))}))
+                        radius=radius))
     return rims, spacing
-
-
-def _planarity(d: np.ndarray) -> float:
-    s = np.linalg.svd(d, compute_uv=False)
-    return float(s[2] / s[0]) if s[0] > 0 else 0.0
 
 
 def rim_occluded_share(p: np.ndarray, rim: Rim, centre: np.ndarray) -> float:
@@ -198,10 +193,11 @@ VISIBLE_GAP = 0.2
 
 def local_patch(p: np.ndarray, rim: Rim, depth: float = CENTRE_DEPTH,
                 radius: float = PATCH_RADIUS) -> tuple[np.ndarray, np.ndarray]:
-    """The local centre of ``rim`` and the rows of ``p`` it sees: the centre is
+    """The local centre of ``rim`` and the rows of ``p`` (n, 3) it sees: the centre is
     ``depth`` rim radii behind the rim's centroid (against its normal); the patch is the
-    points within ``radius`` rim radii of the rim's centroid that are the nearest surface along their
-    direction (on a grid of about 12 points per cell). Returns ``(centre (3,), rows)``."""
+    points within ``radius`` rim radii of the rim's centroid that are the nearest surface
+    along their direction (on a grid of about 12 points per cell). Returns
+    ``(centre (3,), rows (k,) int64)``."""
     from .detect import make_grid
     from .spherical import to_spherical
 
