@@ -108,11 +108,11 @@ def test_not_star_shaped_raises_on_request():
         complete_points(_two_shells(), CFG.replace(on_not_star="raise"))
 
 
-def test_separate_pieces_are_refused_with_their_count():
+def test_separate_pieces_are_refused_on_request_with_their_count():
     a, _ = shapes.sphere(1000, seed=5)
     b, _ = shapes.sphere(1000, seed=6)
     with pytest.raises(SeparatePiecesError, match="2 separate pieces.*cluster_dbscan"):
-        complete_points(np.vstack([a, b + [5.0, 0.0, 0.0]]), CFG)
+        complete_points(np.vstack([a, b + [5.0, 0.0, 0.0]]), CFG.replace(on_not_star="raise"))
 
 
 @pytest.fixture(scope="module")
