@@ -98,3 +98,14 @@ def test_a_closed_surface_has_no_rim():
     assert find_rims(p)[0] == []
     edge, spacing = boundary_points(p)
     assert spacing > 0 and edge.mean() < 0.02
+
+
+def test_boundary_points_in_chunks_give_the_answer_of_one_piece(monkeypatch):
+    from o3d_cpun.core import centres
+    p, _ = shapes.ellipsoid(6000, seed=1)
+    p = p[~shapes.cut_cap(p, [0.6, -0.5, 0.6], np.radians(35))]
+    whole = boundary_points(p)
+    monkeypatch.setattr(centres, "BOUNDARY_CHUNK", 1000)
+    chunked = boundary_points(p)
+    assert whole[0].any()
+    assert np.array_equal(whole[0], chunked[0]) and whole[1] == chunked[1]

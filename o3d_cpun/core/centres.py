@@ -66,11 +66,9 @@ class Rim:
     radius: float
 
 
-def _neighbours(p: np.ndarray, k: int):
-    from scipy.spatial import cKDTree
-    tree = cKDTree(p)
-    d, nb = tree.query(p, k=k + 1)
-    return tree, d[:, 1:], nb[:, 1:]
+#: :func:`boundary_points` looks at this many points at a time (their neighbours' offsets
+#: take about 1.5 kB a point: a 10-million-point cloud at once would take 15 GB).
+BOUNDARY_CHUNK = 65_536
 
 
 def boundary_points(p: np.ndarray, k: int = RIM_NEIGHBOURS,
@@ -80,17 +78,27 @@ def boundary_points(p: np.ndarray, k: int = RIM_NEIGHBOURS,
     ``p`` (n, 3) float64. Each point's ``k`` nearest neighbours are projected onto its
     tangent plane (their principal plane); the point is on the edge when the widest angle
     between consecutive neighbours exceeds ``gap_deg``. Returns ``(edge (n,) bool,
-    spacing)``."""
-    _, d, nb = _neighbours(p, k)
-    spacing = float(np.median(d[:, 0]))
-    rel = p[nb] - p[:, None, :]                          # (n, k, 3)
-    cov = np.einsum("nki,nkj->nij", rel, rel)
-    _, vec = np.linalg.eigh(cov)                         # ascending: vec[..., 0] the normal
-    u, v = vec[:, :, 2], vec[:, :, 1]
-    a = np.arctan2(np.einsum("nki,ni->nk", rel, v), np.einsum("nki,ni->nk", rel, u))
-    a = np.sort(a, axis=1)
-    gaps = np.diff(np.concatenate([a, a[:, :1] + 2 * np.pi], axis=1), axis=1)
-    return gaps.max(axis=1) > np.radians(gap_deg), spacing
+    spacing)``. Runs in chunks of ``BOUNDARY_CHUNK`` points (the same answer)."""
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(p)
+    n = p.shape[0]
+    edge = np.zeros(n, dtype=bool)
+    nearest = np.empty(n)
+    for s in range(0, n, BOUNDARY_CHUNK):
+        q = p[s:s + BOUNDARY_CHUNK]
+        d, nb = tree.query(q, k=k + 1)
+        d, nb = d[:, 1:], nb[:, 1:]
+        nearest[s:s + BOUNDARY_CHUNK] = d[:, 0]
+        rel = p[nb] - q[:, None, :]                      # (chunk, k, 3)
+        cov = np.einsum("nki,nkj->nij", rel, rel)
+        _, vec = np.linalg.eigh(cov)                     # ascending: vec[..., 0] the normal
+        u, v = vec[:, :, 2], vec[:, :, 1]
+        a = np.arctan2(np.einsum("nki,ni->nk", rel, v), np.einsum("nki,ni->nk", rel, u))
+        a = np.sort(a, axis=1)
+        gaps = np.diff(np.concatenate([a, a[:, :1] + 2 * np.pi], axis=1), axis=1)
+        edge[s:s + BOUNDARY_CHUNK] = gaps.max(axis=1) > np.radians(gap_deg)
+    return edge, float(np.median(nearest))
 
 
 def find_rims(p: np.ndarray, min_points: int = RIM_MIN_POINTS) -> tuple[list[Rim], float]:
