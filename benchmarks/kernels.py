@@ -4,12 +4,15 @@ On the product-unit tensors of a default fit (4 restarts, 1,080 points, 120 unit
 float32) it times, best of several repeats, in one process:
 
 * one loss-and-gradient call of the fast engine (``product_units.loss_and_grad_pairs``);
-* one whole epoch at the defaults (the call with the bending stencil's 640 points, then
-  the flat Adam step), its floating-point work counted from the layer sizes, a square
-  single-precision matrix product of the same work (the machine's measured peak for it)
-  and the ratio of the two times;
+* one whole epoch at the defaults as a fit runs it (the call with the bending stencil's
+  640 points, the restarts in ``--threads`` groups, ``train.RestartGroups``, then the flat
+  Adam step), its floating-point work counted from the layer sizes, a square
+  single-precision matrix product of the same work on ``--threads`` threads (the
+  machine's measured peak for it) and the ratio of the two times;
+* the epoch's largest steps in torch and in NumPy (both on one thread): the exponents'
+  batched matrix product (4 x 1,720 x 20 by 20 x 120) and ``sin`` and ``exp`` of the
+  4 x 1,720 x 120 product-unit values, which is why the loss and gradient run in NumPy;
 * ``exp`` of a real tensor against ``exp`` of a complex64 one, and ``torch.polar``;
-* ``sin`` on a contiguous tensor against ``sin`` on one half of a stacked [re | im] tensor;
 * the spherical-harmonics basis at degree 16 on 20,000 directions (the confidence's
   second model), by recurrence (``harmonics.real_sph_basis``) and by one
   ``scipy.special.sph_harm_y`` call per column (``real_sph_basis_reference``), best of 3;
@@ -31,7 +34,9 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import torch
+from threadpoolctl import threadpool_limits
 
 from o3d_cpun.atomic import write_text
 from o3d_cpun.core import product_units as pu
@@ -104,7 +109,8 @@ def first_adam_s() -> float:
 def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(prog="python -m benchmarks.kernels",
                                  description=__doc__.splitlines()[0])
-    ap.add_argument("--threads", type=int, default=2, help="torch threads")
+    ap.add_argument("--threads", type=int, default=2,
+                    help="threads of the epoch (restart groups) and of the matrix product")
     ap.add_argument("--calls", type=int, default=30, help="calls per timed repeat")
     ap.add_argument("--repeats", type=int, default=10, help="repeats; the best is kept")
     ap.add_argument("--json", default=None, help="write the timings here")
@@ -117,15 +123,15 @@ def main(argv: list[str] | None = None) -> dict:
     y = 1 + 0.2 * torch.rand(N, generator=g)
     s = torch.randn(R, N, H2, generator=g)
     sc = torch.complex(0.1 * s, s)
-    stacked = torch.randn(R, N, 2 * H2, generator=g)
-    from o3d_cpun.core.train import FlatAdam
+    from o3d_cpun.core.train import FlatAdam, RestartGroups
     # as a default fit sees them: each restart its own frame's inputs
     xr = torch.rand(R, N, 2, generator=g) * 2 - 1
     xb = torch.rand(R, STENCIL, 2, generator=g) * 2 - 1
     opt = FlatAdam(p)
+    groups = RestartGroups(xr, y, (xb, 1e-3 / math.radians(3.0) ** 4), R, H2, args.threads)
 
     def epoch() -> None:
-        _, grads = pu.loss_and_grad_pairs(opt.views, xr, y, (xb, 1e-3 / math.radians(3.0) ** 4))
+        _, grads = groups(opt.views)
         grad = opt.flatten(grads)
         grad.nan_to_num_(nan=0.0, posinf=0.0, neginf=0.0)
         opt.step(grad, 1e-6)
@@ -133,20 +139,36 @@ def main(argv: list[str] | None = None) -> dict:
     side = max(1, round((flop / 2.0) ** (1.0 / 3.0)))       # side^3 multiply-adds
     a = torch.randn(side, side, generator=g)
     b = torch.randn(side, side, generator=g)
-    epoch_ms = best(epoch)
     sgemm_ms = best(lambda: torch.mm(a, b))
+    with threadpool_limits(1, user_api="blas"):
+        epoch_ms = best(epoch)
+        loss_ms = best(lambda: pu.loss_and_grad_pairs(p, x, y))
+        torch.set_num_threads(1)
+        lt = torch.randn(R, N + STENCIL, 2 * H1, generator=g)
+        wt = torch.randn(R, 2 * H1, H2, generator=g)
+        st = torch.randn(R, N + STENCIL, H2, generator=g)
+        ln, wn, sn = lt.numpy(), wt.numpy(), st.numpy()
+        steps = {
+            "exponents_bmm_torch_ms": best(lambda: torch.bmm(lt, wt)),
+            "exponents_matmul_numpy_ms": best(lambda: np.matmul(ln, wn)),
+            "sin_torch_ms": best(lambda: torch.sin(st)),
+            "sin_numpy_ms": best(lambda: np.sin(sn)),
+            "exp_torch_ms": best(lambda: torch.exp(st)),
+            "exp_numpy_ms": best(lambda: np.exp(sn)),
+        }
+        torch.set_num_threads(args.threads)
+    groups.close()
     out = {
         "threads": args.threads,
         "epoch_mflop": flop / 1e6,
         "epoch_ms": epoch_ms,
         "sgemm_same_work_ms": sgemm_ms,
         "epoch_over_sgemm": epoch_ms / sgemm_ms,
-        "loss_and_grad_ms": best(lambda: pu.loss_and_grad_pairs(p, x, y)),
+        "loss_and_grad_ms": loss_ms,
+        **steps,
         "exp_real_ms": best(lambda: torch.exp(s)),
         "exp_complex64_ms": best(lambda: torch.exp(sc)),
         "polar_ms": best(lambda: torch.polar(s.abs(), s)),
-        "sin_contiguous_ms": best(lambda: torch.sin(s)),
-        "sin_strided_half_ms": best(lambda: torch.sin(stacked[..., H2:])),
         **sh_basis_ms(),
         "first_torch_optim_adam_s": first_adam_s(),
     }

@@ -103,7 +103,7 @@ class CompletionConfig:
                      choices=ENGINES, group="expert")
     precision: str = _f("float32", "floating-point precision of the fast engine",
                         choices=("float32", "float64"), group="expert")
-    threads: int = _f(0, "torch threads for training; 0 = one per core other work leaves free", lo=0,
+    threads: int = _f(0, "threads for training; 0 = one per core other work leaves free", lo=0,
                       hi=1024, group="expert")
     max_fit_points: int = _f(1200, "the fast engine fits a random subsample of at most this "
                              "many observed points", lo=16, hi=100_000_000, group="expert")

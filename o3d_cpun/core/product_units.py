@@ -24,10 +24,12 @@ Parameters are a dict of real tensors with a leading restart dimension ``R``:
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 __all__ = ["init_params", "forward_pairs", "forward_complex", "cmse", "complex_params",
-           "product_unit", "n_parameters", "modulus", "stencil_differences", "LOG_EPS"]
+           "product_unit", "n_parameters", "loss_and_grad_pairs", "PairsWorkspace", "modulus",
+           "stencil_differences", "LOG_EPS"]
 
 #: |z|^2 is floored here before the logarithm so that a unit exactly at z = 0 gives a large
 #: negative log instead of -inf (whose gradient would poison training).
@@ -130,24 +132,52 @@ def n_parameters(h1: int, h2: int, n_in: int = 2) -> int:
     return 2 * (h1 * n_in + h1 + h2 * h1 + h2 + 1)
 
 
-def _pair_columns(ar: torch.Tensor, ai: torch.Tensor,
-                  dim: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """For a complex matrix ``a = ar + i ai``: the two real matrices ``[ar; -ai]`` and
-    ``[ai; ar]`` stacked along ``dim``, so that ``[xr, xi] @ first`` and ``[xr, xi] @ second``
-    are the real and imaginary parts of ``x @ a``."""
-    return torch.cat([ar, -ai], dim=dim), torch.cat([ai, ar], dim=dim)
+class PairsWorkspace:
+    """The inputs of :func:`loss_and_grad_pairs` laid out once, and its large buffers, for a
+    training loop that calls it every epoch with the same inputs.
+
+    ``x``: (N, n_in) or (R, N, n_in); ``bend_x``: the bending stencil's inputs, (5 M, n_in)
+    or (R, 5 M, n_in), appended after the data's rows. Arrays or CPU tensors; the dtype is
+    ``x``'s.
+    """
+
+    def __init__(self, x, restarts: int, h2: int, bend_x=None) -> None:
+        x = _array(x)
+        dt = x.dtype
+        if x.ndim == 2:
+            x = np.broadcast_to(x, (restarts,) + x.shape)
+        if bend_x is not None:
+            xb = _array(bend_x).astype(dt, copy=False)
+            if xb.ndim == 2:
+                xb = np.broadcast_to(xb, (restarts,) + xb.shape)
+            x = np.concatenate([x, xb], axis=1)
+        self.n_points = int(x.shape[1])
+        #: [x, 1] per restart, (R, N + 5 M, n_in + 1)
+        self.x1 = np.concatenate([x, np.ones(x.shape[:2] + (1,), dt)], axis=2)
+        self.sr = np.empty((restarts, self.n_points, h2), dt)
+        self.si = np.empty_like(self.sr)
+        self.y = np.empty((restarts, 2 * self.n_points, h2), dt)   # [Re y ; Im y] by rows
+        self.dtype = dt
 
 
-def loss_and_grad_pairs(p: dict[str, torch.Tensor], x: torch.Tensor, y: torch.Tensor,
-                        bend: tuple[torch.Tensor, float] | None = None
-                        ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+def _array(t) -> np.ndarray:
+    """A NumPy view of a CPU tensor (or the array itself)."""
+    return t.detach().numpy() if isinstance(t, torch.Tensor) else np.asarray(t)
+
+
+def loss_and_grad_pairs(p: dict, x, y, bend: tuple | None = None,
+                        work: PairsWorkspace | None = None, with_objective: bool = False):
     """CMSE per restart (R,) and its gradient for every parameter, derived by hand.
 
-    ``bend = (x_stencil, weight)`` adds ``weight`` times the bending penalty of the
-    stencil inputs (:func:`.train.bending_penalty`) to the objective whose gradient is
-    returned; the stencil's points ride in the same forward and backward pass as the
-    data's, their cotangent that of the penalty through ``r = |o|``. The returned loss
-    is the CMSE alone.
+    ``p``: the pair-layout parameters (tensors or arrays, :func:`init_params`); ``x``:
+    (N, n_in) or (R, N, n_in), ``y``: (N,). ``bend = (x_stencil, weight)`` adds ``weight``
+    times the bending penalty of the stencil inputs (:func:`.train.bending_penalty`) to
+    the objective whose gradient is returned; the stencil's points ride in the same
+    forward and backward pass as the data's, their cotangent that of the penalty through
+    ``r = |o|``. The returned loss is the CMSE alone; ``with_objective`` also returns the
+    objective, as ``(loss, objective, grads)``. ``work``: the inputs laid out once
+    (:class:`PairsWorkspace` of ``x`` and the stencil); then ``x`` and ``bend[0]`` are not
+    read. Returns CPU tensors of the inputs' dtype.
 
     The same numbers as autograd through :func:`forward_pairs` and :func:`cmse` (a test
     checks it). Gradients are written in the pair convention ``g = dL/d re + i dL/d im``;
@@ -158,92 +188,115 @@ def loss_and_grad_pairs(p: dict[str, torch.Tensor], x: torch.Tensor, y: torch.Te
     * ``g_W2 = conj(W3 * (y^T (conj(g_o) * L)))``  (W3 broadcast over the h1 columns),
     * ``g_L  = g_o * conj(y (W3 * W2))``,
 
-    so the backward pass is three matrix products over the (R, N, h2) product-unit
-    tensors and no element-wise work on them: the forward pass's ``exp``, ``cos`` and
-    ``sin`` are the only element-wise passes at that size. This is the fast engine's inner
-    loop.
+    so the backward pass is matrix products over the (R, N, h2) product-unit values and
+    no element-wise work on them: the forward pass's ``exp``, ``cos`` and ``sin`` are the
+    only element-wise passes at that size. The real and imaginary parts of ``y`` are kept
+    one above the other (rows), so that each product with them is one matrix product.
+    This is the fast engine's inner loop; it runs in NumPy, whose matrix products and
+    transcendental functions on these small shapes took under half torch's time
+    (``python -m benchmarks.kernels``).
     """
-    N = x.shape[-2]          # x: (N, n_in), or (R, N, n_in) with inputs per restart
-    if bend is not None:
-        xb = bend[0]
-        if x.dim() != xb.dim():
-            R = p["W1r"].shape[0]
-            x = x.expand(R, -1, -1) if x.dim() == 2 else x
-            xb = xb.expand(R, -1, -1) if xb.dim() == 2 else xb
-        x = torch.cat([x, xb], dim=-2)
-    h1 = p["W2r"].shape[2]
-    W2r, W2i = p["W2r"], p["W2i"]
-    W3r, W3i = p["W3r"][:, :, None], p["W3i"][:, :, None]       # (R, h2, 1)
-    # layer 1 for both parts in one product: [x, 1] @ [[W1r^T, W1i^T], [b1r, b1i]]
-    x1 = torch.cat([x, torch.ones_like(x[..., :1])], dim=-1)   # ([R,] N, n_in + 1)
-    w1 = torch.cat([torch.cat([p["W1r"], p["b1r"][:, :, None]], dim=2),
-                    torch.cat([p["W1i"], p["b1i"][:, :, None]], dim=2)], dim=1)
-    z = torch.matmul(x1, w1.transpose(1, 2))                   # [zr, zi] (R, N, 2 h1)
-    zr, zi = z[..., :h1], z[..., h1:]
-    m2 = torch.clamp(zr * zr + zi * zi, min=LOG_EPS)
-    Lr = 0.5 * torch.log(m2)                                    # log|z|
-    Li = torch.atan2(zi, zr)                                    # arg z
-    Lp = torch.cat([Lr, Li], dim=2)                             # (R, N, 2 h1)
-    # s = L W2^T on pairs, then y = exp(s)
-    w2_re, w2_im = _pair_columns(W2r.transpose(1, 2), W2i.transpose(1, 2), dim=1)
-    sr = torch.bmm(Lp, w2_re)                                   # (R, N, h2)
-    si = torch.bmm(Lp, w2_im)
-    e = torch.exp(sr)
-    del sr
-    yr = torch.cos(si).mul_(e)
-    yi = torch.sin(si).mul_(e)
-    del si, e
-    # o = y W3 + b3: [o_r, o_i] = yr [W3r, W3i] + yi [-W3i, W3r]
-    out = torch.baddbmm(torch.bmm(yr, torch.cat([W3r, W3i], dim=2)), yi,
-                      torch.cat([-W3i, W3r], dim=2))            # (R, N, 2)
-    o_r = out[..., 0] + p["b3r"][:, None]
-    o_i = out[..., 1] + p["b3i"][:, None]
-    d_r = o_r[:, :N] - y
-    loss = (d_r * d_r + o_i[:, :N] * o_i[:, :N]).mean(dim=-1)
-    g_or = d_r * (2.0 / N)                                      # (R, N)
-    g_oi = o_i[:, :N] * (2.0 / N)
-    if bend is not None:
-        # the penalty mean((r1 + r2 - 2 r0)^2 + (r3 + r4 - 2 r0)^2) over M centres, and
-        # its cotangent on o through r = |o|: dP/dr * o / r
-        sr_, si_ = o_r[:, N:], o_i[:, N:]
-        rb = modulus(sr_, si_)
-        d1, d2 = stencil_differences(rb)
-        c = 2.0 * bend[1] / d1.shape[1]
-        g_r = torch.cat([-2.0 * c * (d1 + d2), c * d1, c * d1, c * d2, c * d2], dim=1)
-        g_r = g_r / rb
-        g_or = torch.cat([g_or, g_r * sr_], dim=1)
-        g_oi = torch.cat([g_oi, g_r * si_], dim=1)
-    # output unit: g_W3 = conj(y^T conj(g_o))
-    G = torch.stack([g_or, g_oi], dim=1)                        # (R, 2, N)
-    GYr = torch.bmm(G, yr)                                      # [g_or.yr ; g_oi.yr]
-    GYi = torch.bmm(G, yi)                                      # [g_or.yi ; g_oi.yi]
-    g_W3r = GYr[:, 0] + GYi[:, 1]
-    g_W3i = GYr[:, 1] - GYi[:, 0]
-    # exponents: P = y^T M with M = conj(g_o) * L, then g_W2 = conj(W3 * P)
-    gr, gi = g_or[:, :, None], g_oi[:, :, None]
-    Mp = torch.addcmul(gr * Lp, gi, torch.cat([Li, -Lr], dim=2))   # [Mr, Mi] (R, N, 2 h1)
-    Br = torch.bmm(yr.transpose(1, 2), Mp)                      # (R, h2, 2 h1)
-    Bi = torch.bmm(yi.transpose(1, 2), Mp)
-    Pr = Br[..., :h1] - Bi[..., h1:]
-    Pi = Br[..., h1:] + Bi[..., :h1]
-    g_W2r = W3r * Pr - W3i * Pi
-    g_W2i = -(W3r * Pi + W3i * Pr)
-    # logarithms: g_L = g_o * conj(y V) with V = W3 * W2
-    Vr = W3r * W2r - W3i * W2i
-    Vi = W3r * W2i + W3i * W2r
-    Q = torch.baddbmm(torch.bmm(yr, torch.cat([Vr, Vi], dim=2)), yi,
-                      torch.cat([-Vi, Vr], dim=2))              # [Re, Im] of y V
-    Qr, Qi = Q[..., :h1], -Q[..., h1:]                          # conj(y V)
-    g_Lr = gr * Qr - gi * Qi
-    g_Li = gr * Qi + gi * Qr
-    # through log z (derivative 1/z): g_z = g_L z / |z|^2
-    inv = 1.0 / m2
-    g_z = torch.cat([(g_Lr * zr - g_Li * zi) * inv, (g_Lr * zi + g_Li * zr) * inv], dim=2)
-    g_w1 = torch.matmul(g_z.transpose(1, 2), x1)               # (R, 2 h1, n_in + 1)
-    n_in = x.shape[-1]
+    a = {k: _array(v) for k, v in p.items()}
+    W2r, W2i, W3r, W3i = a["W2r"], a["W2i"], a["W3r"], a["W3i"]
+    R, h2, h1 = W2r.shape
+    if work is None:
+        work = PairsWorkspace(x, R, h2, None if bend is None else bend[0])
+    dt = work.dtype
+    yt = _array(y).astype(dt, copy=False)
+    N = yt.shape[-1]
+    x1, Nt = work.x1, work.n_points
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
+        # layer 1 for both parts in one product: [x, 1] @ [[W1r^T, W1i^T], [b1r, b1i]]
+        w1 = np.empty((R, x1.shape[2], 2 * h1), dt)
+        w1[:, :-1, :h1] = a["W1r"].transpose(0, 2, 1)
+        w1[:, :-1, h1:] = a["W1i"].transpose(0, 2, 1)
+        w1[:, -1, :h1], w1[:, -1, h1:] = a["b1r"], a["b1i"]
+        z = np.matmul(x1, w1)                                   # [zr, zi] (R, Nt, 2 h1)
+        zr, zi = z[..., :h1], z[..., h1:]
+        m2 = np.maximum(zr * zr + zi * zi, LOG_EPS)
+        L = np.empty((R, Nt, 2 * h1), dt)                       # [log|z|, arg z]
+        Lr, Li = L[..., :h1], L[..., h1:]
+        np.log(m2, out=Lr)
+        Lr *= 0.5
+        np.arctan2(zi, zr, out=Li)
+        # s = L W2^T on pairs, then y = exp(s)
+        W2rT, W2iT = W2r.transpose(0, 2, 1), W2i.transpose(0, 2, 1)
+        sr, si, yy = work.sr, work.si, work.y
+        np.matmul(L, np.concatenate([W2rT, -W2iT], axis=1), out=sr)
+        np.matmul(L, np.concatenate([W2iT, W2rT], axis=1), out=si)
+        np.exp(sr, out=sr)
+        yr, yi = yy[:, :Nt], yy[:, Nt:]
+        np.cos(si, out=yr)
+        yr *= sr
+        np.sin(si, out=yi)
+        yi *= sr
+        # o = y W3 + b3: the rows of [yr ; yi] @ [W3r, W3i], recombined
+        T = np.matmul(yy, np.stack([W3r, W3i], axis=-1))        # (R, 2 Nt, 2)
+        o_r = T[:, :Nt, 0] - T[:, Nt:, 1] + a["b3r"][:, None]
+        o_i = T[:, :Nt, 1] + T[:, Nt:, 0] + a["b3i"][:, None]
+        d_r = o_r[:, :N] - yt
+        loss = (d_r * d_r + o_i[:, :N] * o_i[:, :N]).mean(axis=-1)
+        G = np.empty((R, 2, Nt), dt)                            # [g_or ; g_oi]
+        G[:, 0, :N] = d_r * (2.0 / N)
+        G[:, 1, :N] = o_i[:, :N] * (2.0 / N)
+        objective = loss
+        if bend is not None and Nt > N:
+            # the penalty mean((r1 + r2 - 2 r0)^2 + (r3 + r4 - 2 r0)^2) over M centres, and
+            # its cotangent on o through r = |o|: dP/dr * o / r
+            weight = float(bend[1])
+            br, bi = o_r[:, N:], o_i[:, N:]
+            rb = np.sqrt(br * br + bi * bi + 1e-12)
+            r5 = rb.reshape(R, 5, -1)
+            d1 = r5[:, 1] + r5[:, 2] - 2.0 * r5[:, 0]
+            d2 = r5[:, 3] + r5[:, 4] - 2.0 * r5[:, 0]
+            objective = loss + weight * (d1 * d1 + d2 * d2).mean(axis=-1)
+            c = 2.0 * weight / d1.shape[1]
+            g_r = np.concatenate([-2.0 * c * (d1 + d2), c * d1, c * d1, c * d2, c * d2],
+                                 axis=1) / rb
+            G[:, 0, N:] = g_r * br
+            G[:, 1, N:] = g_r * bi
+        gr, gi = G[:, 0, :, None], G[:, 1, :, None]
+        # output unit: g_W3 = conj(y^T conj(g_o))
+        GYr, GYi = np.matmul(G, yr), np.matmul(G, yi)           # (R, 2, h2) each
+        g_W3r = GYr[:, 0] + GYi[:, 1]
+        g_W3i = GYr[:, 1] - GYi[:, 0]
+        # exponents: P = y^T M with M = conj(g_o) * L, then g_W2 = conj(W3 * P);
+        # [Pr, Pi] = [yr ; yi]^T @ [[Mr, Mi], [-Mi, Mr]]
+        Mb = np.empty((R, 2 * Nt, 2 * h1), dt)
+        Mr, Mi = Mb[:, :Nt, :h1], Mb[:, :Nt, h1:]
+        np.multiply(gr, Lr, out=Mr)
+        Mr += gi * Li
+        np.multiply(gr, Li, out=Mi)
+        Mi -= gi * Lr
+        np.negative(Mi, out=Mb[:, Nt:, :h1])
+        Mb[:, Nt:, h1:] = Mr
+        P = np.matmul(yy.transpose(0, 2, 1), Mb)                # (R, h2, 2 h1)
+        Pr, Pi = P[..., :h1], P[..., h1:]
+        w3r, w3i = W3r[:, :, None], W3i[:, :, None]
+        g_W2r = w3r * Pr - w3i * Pi
+        g_W2i = -(w3r * Pi + w3i * Pr)
+        # logarithms: g_L = g_o * conj(y V) with V = W3 * W2
+        V = np.concatenate([w3r * W2r - w3i * W2i, w3r * W2i + w3i * W2r], axis=2)
+        Q = np.matmul(yy, V)                                    # rows: yr [Vr, Vi]; yi [..]
+        Qr = Q[:, :Nt, :h1] - Q[:, Nt:, h1:]                    # Re(y V)
+        Qi = -(Q[:, :Nt, h1:] + Q[:, Nt:, :h1])                 # Im of conj(y V)
+        g_Lr = gr * Qr - gi * Qi
+        g_Li = gr * Qi + gi * Qr
+        # through log z (derivative 1/z): g_z = g_L z / |z|^2
+        inv = 1.0 / m2
+        g_z = np.empty((R, Nt, 2 * h1), dt)
+        g_z[..., :h1] = (g_Lr * zr - g_Li * zi) * inv
+        g_z[..., h1:] = (g_Lr * zi + g_Li * zr) * inv
+        g_w1 = np.matmul(g_z.transpose(0, 2, 1), x1)            # (R, 2 h1, n_in + 1)
+        g_b3 = G.sum(axis=-1)                                   # (R, 2)
+    n_in = x1.shape[2] - 1
     grads = {
         "W1r": g_w1[:, :h1, :n_in], "W1i": g_w1[:, h1:, :n_in],
         "b1r": g_w1[:, :h1, n_in], "b1i": g_w1[:, h1:, n_in], "W2r": g_W2r, "W2i": g_W2i,
-        "W3r": g_W3r, "W3i": g_W3i, "b3r": g_or.sum(-1), "b3i": g_oi.sum(-1),
+        "W3r": g_W3r, "W3i": g_W3i, "b3r": g_b3[:, 0], "b3i": g_b3[:, 1],
     }
-    return loss, grads
+    grads = {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in grads.items()}
+    loss_t = torch.from_numpy(np.asarray(loss))
+    if with_objective:
+        return loss_t, torch.from_numpy(np.asarray(objective)), grads
+    return loss_t, grads

@@ -8,6 +8,7 @@ from typing import Any, Callable, NamedTuple
 
 import numpy as np
 import torch
+from threadpoolctl import threadpool_limits
 
 from ..config import CompletionConfig
 from ..errors import (ConfigError, InputError, NotFittedError, TooFewPointsError,
@@ -231,7 +232,10 @@ class RadialRegressor:
         self.threads_ = training_threads(cfg.threads)
         torch.set_num_threads(self.threads_)
         try:
-            res, retries = self._train_with_retries(xt, yt, xv, yv, dtype, progress, bend)
+            # the CPUN's loss and gradient run in NumPy, its restarts in groups on the
+            # threads (train.RestartGroups), each group's matrix products on one thread
+            with threadpool_limits(1, user_api="blas"):
+                res, retries = self._train_with_retries(xt, yt, xv, yv, dtype, progress, bend)
         finally:
             torch.set_num_threads(threads_before)
         self.dtype_ = dtype
@@ -320,7 +324,8 @@ class RadialRegressor:
                                       progress=progress, bend=bend)
             else:
                 res = train_fast(cfg.network, params, xt, yt, xv, yv, epochs=cfg.epochs,
-                                 lr0=lr, patience=cfg.patience, progress=progress, bend=bend)
+                                 lr0=lr, patience=cfg.patience, progress=progress, bend=bend,
+                                 threads=self.threads_)
             if np.isfinite(res.best_val).any():
                 return res, attempt
             lr *= 0.5

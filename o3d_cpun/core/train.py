@@ -8,8 +8,9 @@ Two engines:
     kept as the slow, obviously-correct version the fast engine is checked against.
 
 ``fast``
-    The same network on (real, imaginary) pairs of real tensors, several restarts as one
-    batched program, a held-out share of the points for early stopping and for choosing
+    The same network on (real, imaginary) pairs of real numbers, several restarts as one
+    batched program (the CPUN's loss and hand-derived gradient in NumPy, the restarts in
+    groups on the fit's threads), a held-out share of the points for early stopping and for choosing
     the best restart. The caller subsamples the points (``max_fit_points``).
 """
 
@@ -18,6 +19,7 @@ from __future__ import annotations
 import math
 import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,7 +27,7 @@ import torch
 
 from . import baselines, product_units
 
-__all__ = ["FlatAdam", "TrainResult", "linear_lr", "train_fast", "train_reference", "forward_r",
+__all__ = ["FlatAdam", "RestartGroups", "TrainResult", "linear_lr", "train_fast", "train_reference", "forward_r",
            "network_loss", "bending_penalty", "training_threads"]
 
 
@@ -64,16 +66,17 @@ class TrainResult:
 
 def training_threads(requested: int = 0, cores: int | None = None,
                      load: float | None = None) -> int:
-    """Torch threads for a fit: ``requested`` where it is positive; otherwise one per core
+    """Threads for a fit: ``requested`` where it is positive; otherwise one per core
     that other work leaves free, at least 1 and at most torch's setting.
 
     The free cores are the cores this process may use (``os.sched_getaffinity``) less the
     1-minute load average beyond this process's own one runnable thread. The per-epoch
-    tensors are small (4 x 1,080 x 120): a second thread that has to wait for a busy core
-    stalls every one of the epoch's few dozen operations at its barrier (on a 2-core AMD
-    EPYC at load 3.6, 300 epochs took 8.6-10.5 s with 1 thread and 52-81 s with 2:
-    docs/RESULTS.md, "Speed"). The fitted numbers do not depend on the thread count (a
-    test checks it), so the choice changes the time only.
+    work is small (4 x 1,720 x 120 values): a second thread that has to wait for a busy
+    core stalls every epoch (on a 2-core AMD EPYC at load 3.6, 300 epochs on torch took
+    8.6-10.5 s with 1 thread and 52-81 s with 2). The CPUN's restarts are split into
+    that many groups (:class:`RestartGroups`), the other networks use torch's threads.
+    The fitted numbers do not depend on the thread count (a test checks it), so the
+    choice changes the time only.
     """
     if requested > 0:
         return int(requested)
@@ -163,11 +166,49 @@ class FlatAdam:
         self.flat.addcdiv_(self.m, denom, value=-lr / (1.0 - b1 ** self.t))
 
 
+class RestartGroups:
+    """The CPUN's loss and gradient (:func:`.product_units.loss_and_grad_pairs`) over the
+    restarts, split into ``threads`` groups computed at the same time: NumPy releases the
+    GIL in its matrix products and element-wise loops, and a restart's numbers do not
+    depend on the others in its batch, so every thread count gives the same numbers (the
+    BLAS itself runs on one thread: its own threads split the sums differently)."""
+
+    def __init__(self, x: torch.Tensor, y: torch.Tensor, bend, restarts: int, h2: int,
+                 threads: int = 1) -> None:
+        n = max(1, min(int(threads), restarts))
+        bounds = np.linspace(0, restarts, n + 1).round().astype(int)
+        self.groups = [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+        self.y, self.bend = y, bend
+
+        def part(t, g):
+            return t if t is None or t.dim() == 2 else t[g]
+
+        bx = None if bend is None else bend[0]
+        self.work = [product_units.PairsWorkspace(part(x, g), g.stop - g.start, h2,
+                                                  part(bx, g)) for g in self.groups]
+        self.pool = ThreadPoolExecutor(n) if n > 1 else None
+
+    def __call__(self, p: dict[str, torch.Tensor]):
+        """(loss (R,), gradients) at the parameters ``p``."""
+        if self.pool is None:
+            return product_units.loss_and_grad_pairs(p, None, self.y, self.bend, self.work[0])
+        jobs = [self.pool.submit(product_units.loss_and_grad_pairs,
+                                 {k: v[g] for k, v in p.items()}, None, self.y, self.bend, w)
+                for g, w in zip(self.groups, self.work)]
+        parts = [j.result() for j in jobs]
+        return (torch.cat([q[0] for q in parts]),
+                {k: torch.cat([q[1][k] for q in parts]) for k in parts[0][1]})
+
+    def close(self) -> None:
+        if self.pool is not None:
+            self.pool.shutdown()
+
+
 def train_fast(network: str, params: dict[str, torch.Tensor], x: torch.Tensor, y: torch.Tensor,
                x_val: torch.Tensor | None, y_val: torch.Tensor | None, *, epochs: int,
                lr0: float, patience: int, lr_final_fraction: float = LR_FINAL_FRACTION,
                eval_every: int = 10, progress=None,
-               bend: tuple[torch.Tensor, float] | None = None) -> TrainResult:
+               bend: tuple[torch.Tensor, float] | None = None, threads: int = 1) -> TrainResult:
     """Batched Adam over restarts on real tensors.
 
     Each restart keeps its weights at its best held-out loss; training stops when no
@@ -175,6 +216,8 @@ def train_fast(network: str, params: dict[str, torch.Tensor], x: torch.Tensor, y
     ``bend = (x_stencil, weight)`` adds :func:`bending_penalty` of the stencil inputs
     (``(5 M, d)`` or ``(R, 5 M, d)``: M centres, then their four neighbours, each block
     of M) times ``weight`` to the objective; the recorded losses exclude it too.
+    ``threads``: the CPUN's restarts are computed in that many groups at once
+    (:class:`RestartGroups`); the other networks run on torch's threads.
     """
     t0 = time.perf_counter()
     names = list(params)
@@ -189,51 +232,57 @@ def train_fast(network: str, params: dict[str, torch.Tensor], x: torch.Tensor, y
     curve = np.empty((epochs, R))
     val_curve, val_epochs = [], []
     epoch = -1
-    for epoch in range(epochs):
-        lr = linear_lr(epoch, epochs, lr0, lr_final_fraction)
-        if network == "cpun":
-            # hand-derived gradients (product_units.loss_and_grad_pairs): the backward
-            # pass is three matrix products
-            with torch.no_grad():
-                loss_r, grads = product_units.loss_and_grad_pairs(opt.views, x, y, bend)
-        else:
-            p = {k: t.detach().requires_grad_(True) for k, t in opt.views.items()}
-            loss_r = network_loss(network, p, x, y)
-            objective = loss_r if bend is None else \
-                loss_r + bend[1] * bending_penalty(network, p, bend[0])
-            finite = torch.isfinite(objective)
-            torch.where(finite, objective, torch.zeros_like(objective)).sum().backward()
-            loss_r = loss_r.detach()
-            grads = {k: t.grad for k, t in p.items()}
-        grad = opt.flatten(grads)
-        # a diverged restart must not stop the others: its gradients are zeroed
-        grad.nan_to_num_(nan=0.0, posinf=0.0, neginf=0.0)
-        opt.step(grad, lr)
-        lv = loss_r.detach().cpu().numpy().astype(np.float64)
-        curve[epoch] = lv
-        diverged |= ~np.isfinite(lv)
-        if epoch % eval_every == eval_every - 1 or epoch == epochs - 1:
-            with torch.no_grad():
-                pe = dict(zip(names, leaves))
-                v = (network_loss(network, pe, x_val, y_val) if has_val
-                     else network_loss(network, pe, x, y)).cpu().numpy().astype(np.float64)
-            v = np.where(np.isfinite(v) & ~diverged, v, np.inf)
-            val_curve.append(v)
-            val_epochs.append(epoch)
-            better = v < best_val
-            if better.any():
-                idx = torch.as_tensor(np.flatnonzero(better))
+    groups = None
+    if network == "cpun":
+        groups = RestartGroups(x, y, bend, R, opt.views["W2r"].shape[1], threads)
+    try:
+        for epoch in range(epochs):
+            lr = linear_lr(epoch, epochs, lr0, lr_final_fraction)
+            if network == "cpun":
+                # hand-derived gradients (product_units.loss_and_grad_pairs): the backward
+                # pass is three matrix products
+                loss_r, grads = groups(opt.views)
+            else:
+                p = {k: t.detach().requires_grad_(True) for k, t in opt.views.items()}
+                loss_r = network_loss(network, p, x, y)
+                objective = loss_r if bend is None else \
+                    loss_r + bend[1] * bending_penalty(network, p, bend[0])
+                finite = torch.isfinite(objective)
+                torch.where(finite, objective, torch.zeros_like(objective)).sum().backward()
+                loss_r = loss_r.detach()
+                grads = {k: t.grad for k, t in p.items()}
+            grad = opt.flatten(grads)
+            # a diverged restart must not stop the others: its gradients are zeroed
+            grad.nan_to_num_(nan=0.0, posinf=0.0, neginf=0.0)
+            opt.step(grad, lr)
+            lv = loss_r.detach().cpu().numpy().astype(np.float64)
+            curve[epoch] = lv
+            diverged |= ~np.isfinite(lv)
+            if epoch % eval_every == eval_every - 1 or epoch == epochs - 1:
                 with torch.no_grad():
-                    for k, t in zip(names, leaves):
-                        best[k][idx] = t.detach()[idx]
-                best_val = np.where(better, v, best_val)
-                last_improve[better] = epoch
-            if progress is not None:
-                progress(epoch + 1, epochs, float(np.min(best_val)))
-            alive = ~diverged & np.isfinite(best_val)
-            if not alive.any() or (has_val
-                                   and np.all(epoch - last_improve[alive] >= patience)):
-                break
+                    pe = dict(zip(names, leaves))
+                    v = (network_loss(network, pe, x_val, y_val) if has_val
+                         else network_loss(network, pe, x, y)).cpu().numpy().astype(np.float64)
+                v = np.where(np.isfinite(v) & ~diverged, v, np.inf)
+                val_curve.append(v)
+                val_epochs.append(epoch)
+                better = v < best_val
+                if better.any():
+                    idx = torch.as_tensor(np.flatnonzero(better))
+                    with torch.no_grad():
+                        for k, t in zip(names, leaves):
+                            best[k][idx] = t.detach()[idx]
+                    best_val = np.where(better, v, best_val)
+                    last_improve[better] = epoch
+                if progress is not None:
+                    progress(epoch + 1, epochs, float(np.min(best_val)))
+                alive = ~diverged & np.isfinite(best_val)
+                if not alive.any() or (has_val
+                                       and np.all(epoch - last_improve[alive] >= patience)):
+                    break
+    finally:
+        if groups is not None:
+            groups.close()
     n = epoch + 1
     return TrainResult(params=best, train_curve=curve[:n], val_curve=np.array(val_curve),
                        val_epochs=np.array(val_epochs, dtype=np.int64), best_val=best_val,
