@@ -264,12 +264,15 @@ def test_networks_hold_out_random_points_and_harmonics_the_rim_band():
 
 
 def test_threads_are_set_for_the_fit_and_restored():
+    """The ReLU networks train on torch's threads; the CPUN's restart groups take the
+    threads and torch keeps one (its threads would only spin beside them)."""
     before = torch.get_num_threads()
-    seen = []
-    RadialRegressor(epochs=3, restarts=1, threads=before + 1).fit(
-        *_data(60), progress=lambda *a: seen.append(torch.get_num_threads()))
-    assert seen and set(seen) == {before + 1}
-    assert torch.get_num_threads() == before
+    for network, during in (("nn", before + 1), ("cpun", 1)):
+        seen = []
+        m = RadialRegressor(network=network, epochs=3, restarts=1, threads=before + 1).fit(
+            *_data(60), progress=lambda *a: seen.append(torch.get_num_threads()))
+        assert seen and set(seen) == {during} and m.threads_ == before + 1
+        assert torch.get_num_threads() == before
 
 
 def test_regressor_refuses_auto():

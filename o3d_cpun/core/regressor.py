@@ -230,7 +230,9 @@ class RadialRegressor:
                         cfg.bending / math.radians(BENDING_STEP_DEG) ** 4)
         threads_before = torch.get_num_threads()
         self.threads_ = training_threads(cfg.threads)
-        torch.set_num_threads(self.threads_)
+        # the CPUN's few torch steps per epoch are tiny: torch's own threads would only
+        # spin beside the restart groups' (train.RestartGroups)
+        torch.set_num_threads(1 if cfg.network == "cpun" else self.threads_)
         try:
             # the CPUN's loss and gradient run in NumPy, its restarts in groups on the
             # threads (train.RestartGroups), each group's matrix products on one thread
