@@ -96,3 +96,19 @@ def test_inputs_per_restart_give_each_restart_its_own_forward_and_gradient():
     pn = nn_init(g, 3, 2, 10, 120)
     out = nn_forward(pn, x)
     assert torch.allclose(out[1], nn_forward({n: v[1:2] for n, v in pn.items()}, x[1])[0])
+
+
+def test_the_numpy_prediction_is_the_torch_forward_pass():
+    """predict_radius (NumPy, in blocks) gives |o| of forward_pairs: to rounding in float64,
+    to float32 rounding in float32, with shared and with per-restart inputs."""
+    g = torch.Generator().manual_seed(7)
+    for dtype, tol in ((torch.float64, 1e-12), (torch.float32, 1e-5)):
+        p = pu.init_params(g, 3, 2, 10, 120, dtype=dtype)
+        p["b1r"] = p["b1r"] - 0.8                       # some units on the complex branch
+        for x in (torch.rand(pu.PREDICT_CHUNK + 50, 2, generator=g, dtype=dtype),
+                  torch.rand(3, 70, 2, generator=g, dtype=dtype)):
+            o_r, o_i = pu.forward_pairs(p, x)
+            ref = torch.sqrt(o_r * o_r + o_i * o_i).double().numpy()
+            got = pu.predict_radius(p, x)
+            assert got.dtype == np.float64 and got.shape == ref.shape
+            assert np.allclose(got, ref, rtol=tol, atol=0)

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from o3d_cpun import CompletionConfig, RadialRegressor, complete_points
-from o3d_cpun.core import shapes
+from o3d_cpun.core import shapes, spline
 from o3d_cpun.core.metrics import completion_metrics
 from o3d_cpun.core.spline import MIN_SUPPORT, support_mask, thin_directions
 from o3d_cpun.errors import ConfigError, InputError
@@ -159,3 +159,28 @@ def test_missing_cell_samples_cover_each_cell_to_its_edges():
     inner = (j > 0) & (j < g.n_phi - 1)                 # away from the +-pi wrap
     np.testing.assert_allclose(az[inner, 0], g.phi_edges[j[inner]], atol=1e-9)
     np.testing.assert_allclose(az[inner, 8], g.phi_edges[j[inner] + 1], atol=1e-9)
+
+
+def test_the_thin_plate_spline_is_scipys_rbf_interpolant_to_rounding():
+    """ThinPlateSpline solves and evaluates the function of scipy's RBFInterpolator
+    (thin_plate_spline kernel, degree 1, the same smoothing) on directions."""
+    from scipy.interpolate import RBFInterpolator
+    rng = np.random.default_rng(4)
+    c = rng.standard_normal((600, 3))
+    c = c / np.linalg.norm(c, axis=1, keepdims=True)
+    c = c[c[:, 2] > -0.2]                                  # a cap missing, as around a hole
+    y = 1.0 + 0.2 * c[:, 0] ** 2 + 0.02 * rng.standard_normal(c.shape[0])
+    q = rng.standard_normal((3000, 3))                      # more than one block
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    for smoothing in (0.0, 1e-4):
+        ours = spline.ThinPlateSpline(c, y, smoothing)
+        ref = RBFInterpolator(c, y, kernel="thin_plate_spline", smoothing=smoothing, degree=1)
+        assert np.allclose(ours(q), ref(q), rtol=0, atol=1e-9)
+        assert np.allclose(ours(c), ref(c), rtol=0, atol=1e-9)
+
+
+def test_the_thin_plate_spline_refuses_directions_on_one_plane():
+    t = np.linspace(0.0, 2.0 * np.pi, 40, endpoint=False)
+    ring = np.stack([np.cos(t), np.sin(t), np.zeros_like(t)], axis=1)    # the equator
+    with pytest.raises(ValueError, match="one plane"):
+        spline.ThinPlateSpline(ring, np.ones(40))

@@ -28,7 +28,8 @@ import numpy as np
 import torch
 
 __all__ = ["init_params", "forward_pairs", "forward_complex", "cmse", "complex_params",
-           "product_unit", "n_parameters", "loss_and_grad_pairs", "PairsWorkspace", "modulus",
+           "product_unit", "n_parameters", "loss_and_grad_pairs", "PairsWorkspace",
+           "predict_radius", "modulus",
            "stencil_differences", "LOG_EPS"]
 
 #: |z|^2 is floored here before the logarithm so that a unit exactly at z = 0 gives a large
@@ -165,6 +166,72 @@ def _array(t) -> np.ndarray:
     return t.detach().numpy() if isinstance(t, torch.Tensor) else np.asarray(t)
 
 
+def _forward_arrays(a: dict, x1: np.ndarray, sr: np.ndarray, si: np.ndarray,
+                    yy: np.ndarray) -> tuple:
+    """The forward pass on arrays ``a`` (the pair layout) at inputs ``x1 = [x, 1]`` (R, N,
+    n_in + 1), into the buffers ``sr`` (left holding exp(Re s)), ``si`` (R, N, h2) and ``yy``
+    (R, 2 N, h2, [Re y ; Im y]); returns ``zr, zi, |z|^2, [log|z|, arg z], o_r, o_i``.
+    Call under ``np.errstate`` that ignores overflow."""
+    W2r, W2i, W3r, W3i = a["W2r"], a["W2i"], a["W3r"], a["W3i"]
+    R, h2, h1 = W2r.shape
+    N, dt = x1.shape[1], x1.dtype
+    # layer 1 for both parts in one product: [x, 1] @ [[W1r^T, W1i^T], [b1r, b1i]]
+    w1 = np.empty((R, x1.shape[2], 2 * h1), dt)
+    w1[:, :-1, :h1] = a["W1r"].transpose(0, 2, 1)
+    w1[:, :-1, h1:] = a["W1i"].transpose(0, 2, 1)
+    w1[:, -1, :h1], w1[:, -1, h1:] = a["b1r"], a["b1i"]
+    z = np.matmul(x1, w1)                                       # [zr, zi] (R, N, 2 h1)
+    zr, zi = z[..., :h1], z[..., h1:]
+    m2 = np.maximum(zr * zr + zi * zi, LOG_EPS)
+    L = np.empty((R, N, 2 * h1), dt)                            # [log|z|, arg z]
+    np.log(m2, out=L[..., :h1])
+    L[..., :h1] *= 0.5
+    np.arctan2(zi, zr, out=L[..., h1:])
+    # s = L W2^T on pairs, then y = exp(s)
+    W2rT, W2iT = W2r.transpose(0, 2, 1), W2i.transpose(0, 2, 1)
+    np.matmul(L, np.concatenate([W2rT, -W2iT], axis=1), out=sr)
+    np.matmul(L, np.concatenate([W2iT, W2rT], axis=1), out=si)
+    np.exp(sr, out=sr)
+    yr, yi = yy[:, :N], yy[:, N:]
+    np.cos(si, out=yr)
+    yr *= sr
+    np.sin(si, out=yi)
+    yi *= sr
+    # o = y W3 + b3: the rows of [yr ; yi] @ [W3r, W3i], recombined
+    T = np.matmul(yy, np.stack([W3r, W3i], axis=-1))            # (R, 2 N, 2)
+    o_r = T[:, :N, 0] - T[:, N:, 1] + a["b3r"][:, None]
+    o_i = T[:, :N, 1] + T[:, N:, 0] + a["b3i"][:, None]
+    return zr, zi, m2, L, o_r, o_i
+
+
+#: Points per block of :func:`predict_radius` (its buffers: 4 restarts x 8,192 points x
+#: 120 units x 4 values, 16 MB in float32).
+PREDICT_CHUNK = 8192
+
+
+def predict_radius(p: dict, x) -> np.ndarray:
+    """``|o|`` (R, N) as float64 at inputs ``x`` ((N, n_in) or (R, N, n_in)), with no
+    gradient: the NumPy forward pass of :func:`loss_and_grad_pairs`, in blocks of
+    ``PREDICT_CHUNK`` points; inf or NaN where a restart overflows."""
+    a = {k: _array(v) for k, v in p.items()}
+    R, h2 = a["W2r"].shape[:2]
+    x = _array(x)
+    n = x.shape[-2]
+    out = np.empty((R, n))
+    dt = a["W2r"].dtype
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
+        for s in range(0, n, PREDICT_CHUNK):
+            xs = x[..., s:s + PREDICT_CHUNK, :].astype(dt, copy=False)
+            if xs.ndim == 2:
+                xs = np.broadcast_to(xs, (R,) + xs.shape)
+            k = xs.shape[1]
+            x1 = np.concatenate([xs, np.ones((R, k, 1), dt)], axis=2)
+            sr, si = np.empty((R, k, h2), dt), np.empty((R, k, h2), dt)
+            o_r, o_i = _forward_arrays(a, x1, sr, si, np.empty((R, 2 * k, h2), dt))[4:]
+            out[:, s:s + k] = np.sqrt(o_r.astype(np.float64) ** 2 + o_i.astype(np.float64) ** 2)
+    return out
+
+
 def loss_and_grad_pairs(p: dict, x, y, bend: tuple | None = None,
                         work: PairsWorkspace | None = None, with_objective: bool = False):
     """CMSE per restart (R,) and its gradient for every parameter, derived by hand.
@@ -206,34 +273,10 @@ def loss_and_grad_pairs(p: dict, x, y, bend: tuple | None = None,
     N = yt.shape[-1]
     x1, Nt = work.x1, work.n_points
     with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
-        # layer 1 for both parts in one product: [x, 1] @ [[W1r^T, W1i^T], [b1r, b1i]]
-        w1 = np.empty((R, x1.shape[2], 2 * h1), dt)
-        w1[:, :-1, :h1] = a["W1r"].transpose(0, 2, 1)
-        w1[:, :-1, h1:] = a["W1i"].transpose(0, 2, 1)
-        w1[:, -1, :h1], w1[:, -1, h1:] = a["b1r"], a["b1i"]
-        z = np.matmul(x1, w1)                                   # [zr, zi] (R, Nt, 2 h1)
-        zr, zi = z[..., :h1], z[..., h1:]
-        m2 = np.maximum(zr * zr + zi * zi, LOG_EPS)
-        L = np.empty((R, Nt, 2 * h1), dt)                       # [log|z|, arg z]
+        zr, zi, m2, L, o_r, o_i = _forward_arrays(a, x1, work.sr, work.si, work.y)
         Lr, Li = L[..., :h1], L[..., h1:]
-        np.log(m2, out=Lr)
-        Lr *= 0.5
-        np.arctan2(zi, zr, out=Li)
-        # s = L W2^T on pairs, then y = exp(s)
-        W2rT, W2iT = W2r.transpose(0, 2, 1), W2i.transpose(0, 2, 1)
-        sr, si, yy = work.sr, work.si, work.y
-        np.matmul(L, np.concatenate([W2rT, -W2iT], axis=1), out=sr)
-        np.matmul(L, np.concatenate([W2iT, W2rT], axis=1), out=si)
-        np.exp(sr, out=sr)
+        yy = work.y
         yr, yi = yy[:, :Nt], yy[:, Nt:]
-        np.cos(si, out=yr)
-        yr *= sr
-        np.sin(si, out=yi)
-        yi *= sr
-        # o = y W3 + b3: the rows of [yr ; yi] @ [W3r, W3i], recombined
-        T = np.matmul(yy, np.stack([W3r, W3i], axis=-1))        # (R, 2 Nt, 2)
-        o_r = T[:, :Nt, 0] - T[:, Nt:, 1] + a["b3r"][:, None]
-        o_i = T[:, :Nt, 1] + T[:, Nt:, 0] + a["b3i"][:, None]
         d_r = o_r[:, :N] - yt
         loss = (d_r * d_r + o_i[:, :N] * o_i[:, :N]).mean(axis=-1)
         G = np.empty((R, 2, Nt), dt)                            # [g_or ; g_oi]

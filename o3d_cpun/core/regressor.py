@@ -357,6 +357,9 @@ class RadialRegressor:
             for s in range(0, theta.shape[0], chunk):
                 x = frame_inputs(theta[s:s + chunk], phi[s:s + chunk], self.frames_,
                                  self.inputs_)
+                if self.config.network == "cpun":     # NumPy's forward pass, as in training
+                    out[:, s:s + chunk] = product_units.predict_radius(self.params_, x)
+                    continue
                 xt = torch.as_tensor(x, dtype=self.dtype_)
                 out[:, s:s + chunk] = forward_r(self.config.network, self.params_,
                                                 xt).double().numpy()

@@ -6,7 +6,8 @@ classical method of scan repair (Carr et al., "Reconstruction and representation
 objects with radial basis functions", SIGGRAPH 2001). Here it is a model of r(theta, phi)
 like the others: the radius is interpolated over the unit directions (points of R^3 on
 the sphere) with the kernel ``d^2 log d`` of the chord ``d`` and a linear polynomial
-(scipy's ``RBFInterpolator``). Where a missing region bulges, a surface of least bending
+(:class:`ThinPlateSpline`, the interpolant of scipy's ``RBFInterpolator`` with that
+kernel, solved and evaluated here for directions). Where a missing region bulges, a surface of least bending
 continues the curvature of its rim, where a global model of the whole surface tends to
 cut the chord (docs/RESULTS.md).
 
@@ -27,12 +28,71 @@ import numpy as np
 
 from .spherical import unit_directions
 
-__all__ = ["SplineFit", "fit_spline", "support_mask", "thin_directions", "MIN_SUPPORT"]
+__all__ = ["SplineFit", "ThinPlateSpline", "fit_spline", "support_mask", "thin_directions",
+           "MIN_SUPPORT"]
 
 #: A spline needs at least this many support points; a thinner band is widened.
 MIN_SUPPORT = 32
 #: Widenings of the band (doubling each time) before all points are used.
 MAX_WIDENINGS = 6
+
+
+#: Query directions per block of :meth:`ThinPlateSpline.__call__` (a block holds one
+#: kernel value per support point: 512 x 4,000 float64 is 16 MB).
+EVAL_CHUNK = 512
+
+
+class ThinPlateSpline:
+    """The thin-plate spline through values ``y`` (n,) at unit directions ``centres`` (n, 3):
+    ``f(u) = sum_i a_i k(|u - c_i|) + b_0 + b . u`` with ``k(d) = d^2 log d``, the ``a``
+    orthogonal to the linear polynomials, and ``smoothing`` added to the kernel matrix's
+    diagonal (scipy's ``RBFInterpolator(kernel="thin_plate_spline", degree=1)``, the same
+    function to rounding: a test checks it).
+
+    On the sphere the squared chord is ``2 - 2 u . c``, so evaluating at m directions is one
+    (m, 3) x (3, n) product and one logarithm per pair, and the symmetric system is solved
+    by an LDL^T factorisation (half the work of LU). Raises ValueError when the centres
+    lie on one plane (the linear part is then undetermined) and LinAlgError when the
+    system is singular.
+    """
+
+    def __init__(self, centres: np.ndarray, y: np.ndarray, smoothing: float = 0.0) -> None:
+        from scipy.linalg import solve
+        c = np.ascontiguousarray(centres, dtype=np.float64)
+        n = c.shape[0]
+        poly = np.hstack([np.ones((n, 1)), c])
+        if n < 4 or np.linalg.matrix_rank(poly) < 4:
+            raise ValueError(f"the {n} support directions lie on one plane: the spline's "
+                             "linear part is undetermined")
+        a = np.zeros((n + 4, n + 4))
+        a[:n, :n] = 0.5 * self._kernel2(c @ c.T)
+        a[np.arange(n), np.arange(n)] += smoothing
+        a[:n, n:] = poly
+        a[n:, :n] = poly.T
+        rhs = np.concatenate([np.asarray(y, dtype=np.float64), np.zeros(4)])
+        sol = solve(a, rhs, assume_a="sym", check_finite=False)
+        if not np.isfinite(sol).all():
+            raise np.linalg.LinAlgError("the spline's system is singular")
+        self.centres, self.weights, self.linear = c, sol[:n], sol[n:]
+
+    @staticmethod
+    def _kernel2(dot: np.ndarray) -> np.ndarray:
+        """``2 d^2 log d = d^2 log(d^2)`` (0 at d = 0) from the dot products of unit vectors,
+        in place of ``dot``."""
+        dot *= -2.0
+        dot += 2.0
+        d2 = np.maximum(dot, 0.0, out=dot)
+        lg = np.maximum(d2, 1e-300)
+        return np.multiply(d2, np.log(lg, out=lg), out=d2)
+
+    def __call__(self, u: np.ndarray) -> np.ndarray:
+        """Values (m,) at unit directions ``u`` (m, 3)."""
+        u = np.asarray(u, dtype=np.float64)
+        out = u @ self.linear[1:] + self.linear[0]
+        half = 0.5 * self.weights
+        for s in range(0, u.shape[0], EVAL_CHUNK):
+            out[s:s + EVAL_CHUNK] += self._kernel2(u[s:s + EVAL_CHUNK] @ self.centres.T) @ half
+        return out
 
 
 @dataclass(frozen=True)
@@ -123,10 +183,9 @@ def fit_spline(theta: np.ndarray, phi: np.ndarray, y: np.ndarray,
         is dense, O(max_points^3).
     smoothing : float
         0 interpolates, which two surfaces seen along nearly one direction make oscillate;
-        larger values trade closeness for smoothness (scipy's ``smoothing``, added to the
-        diagonal of the kernel matrix; the values are radii divided by their median).
+        larger values trade closeness for smoothness (added to the diagonal of the kernel
+        matrix; the values are radii divided by their median).
     """
-    from scipy.interpolate import RBFInterpolator
     u = unit_directions(theta, phi)
     band: float | None = None
     idx = np.arange(u.shape[0])
@@ -142,7 +201,6 @@ def fit_spline(theta: np.ndarray, phi: np.ndarray, y: np.ndarray,
         else:
             band = None                             # the whole sphere: every sample
     keep = idx[thin_directions(u[idx], y[idx], max_points)]
-    interp = RBFInterpolator(u[keep], y[keep], kernel="thin_plate_spline",
-                             smoothing=float(smoothing), degree=1)
+    interp = ThinPlateSpline(u[keep], y[keep], float(smoothing))
     return SplineFit(interpolant=interp, n_support=int(keep.shape[0]), band_deg=band,
                      band_index=idx)
