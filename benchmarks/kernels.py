@@ -36,7 +36,6 @@ import time
 
 import numpy as np
 import torch
-from threadpoolctl import threadpool_limits
 
 from o3d_cpun.atomic import write_text
 from o3d_cpun.core import product_units as pu
@@ -140,7 +139,7 @@ def main(argv: list[str] | None = None) -> dict:
     a = torch.randn(side, side, generator=g)
     b = torch.randn(side, side, generator=g)
     sgemm_ms = best(lambda: torch.mm(a, b))
-    with threadpool_limits(1, user_api="blas"):
+    with pu.one_blas_thread():
         epoch_ms = best(epoch)
         loss_ms = best(lambda: pu.loss_and_grad_pairs(p, x, y))
         torch.set_num_threads(1)

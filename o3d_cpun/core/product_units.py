@@ -29,7 +29,7 @@ import torch
 
 __all__ = ["init_params", "forward_pairs", "forward_complex", "cmse", "complex_params",
            "product_unit", "n_parameters", "loss_and_grad_pairs", "PairsWorkspace",
-           "predict_radius", "modulus",
+           "predict_radius", "one_blas_thread", "modulus",
            "stencil_differences", "LOG_EPS"]
 
 #: |z|^2 is floored here before the logarithm so that a unit exactly at z = 0 gives a large
@@ -161,6 +161,20 @@ class PairsWorkspace:
         self.dtype = dt
 
 
+_BLAS = None
+
+
+def one_blas_thread():
+    """A context in which NumPy's BLAS runs on one thread (its own threads split the sums
+    differently from run to run of the thread count; the restart groups and the blocks of
+    points are the parallelism here)."""
+    global _BLAS
+    from threadpoolctl import ThreadpoolController
+    if _BLAS is None:
+        _BLAS = ThreadpoolController()          # finds the libraries once (about 1 ms)
+    return _BLAS.limit(limits=1, user_api="blas")
+
+
 def _array(t) -> np.ndarray:
     """A NumPy view of a CPU tensor (or the array itself)."""
     return t.detach().numpy() if isinstance(t, torch.Tensor) else np.asarray(t)
@@ -219,7 +233,8 @@ def predict_radius(p: dict, x) -> np.ndarray:
     n = x.shape[-2]
     out = np.empty((R, n))
     dt = a["W2r"].dtype
-    with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"), \
+            one_blas_thread():
         for s in range(0, n, PREDICT_CHUNK):
             xs = x[..., s:s + PREDICT_CHUNK, :].astype(dt, copy=False)
             if xs.ndim == 2:

@@ -8,7 +8,6 @@ from typing import Any, Callable, NamedTuple
 
 import numpy as np
 import torch
-from threadpoolctl import threadpool_limits
 
 from ..config import CompletionConfig
 from ..errors import (ConfigError, InputError, NotFittedError, TooFewPointsError,
@@ -236,7 +235,7 @@ class RadialRegressor:
         try:
             # the CPUN's loss and gradient run in NumPy, its restarts in groups on the
             # threads (train.RestartGroups), each group's matrix products on one thread
-            with threadpool_limits(1, user_api="blas"):
+            with product_units.one_blas_thread():
                 res, retries = self._train_with_retries(xt, yt, xv, yv, dtype, progress, bend)
         finally:
             torch.set_num_threads(threads_before)
