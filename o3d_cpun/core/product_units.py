@@ -9,13 +9,17 @@ Architecture, for inputs x = (theta, phi):
 * output, one complex summation unit, no activation:        o = W3 y + b3
 * prediction r_hat = |o|; loss: the complex MSE of eq. 6, mean (r - o)(r - o)^*.
 
-Two implementations of the same function share one parameter layout and one initialiser:
+Three implementations of the same function share one parameter layout and one
+initialiser:
 
 * :func:`forward_complex` uses complex tensors, exactly as written above. It is the
   ``engine="reference"`` path and the obviously-correct version tests compare against.
 * :func:`forward_pairs` computes the same numbers on (real, imaginary) pairs of real
-  tensors with a leading "restart" dimension, so several initialisations train as one
-  batched program (``engine="fast"``).
+  tensors with a leading "restart" dimension, differentiable by autograd: the held-out
+  loss of the fast engine and the check of the hand-derived gradient.
+* :func:`loss_and_grad_pairs` (training) and :func:`predict_radius` (prediction) run the
+  pair arithmetic in NumPy, several initialisations as one batched program
+  (``engine="fast"``), the backward pass derived by hand.
 
 Parameters are a dict of real tensors with a leading restart dimension ``R``:
 ``W1r, W1i (R, h1, n_in)``, ``b1r, b1i (R, h1)``, ``W2r, W2i (R, h2, h1)``,
@@ -165,9 +169,9 @@ _BLAS = None
 
 
 def one_blas_thread():
-    """A context in which NumPy's BLAS runs on one thread (its own threads split the sums
-    differently from run to run of the thread count; the restart groups and the blocks of
-    points are the parallelism here)."""
+    """A context in which NumPy's BLAS runs on one thread: a BLAS on more threads may split
+    its sums differently, and the numbers would depend on the thread count (the fit's
+    parallelism is its restart groups instead, :class:`.train.RestartGroups`)."""
     global _BLAS
     from threadpoolctl import ThreadpoolController
     if _BLAS is None:
@@ -218,8 +222,8 @@ def _forward_arrays(a: dict, x1: np.ndarray, sr: np.ndarray, si: np.ndarray,
     return zr, zi, m2, L, o_r, o_i
 
 
-#: Points per block of :func:`predict_radius` (its buffers: 4 restarts x 8,192 points x
-#: 120 units x 4 values, 16 MB in float32).
+#: Points per block of :func:`predict_radius` (its four buffers of 4 restarts x 8,192
+#: points x 120 units take 63 MB in float32).
 PREDICT_CHUNK = 8192
 
 
@@ -248,7 +252,7 @@ def predict_radius(p: dict, x) -> np.ndarray:
 
 
 def loss_and_grad_pairs(p: dict, x, y, bend: tuple | None = None,
-                        work: PairsWorkspace | None = None, with_objective: bool = False):
+                        work: PairsWorkspace | None = None):
     """CMSE per restart (R,) and its gradient for every parameter, derived by hand.
 
     ``p``: the pair-layout parameters (tensors or arrays, :func:`init_params`); ``x``:
@@ -256,8 +260,7 @@ def loss_and_grad_pairs(p: dict, x, y, bend: tuple | None = None,
     times the bending penalty of the stencil inputs (:func:`.train.bending_penalty`) to
     the objective whose gradient is returned; the stencil's points ride in the same
     forward and backward pass as the data's, their cotangent that of the penalty through
-    ``r = |o|``. The returned loss is the CMSE alone; ``with_objective`` also returns the
-    objective, as ``(loss, objective, grads)``. ``work``: the inputs laid out once
+    ``r = |o|``. The returned loss is the CMSE alone. ``work``: the inputs laid out once
     (:class:`PairsWorkspace` of ``x`` and the stencil); then ``x`` and ``bend[0]`` are not
     read. Returns CPU tensors of the inputs' dtype.
 
@@ -297,7 +300,6 @@ def loss_and_grad_pairs(p: dict, x, y, bend: tuple | None = None,
         G = np.empty((R, 2, Nt), dt)                            # [g_or ; g_oi]
         G[:, 0, :N] = d_r * (2.0 / N)
         G[:, 1, :N] = o_i[:, :N] * (2.0 / N)
-        objective = loss
         if bend is not None and Nt > N:
             # the penalty mean((r1 + r2 - 2 r0)^2 + (r3 + r4 - 2 r0)^2) over M centres, and
             # its cotangent on o through r = |o|: dP/dr * o / r
@@ -307,7 +309,6 @@ def loss_and_grad_pairs(p: dict, x, y, bend: tuple | None = None,
             r5 = rb.reshape(R, 5, -1)
             d1 = r5[:, 1] + r5[:, 2] - 2.0 * r5[:, 0]
             d2 = r5[:, 3] + r5[:, 4] - 2.0 * r5[:, 0]
-            objective = loss + weight * (d1 * d1 + d2 * d2).mean(axis=-1)
             c = 2.0 * weight / d1.shape[1]
             g_r = np.concatenate([-2.0 * c * (d1 + d2), c * d1, c * d1, c * d2, c * d2],
                                  axis=1) / rb
@@ -354,7 +355,4 @@ def loss_and_grad_pairs(p: dict, x, y, bend: tuple | None = None,
         "W3r": g_W3r, "W3i": g_W3i, "b3r": g_b3[:, 0], "b3i": g_b3[:, 1],
     }
     grads = {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in grads.items()}
-    loss_t = torch.from_numpy(np.asarray(loss))
-    if with_objective:
-        return loss_t, torch.from_numpy(np.asarray(objective)), grads
-    return loss_t, grads
+    return torch.from_numpy(np.asarray(loss)), grads

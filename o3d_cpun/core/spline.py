@@ -7,9 +7,9 @@ objects with radial basis functions", SIGGRAPH 2001). Here it is a model of r(th
 like the others: the radius is interpolated over the unit directions (points of R^3 on
 the sphere) with the kernel ``d^2 log d`` of the chord ``d`` and a linear polynomial
 (:class:`ThinPlateSpline`, the interpolant of scipy's ``RBFInterpolator`` with that
-kernel, solved and evaluated here for directions). Where a missing region bulges, a surface of least bending
-continues the curvature of its rim, where a global model of the whole surface tends to
-cut the chord (docs/RESULTS.md).
+kernel, solved and evaluated here for directions). Where a missing region bulges, a
+surface of least bending continues the curvature of its rim, where a global model of the
+whole surface tends to cut the chord (docs/RESULTS.md).
 
 Only the observed points near the holes support it (``spline_band``): far from a hole
 they say nothing about it, and they would cost a dense solve. The support is thinned on

@@ -10,8 +10,8 @@ Two engines:
 ``fast``
     The same network on (real, imaginary) pairs of real numbers, several restarts as one
     batched program (the CPUN's loss and hand-derived gradient in NumPy, the restarts in
-    groups on the fit's threads), a held-out share of the points for early stopping and for choosing
-    the best restart. The caller subsamples the points (``max_fit_points``).
+    groups on the fit's threads), a held-out share of the points for early stopping and
+    for choosing the best restart. The caller subsamples the points (``max_fit_points``).
 """
 
 from __future__ import annotations
@@ -27,8 +27,9 @@ import torch
 
 from . import baselines, product_units
 
-__all__ = ["FlatAdam", "RestartGroups", "TrainResult", "linear_lr", "train_fast", "train_reference", "forward_r",
-           "network_loss", "bending_penalty", "training_threads"]
+__all__ = ["FlatAdam", "RestartGroups", "TrainResult", "linear_lr", "train_fast",
+           "train_reference", "forward_r", "network_loss", "bending_penalty",
+           "training_threads"]
 
 
 @dataclass
