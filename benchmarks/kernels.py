@@ -6,7 +6,7 @@ float32) it times, best of several repeats, in one process:
 * one loss-and-gradient call of the fast engine (``product_units.loss_and_grad_pairs``);
 * one whole epoch at the defaults as a fit runs it (the call with the bending stencil's
   640 points, the restarts in ``--threads`` groups, ``train.RestartGroups``, then the flat
-  Adam step), its floating-point work counted from the layer sizes, a square
+  Adam step; torch and the BLAS on one thread), its floating-point work counted from the layer sizes, a square
   single-precision matrix product of the same work on ``--threads`` threads (the
   machine's measured peak for it) and the ratio of the two times;
 * the epoch's largest steps in torch and in NumPy (both on one thread): the exponents'
@@ -139,10 +139,11 @@ def main(argv: list[str] | None = None) -> dict:
     a = torch.randn(side, side, generator=g)
     b = torch.randn(side, side, generator=g)
     sgemm_ms = best(lambda: torch.mm(a, b))
+    # as a CPUN fit runs: torch on one thread beside the restart groups, the BLAS on one
+    torch.set_num_threads(1)
     with pu.one_blas_thread():
         epoch_ms = best(epoch)
         loss_ms = best(lambda: pu.loss_and_grad_pairs(p, x, y))
-        torch.set_num_threads(1)
         lt = torch.randn(R, N + STENCIL, 2 * H1, generator=g)
         wt = torch.randn(R, 2 * H1, H2, generator=g)
         st = torch.randn(R, N + STENCIL, H2, generator=g)
