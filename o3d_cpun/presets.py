@@ -7,9 +7,9 @@ field overrides.
 
 ``"default"`` is the paper's settings (no overrides). ``"fast"`` trains 300 epochs with 2
 restarts and lightens the stages after the fit: on the real-scan boxes (50,000 points,
-2-core AMD EPYC) it took 4-21 s where the default took 23-72 s, about the time of Open3D's
-Poisson reconstruction at depth 9, with the accuracy 5-7 % worse per box on average and a
-weaker confidence ranking on some boxes. ``python -m benchmarks.presets`` measures it.
+2-core AMD EPYC) it took 2.8-6.1 s where the default took 19-33 s (medians 0.6x and 3.7x
+the time of Open3D's Poisson reconstruction at depth 9), with the accuracy 5-7 % worse per
+box on average and a weaker confidence ranking on some boxes. ``python -m benchmarks.presets`` measures it.
 There is no slower "best" preset: nothing slower was measured to be better
 (``network="auto"`` is behind the better fixed choice on both box sets).
 """
