@@ -22,6 +22,7 @@ meaningless; the regressor clips it like any prediction.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,7 +39,7 @@ MAX_WIDENINGS = 6
 
 
 #: Query directions per block of :meth:`ThinPlateSpline.__call__` (a block holds one
-#: kernel value per support point: 512 x 4,000 float64 is 16 MB).
+#: kernel value per support point, twice: 512 x 4,000 float64 is 16 MB).
 EVAL_CHUNK = 512
 
 
@@ -57,7 +58,7 @@ class ThinPlateSpline:
     """
 
     def __init__(self, centres: np.ndarray, y: np.ndarray, smoothing: float = 0.0) -> None:
-        from scipy.linalg import solve
+        from scipy.linalg import LinAlgWarning, solve
         c = np.ascontiguousarray(centres, dtype=np.float64)
         n = c.shape[0]
         poly = np.hstack([np.ones((n, 1)), c])
@@ -70,7 +71,11 @@ class ThinPlateSpline:
         a[:n, n:] = poly
         a[n:, :n] = poly.T
         rhs = np.concatenate([np.asarray(y, dtype=np.float64), np.zeros(4)])
-        sol = solve(a, rhs, assume_a="sym", check_finite=False)
+        with warnings.catch_warnings():
+            # scipy warns of a poor condition estimate; the smoothing and the check above
+            # keep the system solvable, and a failed solve shows as non-finite numbers
+            warnings.simplefilter("ignore", LinAlgWarning)
+            sol = solve(a, rhs, assume_a="sym", check_finite=False)
         if not np.isfinite(sol).all():
             raise np.linalg.LinAlgError("the spline's system is singular")
         self.centres, self.weights, self.linear = c, sol[:n], sol[n:]
