@@ -13,6 +13,9 @@ float32) it times, best of several repeats, in one process:
   batched matrix product (4 x 1,720 x 20 by 20 x 120) and ``sin`` and ``exp`` of the
   4 x 1,720 x 120 product-unit values, which is why the loss and gradient run in NumPy;
 * ``exp`` of a real tensor against ``exp`` of a complex64 one, and ``torch.polar``;
+* the thin-plate spline on directions (``spline.ThinPlateSpline``) against scipy's
+  ``RBFInterpolator`` of the same function: 50,000 evaluations on a 2,000-point support
+  (the residual spline's size in the fast preset), best of 3;
 * the spherical-harmonics basis at degree 16 on 20,000 directions (the confidence's
   second model), by recurrence (``harmonics.real_sph_basis``) and by one
   ``scipy.special.sph_harm_y`` call per column (``real_sph_basis_reference``), best of 3;
@@ -69,6 +72,31 @@ def best_ms(f, calls: int = 30, repeats: int = 10) -> float:
             f()
         best = min(best, (time.perf_counter() - t) / calls)
     return 1e3 * best
+
+
+def spline_eval_ms(support: int = 2000, points: int = 50000, repeats: int = 3) -> dict:
+    """Best-of-``repeats`` milliseconds of ``points`` evaluations of the thin-plate spline
+    on ``support`` directions: ``spline.ThinPlateSpline`` and scipy's RBFInterpolator."""
+    from scipy.interpolate import RBFInterpolator
+
+    from o3d_cpun.core.spline import SMOOTHING, ThinPlateSpline
+    rng = np.random.default_rng(0)
+    c = rng.standard_normal((support, 3))
+    c /= np.linalg.norm(c, axis=1, keepdims=True)
+    q = rng.standard_normal((points, 3))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    y = 1.0 + 0.1 * c[:, 0] ** 2
+    out = {}
+    for name, f in (("spline_eval_ms", ThinPlateSpline(c, y, SMOOTHING)),
+                    ("spline_eval_scipy_ms", RBFInterpolator(
+                        c, y, kernel="thin_plate_spline", smoothing=SMOOTHING, degree=1))):
+        best = float("inf")
+        for _ in range(repeats):
+            t = time.perf_counter()
+            f(q)
+            best = min(best, time.perf_counter() - t)
+        out[name] = 1e3 * best
+    return out
 
 
 def sh_basis_ms(points: int = 20000, degree: int = 16, repeats: int = 3) -> dict:
@@ -169,6 +197,7 @@ def main(argv: list[str] | None = None) -> dict:
         "exp_real_ms": best(lambda: torch.exp(s)),
         "exp_complex64_ms": best(lambda: torch.exp(sc)),
         "polar_ms": best(lambda: torch.polar(s.abs(), s)),
+        **spline_eval_ms(),
         **sh_basis_ms(),
         "first_torch_optim_adam_s": first_adam_s(),
     }

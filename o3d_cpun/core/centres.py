@@ -71,17 +71,19 @@ class Rim:
 BOUNDARY_CHUNK = 65_536
 
 
-def boundary_points(p: np.ndarray, k: int = RIM_NEIGHBOURS,
-                    gap_deg: float = RIM_GAP_DEG) -> tuple[np.ndarray, float]:
+def boundary_points(p: np.ndarray, k: int = RIM_NEIGHBOURS, gap_deg: float = RIM_GAP_DEG,
+                    tree=None) -> tuple[np.ndarray, float]:
     """Which points lie on the surface's edge, and the median spacing.
 
     ``p`` (n, 3) float64. Each point's ``k`` nearest neighbours are projected onto its
     tangent plane (their principal plane); the point is on the edge when the widest angle
     between consecutive neighbours exceeds ``gap_deg``. Returns ``(edge (n,) bool,
-    spacing)``. Runs in chunks of ``BOUNDARY_CHUNK`` points (the same answer)."""
+    spacing)``. Runs in chunks of ``BOUNDARY_CHUNK`` points (the same answer). ``tree``: a
+    ``cKDTree`` of ``p``, when the caller has one."""
     from scipy.spatial import cKDTree
 
-    tree = cKDTree(p)
+    if tree is None:
+        tree = cKDTree(p)
     n = p.shape[0]
     edge = np.zeros(n, dtype=bool)
     nearest = np.empty(n)
@@ -110,7 +112,8 @@ def find_rims(p: np.ndarray, min_points: int = RIM_MIN_POINTS) -> tuple[list[Rim
     from scipy.sparse.csgraph import connected_components
     from scipy.spatial import cKDTree
 
-    edge, spacing = boundary_points(p)
+    tree = cKDTree(p)
+    edge, spacing = boundary_points(p, tree=tree)
     idx = np.flatnonzero(edge)
     if idx.size < min_points or not spacing > 0:
         return [], spacing
@@ -119,7 +122,6 @@ def find_rims(p: np.ndarray, min_points: int = RIM_MIN_POINTS) -> tuple[list[Rim
     g = coo_matrix((np.ones(pairs.shape[0], dtype=np.int8), (pairs[:, 0], pairs[:, 1])),
                    shape=(idx.size, idx.size))
     _, labels = connected_components(g, directed=False)
-    tree = cKDTree(p)
     rims = []
     for lab in np.argsort(-np.bincount(labels)):
         members = idx[labels == lab]

@@ -11,7 +11,8 @@ from benchmarks import kernels
 MEASURES = ("epoch_mflop", "epoch_ms", "sgemm_same_work_ms", "epoch_over_sgemm",
             "loss_and_grad_ms", "exponents_bmm_torch_ms", "exponents_matmul_numpy_ms",
             "sin_torch_ms", "sin_numpy_ms", "exp_torch_ms", "exp_numpy_ms", "exp_real_ms",
-            "exp_complex64_ms", "polar_ms", "sh_basis_ms", "sh_basis_reference_ms",
+            "exp_complex64_ms", "polar_ms", "spline_eval_ms", "spline_eval_scipy_ms",
+            "sh_basis_ms", "sh_basis_reference_ms",
             "first_torch_optim_adam_s")
 
 
