@@ -23,8 +23,8 @@ import numpy as np
 
 import o3d_cpun
 from o3d_cpun.atomic import write_text
-from o3d_cpun.core.metrics import completion_metrics, detection_metrics
-from o3d_cpun.core.spherical import nearest_angle_to, unit_directions
+from o3d_cpun.core.evaluation.metrics import completion_metrics, detection_metrics
+from o3d_cpun.core.geometry.spherical import nearest_angle_to, unit_directions
 
 from benchmarks.common import SCANS, incomplete_scan, parse_set
 

@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from o3d_cpun.config import config_fields
-from o3d_cpun.core import shapes
-from o3d_cpun.core.spherical import to_spherical
+from o3d_cpun.core.evaluation import shapes
+from o3d_cpun.core.geometry.spherical import to_spherical
 from o3d_cpun.errors import ConfigError
 from o3d_cpun.optional import require
 
@@ -240,7 +240,7 @@ def machine() -> str:
     torch and the load average."""
     import torch
 
-    from o3d_cpun.batch import available_cores
+    from o3d_cpun.batch.runner import available_cores
     load = f"{os.getloadavg()[0]:.2f}" if hasattr(os, "getloadavg") else "?"
     return (f"{cpu_model()}, {available_cores()} cores available, Python "
             f"{platform.python_version()}, torch {torch.__version__}, load average {load}")

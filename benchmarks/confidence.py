@@ -37,7 +37,7 @@ from scipy.stats import spearmanr
 
 from o3d_cpun.atomic import atomic_path, write_text
 from o3d_cpun.config import CompletionConfig
-from o3d_cpun.core import shapes
+from o3d_cpun.core.evaluation import shapes
 from o3d_cpun.core.complete import complete_points
 from o3d_cpun.core.confidence import ESTIMATE_TERMS, error_terms
 from o3d_cpun.optional import require

@@ -41,7 +41,7 @@ import numpy as np
 import torch
 
 from o3d_cpun.atomic import write_text
-from o3d_cpun.core import product_units as pu
+from o3d_cpun.core.models import product_units as pu
 
 R, N, H1, H2 = 4, 1080, 10, 120
 #: Points of the default bending stencil (``inputs.BENDING_POINTS`` centres, 5 each).
@@ -79,7 +79,7 @@ def spline_eval_ms(support: int = 2000, points: int = 50000, repeats: int = 3) -
     on ``support`` directions: ``spline.ThinPlateSpline`` and scipy's RBFInterpolator."""
     from scipy.interpolate import RBFInterpolator
 
-    from o3d_cpun.core.spline import SMOOTHING, ThinPlateSpline
+    from o3d_cpun.core.models.spline import SMOOTHING, ThinPlateSpline
     rng = np.random.default_rng(0)
     c = rng.standard_normal((support, 3))
     c /= np.linalg.norm(c, axis=1, keepdims=True)
@@ -103,7 +103,7 @@ def sh_basis_ms(points: int = 20000, degree: int = 16, repeats: int = 3) -> dict
     """Best-of-``repeats`` milliseconds of the harmonics basis, recurrence and reference."""
     import numpy as np
 
-    from o3d_cpun.core import harmonics
+    from o3d_cpun.core.models import harmonics
     rng = np.random.default_rng(0)
     th = np.arccos(rng.uniform(-1.0, 1.0, points))
     ph = rng.uniform(-np.pi, np.pi, points)
@@ -150,7 +150,7 @@ def main(argv: list[str] | None = None) -> dict:
     y = 1 + 0.2 * torch.rand(N, generator=g)
     s = torch.randn(R, N, H2, generator=g)
     sc = torch.complex(0.1 * s, s)
-    from o3d_cpun.core.train import FlatAdam, RestartGroups
+    from o3d_cpun.core.models.train import FlatAdam, RestartGroups
     # as a default fit sees them: each restart its own frame's inputs
     xr = torch.rand(R, N, 2, generator=g) * 2 - 1
     xb = torch.rand(R, STENCIL, 2, generator=g) * 2 - 1

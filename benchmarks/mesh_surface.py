@@ -6,7 +6,7 @@ bunny of ../shared/data/scans, 5 % to 25 % of the surface removed), the same inc
 50,000-point cloud goes to:
 
 - ``cpun-mesh``: ``complete_points`` at the defaults (its seed and ``--epochs``), then
-  ``o3d_cpun.mesh.reconstruct_mesh`` of the augmented cloud at ``--depth`` (screened
+  ``o3d_cpun.mesh.surface.reconstruct_mesh`` of the augmented cloud at ``--depth`` (screened
   Poisson, the normals estimated and turned away from the completion's centre, trimmed to
   the cloud's extent);
 - ``o3d-poisson``: Open3D Poisson of the incomplete cloud at ``--depth``, normals estimated
@@ -37,7 +37,7 @@ from scipy.spatial import cKDTree
 from o3d_cpun import CompletionConfig, complete_points
 from o3d_cpun.atomic import write_text
 from o3d_cpun.errors import CompletionError
-from o3d_cpun.mesh import reconstruct_mesh
+from o3d_cpun.mesh.surface import reconstruct_mesh
 
 from benchmarks.common import (SCANS, box_names, incomplete_scan, machine, open3d_poisson,
                                parse_set)

@@ -35,7 +35,7 @@ import o3d_cpun
 from scipy.stats import spearmanr
 
 from o3d_cpun.atomic import write_text
-from o3d_cpun.core.metrics import completion_metrics
+from o3d_cpun.core.evaluation.metrics import completion_metrics
 from o3d_cpun.errors import ConfigError
 from o3d_cpun.presets import PRESETS, apply_preset
 

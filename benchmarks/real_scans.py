@@ -7,7 +7,7 @@ removed box of benchmarks/common.py (5 % to 25 % of the surface), the same incom
 - ``cpun``, ``nn-l``, ``sh``, ``spline``, ``auto``: ``o3d_cpun.complete`` with that ``network``
   (detection, fitting, generation at the observed density), defaults otherwise; its
   completed points are the prediction. ``auto`` chooses among cpun, nn, nn-l and sh per
-  cloud on a pseudo-hole of observed points (``core/select.py``).
+  cloud on a pseudo-hole of observed points (``core/models/select.py``).
 - ``o3d-poisson-8``, ``o3d-poisson-9``: Open3D normals (hybrid KD-tree search), oriented
   by a consistent tangent plane (k = 15), Poisson reconstruction at that depth, vertices
   below the 1 % density quantile trimmed (Open3D's documented recipe); the prediction is
@@ -49,8 +49,8 @@ import numpy as np
 
 import o3d_cpun
 from o3d_cpun.atomic import atomic_path, write_text
-from o3d_cpun.core import shapes
-from o3d_cpun.core.metrics import completion_metrics, detection_metrics
+from o3d_cpun.core.evaluation import shapes
+from o3d_cpun.core.evaluation.metrics import completion_metrics, detection_metrics
 from o3d_cpun.optional import require
 
 from benchmarks.common import (BOXES, FILES, SCANS, incomplete_scan, machine, open3d_poisson,

@@ -30,7 +30,7 @@ CHILD = r"""
 import json, resource, sys, time
 import numpy as np
 import o3d_cpun
-from o3d_cpun.core import shapes
+from o3d_cpun.core.evaluation import shapes
 n = int(sys.argv[1])
 overrides = json.loads(sys.argv[2]) if len(sys.argv) > 2 else {}
 p, _ = shapes.ellipsoid(n, seed=0)

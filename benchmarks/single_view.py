@@ -50,9 +50,9 @@ import numpy as np
 
 import o3d_cpun
 from o3d_cpun.atomic import write_text
-from o3d_cpun.core import shapes
-from o3d_cpun.core.metrics import completion_metrics
-from o3d_cpun.core.view import CENTRE_METHODS
+from o3d_cpun.core.evaluation import shapes
+from o3d_cpun.core.evaluation.metrics import completion_metrics
+from o3d_cpun.core.geometry.view import CENTRE_METHODS
 from o3d_cpun.optional import require
 
 from benchmarks.common import FILES, SCANS, load_mesh, machine, open3d_poisson, parse_set
@@ -225,7 +225,7 @@ def run_view(name: str, view: int, methods, points: int = 25000, truth: int = 20
             if variant != "centroid":
                 kw["viewpoint"] = cam["extrinsic"]
             if centre is not None and variant != "centroid":
-                from o3d_cpun.core import view as view_mod
+                from o3d_cpun.core.geometry import view as view_mod
                 view_mod.CENTRE_METHOD = centre
             res = o3d_cpun.complete(vis, network=network, seed=seed, **kw)
             pred = res.completed_points
@@ -266,7 +266,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="the held-out camera azimuths (60, 180, 300 degrees)")
     ap.add_argument("--centre", default=None, choices=CENTRE_METHODS,
                     help="the centre estimate of the viewpoint completions (default: the "
-                         "library's, core/view.py CENTRE_METHOD)")
+                         "library's, core/geometry/view.py CENTRE_METHOD)")
     ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
                     help="CompletionConfig overrides for the completions (not network)")
     ap.add_argument("--json", default=None, help="write the rows here")

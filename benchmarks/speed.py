@@ -23,7 +23,7 @@ import torch
 
 from o3d_cpun import CompletionConfig, RadialRegressor
 from o3d_cpun.atomic import write_text
-from o3d_cpun.core.spherical import from_spherical
+from o3d_cpun.core.geometry.spherical import from_spherical
 
 from benchmarks.common import PAPER, cpu_model, losses, machine, open3d_poisson, split_case
 

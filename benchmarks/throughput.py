@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from o3d_cpun.core import shapes
+from o3d_cpun.core.evaluation import shapes
 from o3d_cpun.optional import require
 
 from benchmarks.common import machine

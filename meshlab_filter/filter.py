@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from o3d_cpun import CompletionResult, complete_points
-from o3d_cpun.colors import result_colors  # the adapter's colouring, shared on purpose
+from o3d_cpun.adapter.colors import result_colors  # the adapter's colouring, shared on purpose
 from o3d_cpun.optional import require
 
 from .errors import MeshSetError

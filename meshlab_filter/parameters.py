@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from typing import Any, Iterator, Mapping
 
 from o3d_cpun import CompletionConfig
-from o3d_cpun.colors import COMPLETED_COLOR, OBSERVED_COLOR, check_color
+from o3d_cpun.adapter.colors import COMPLETED_COLOR, OBSERVED_COLOR, check_color
 from o3d_cpun.config import GROUPS, allowed, config_fields
 from o3d_cpun.errors import ConfigError
 from o3d_cpun.presets import PRESETS, apply_preset

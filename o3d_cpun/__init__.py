@@ -3,40 +3,53 @@
 >>> import o3d_cpun
 >>> result = o3d_cpun.complete(pcd)            # an open3d PointCloud, tensor cloud or array
 >>> o3d_cpun.write_completed("out.ply", result)
+
+The package by layer, each importing only from the layers below it:
+
+* base: :mod:`.config` (the one configuration), :mod:`.presets`, :mod:`.errors`,
+  :mod:`.optional` (optional imports), :mod:`.atomic` (atomic writes);
+* :mod:`.core`: the completion on arrays (frame, detect, fit, generate, confidence,
+  merge), its models and geometry; never Open3D or PyMeshLab;
+* :mod:`.io`: point-cloud and mesh files, read and written with NumPy;
+* :mod:`.adapter`: Open3D clouds in and out, and their colours;
+* :mod:`.mesh` (surfaces) and :mod:`.review` (pages, thumbnails, previews);
+* :mod:`.batch`: many scans, on disk or in memory;
+* :mod:`.cli`: the ``o3d-cpun`` command line.
 """
 
 from ._version import version as _version
 from .config import CompletionConfig
 from .core.complete import complete_points
-from .core.regressor import RadialRegressor
+from .core.models import RadialRegressor
 from .core.result import CompletionReport, CompletionResult
 from .errors import (AttributeRenamedWarning, CloudFileError, CompletionError,
                      CompletionWarning, ConfigError, DegenerateCloudError, DisplayError,
-                     InputError, InvalidPointsError, NotFittedError,
-                     NotStarShapedError, NotStarShapedWarning, SeparatePiecesError,
-                     TooFewPointsError, TrainingDivergedError, WorkerDiedError)
-from .many import Failure, complete_many
+                     InputError, InvalidPointsError, NotFittedError, NotStarShapedError,
+                     NotStarShapedWarning, SeparatePiecesError, TooFewPointsError,
+                     TrainingDivergedError, WorkerDiedError)
+from .optional import import_open3d
+from .adapter.clouds import complete, show, to_tensor_cloud, write_completed
 from .mesh import MeshResult, reconstruct_mesh, to_open3d_mesh, write_mesh
-from .open3d_adapter import complete, import_open3d, show, to_tensor_cloud, write_completed
+from .batch.many import Failure, complete_many
 
 __version__ = _version()
 
 
 def save_preview(*args, **kwargs):
-    """See :func:`o3d_cpun.preview.save_preview` (imports matplotlib on first use)."""
-    from .preview import save_preview as _save
+    """See :func:`o3d_cpun.review.save_preview` (imports matplotlib on first use)."""
+    from .review.preview import save_preview as _save
     return _save(*args, **kwargs)
 
 
 def review_html(*args, **kwargs):
     """See :func:`o3d_cpun.review.review_html` (imports plotly on first use)."""
-    from .review import review_html as _review
+    from .review.page import review_html as _review
     return _review(*args, **kwargs)
 
 
 def write_review_index(*args, **kwargs):
     """See :func:`o3d_cpun.review.write_review_index`."""
-    from .review import write_review_index as _index
+    from .review.page import write_review_index as _index
     return _index(*args, **kwargs)
 
 

@@ -1,5 +1,5 @@
 """``python -m o3d_cpun``: the same command line as the ``o3d-cpun`` script."""
 
-from .cli import console
+from .cli.commands import console
 
 console()

@@ -26,7 +26,7 @@ GROUPS = ("main", "expert")
 PAPER_LAYERS = {"cpun": (10, 120), "nn": (10, 120), "nn-l": (20, 240),
                 "sh": (0, 0),   # spherical harmonics: no hidden layers
                 "spline": (0, 0),   # thin-plate spline: no hidden layers
-                "auto": (10, 120)}  # auto: each candidate uses its own (core/select.py)
+                "auto": (10, 120)}  # auto: each candidate uses its own (core/models/select.py)
 
 
 def _f(default: Any, doc: str, *, lo: float | None = None, hi: float | None = None,

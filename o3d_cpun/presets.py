@@ -22,7 +22,7 @@ from typing import Any, Mapping
 from .config import CompletionConfig
 from .errors import ConfigError
 
-__all__ = ["PRESETS", "apply_preset", "preset_names"]
+__all__ = ["PRESETS", "apply_preset", "preset_names", "resolve_config"]
 
 #: Each preset's CompletionConfig field overrides (read-only).
 PRESETS: Mapping[str, Mapping[str, Any]] = MappingProxyType({
@@ -51,3 +51,29 @@ def apply_preset(name: str, **fields: Any) -> CompletionConfig:
     if not isinstance(name, str) or name not in PRESETS:
         raise ConfigError(f"unknown preset {name!r}; presets: {', '.join(PRESETS)}")
     return CompletionConfig().replace(**{**PRESETS[name], **fields})
+
+
+def resolve_config(config: Any = None, preset: str | None = None,
+                   **fields: Any) -> CompletionConfig:
+    """The configuration an entry point runs with: ``config`` (a CompletionConfig, or
+    None for the defaults) or ``preset``, then ``fields`` (CompletionConfig field names)
+    on top. Raises ConfigError for a config that is not a CompletionConfig (a preset's
+    name or a dict of fields, with what to pass instead), for both a config and a preset,
+    for an unknown preset or field, and for a value outside its range."""
+    if config is not None and not isinstance(config, CompletionConfig):
+        if isinstance(config, str):
+            hint = f"for a preset pass preset={config!r}"
+        elif isinstance(config, Mapping):
+            hint = "pass the fields as keywords (epochs=500) or CompletionConfig(**fields)"
+        else:
+            hint = "pass a CompletionConfig, preset= or the fields as keywords"
+        raise ConfigError(f"config must be a CompletionConfig, got {type(config).__name__}: "
+                          f"{hint}")
+    if preset is not None:
+        if config is not None:
+            raise ConfigError("give a config or a preset, not both (a config sets every "
+                              "field; pass the changes as keywords: preset='fast', "
+                              "epochs=500)")
+        return apply_preset(preset, **fields)
+    cfg = config if config is not None else CompletionConfig()
+    return cfg.replace(**fields) if fields else cfg

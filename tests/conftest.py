@@ -42,7 +42,7 @@ def capped(shape: str = "sphere", n: int = 2000, seed: int = 0, direction=(0.8, 
            angle_deg: float = 35.0):
     """A seeded cloud of ``shape`` with a cap cut away: ``(observed, removed, normals of
     the observed)``."""
-    from o3d_cpun.core import shapes
+    from o3d_cpun.core.evaluation import shapes
     p, nrm = shapes.sample_shape(shape, n, seed)
     cut = shapes.cut_cap(p, list(direction), np.radians(angle_deg))
     return p[~cut], p[cut], nrm[~cut]
@@ -55,7 +55,7 @@ def fitted_stages(points: np.ndarray, config):
     from o3d_cpun.core.detect import detect_holes
     from o3d_cpun.core.fit import fit_model
     from o3d_cpun.core.frame import unit_frame
-    from o3d_cpun.core.spherical import to_spherical
+    from o3d_cpun.core.geometry.spherical import to_spherical
     _, _, q = unit_frame(points)
     sph = to_spherical(q, centre=np.zeros(3))
     det = detect_holes(sph, config)

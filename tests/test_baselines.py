@@ -1,10 +1,10 @@
-"""The reference ReLU networks of paper section 2.4 (core/baselines.py)."""
+"""The reference ReLU networks of paper section 2.4 (core/models/baselines.py)."""
 
 import math
 
 import torch
 
-from o3d_cpun.core import baselines
+from o3d_cpun.core.models import baselines
 
 
 def test_parameter_count_of_the_papers_networks():

@@ -17,9 +17,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from o3d_cpun.batch import (JobOptions, NoInputsError, OutputPathError, check_plan,
-                            is_complete, plan_jobs, run_batch, threads_per_worker)
-from o3d_cpun.cli import EXIT_USAGE, main
+from o3d_cpun.batch.runner import (JobOptions, NoInputsError, OutputPathError, check_plan,
+                                   is_complete, plan_jobs, run_batch, threads_per_worker)
+from o3d_cpun.cli.commands import EXIT_USAGE, main
 from o3d_cpun.io import check_file
 
 from .test_cli import (FAST, FAST_CFG, STEADY, cli, cloud, sha, snapshot, temp_files, write,
@@ -322,7 +322,7 @@ def test_a_batch_with_2_corrupt_files_on_2_jobs_fails_only_those(tmp_path, capsy
 
 
 def test_a_job_that_fails_on_the_file_system_is_a_failed_row(tmp_path, monkeypatch):
-    import o3d_cpun.jobs as jobs_mod
+    import o3d_cpun.batch.jobs as jobs_mod
     make_tree(tmp_path / "in", 3, corrupt=False)
     out = tmp_path / "out"
     jobs = plan_jobs([tmp_path / "in"], out)
@@ -344,7 +344,7 @@ def test_a_job_that_fails_on_the_file_system_is_a_failed_row(tmp_path, monkeypat
 
 
 def test_the_summary_is_written_even_when_its_folder_breaks_mid_run(tmp_path, monkeypatch):
-    import o3d_cpun.batch as batch
+    import o3d_cpun.batch.runner as batch
     make_tree(tmp_path / "in", 2, corrupt=False)
     jobs = plan_jobs([tmp_path / "in"], tmp_path / "out")
     summary = tmp_path / "sums" / "s.csv"
@@ -367,7 +367,7 @@ def test_the_summary_is_written_even_when_its_folder_breaks_mid_run(tmp_path, mo
 def test_a_file_finished_as_ctrl_c_arrives_counts_as_done(tmp_path, monkeypatch):
     # a worker writes a file's output and report, the interrupt reaches the batch before
     # the file's result does
-    import o3d_cpun.batch as batch
+    import o3d_cpun.batch.runner as batch
     make_tree(tmp_path / "in", 3, corrupt=False)
     out = tmp_path / "out"
     jobs = plan_jobs([tmp_path / "in"], out)
@@ -404,7 +404,7 @@ def test_summary_cells_never_start_a_spreadsheet_formula(tmp_path, monkeypatch):
 
 
 def test_a_cloud_without_holes_is_a_done_row_that_says_why(tmp_path):
-    from o3d_cpun.core import shapes
+    from o3d_cpun.core.evaluation import shapes
     p, _ = shapes.sphere(4000, seed=3)
     write(tmp_path / "in" / "whole.ply", p)
     write(tmp_path / "in" / "cut.ply", cloud(1))
@@ -418,7 +418,7 @@ def test_a_cloud_without_holes_is_a_done_row_that_says_why(tmp_path):
 
 
 def test_batch_html_writes_an_index_linking_every_page(tmp_path, capsys):
-    from o3d_cpun.review import page_row
+    from o3d_cpun.review.page import page_row
     good, bad = make_tree(tmp_path / "in", 2)
     bad[1].unlink()                                        # 2 good files, 1 corrupt
     out = tmp_path / "out"
@@ -508,7 +508,7 @@ def test_resume_redoes_an_input_edited_to_the_same_size(tmp_path):
 
 
 def test_a_running_batch_keeps_its_summary_current(tmp_path, monkeypatch):
-    import o3d_cpun.batch as batch
+    import o3d_cpun.batch.runner as batch
     monkeypatch.setattr(batch, "SUMMARY_EVERY_S", -1.0)
     make_tree(tmp_path / "in", 3, corrupt=False)
     jobs = plan_jobs([tmp_path / "in"], tmp_path / "out")
@@ -670,7 +670,7 @@ def test_dask_and_local_runs_give_identical_outputs(tmp_path):
 def test_a_pool_that_never_reports_a_dead_worker_counts_as_broken(tmp_path, monkeypatch):
     # cpython gh-125451: the executor's manager thread can wedge after a worker is killed,
     # so its futures never finish; the batch must notice the death itself and move on
-    import o3d_cpun.pool as pool
+    import o3d_cpun.batch.pool as pool
     from collections import deque
     make_tree(tmp_path / "in", 2, corrupt=False)
     jobs = plan_jobs([tmp_path / "in"], tmp_path / "out")
@@ -685,7 +685,7 @@ def test_a_pool_that_never_reports_a_dead_worker_counts_as_broken(tmp_path, monk
 def test_exit_is_immediate_only_when_a_manager_thread_is_wedged(monkeypatch):
     import threading
 
-    import o3d_cpun.pool as pool
+    import o3d_cpun.batch.pool as pool
     calls = []
     monkeypatch.setattr(pool.os, "_exit", lambda status: calls.append(("_exit", status)))
     monkeypatch.setattr(pool, "WEDGED_MANAGERS", [])

@@ -5,8 +5,8 @@ import pytest
 from scipy.spatial import cKDTree
 
 from o3d_cpun.config import CompletionConfig
-from o3d_cpun.core import shapes
-from o3d_cpun.core.centres import boundary_points, find_rims
+from o3d_cpun.core.evaluation import shapes
+from o3d_cpun.core.geometry.rims import boundary_points, find_rims
 from o3d_cpun.core.complete import complete_points
 
 CFG = CompletionConfig(epochs=30, restarts=1, max_fit_points=300)
@@ -101,11 +101,11 @@ def test_a_closed_surface_has_no_rim():
 
 
 def test_boundary_points_in_chunks_give_the_answer_of_one_piece(monkeypatch):
-    from o3d_cpun.core import centres
+    from o3d_cpun.core.geometry import rims
     p, _ = shapes.ellipsoid(6000, seed=1)
     p = p[~shapes.cut_cap(p, [0.6, -0.5, 0.6], np.radians(35))]
     whole = boundary_points(p)
-    monkeypatch.setattr(centres, "BOUNDARY_CHUNK", 1000)
+    monkeypatch.setattr(rims, "BOUNDARY_CHUNK", 1000)
     chunked = boundary_points(p)
     assert whole[0].any()
     assert np.array_equal(whole[0], chunked[0]) and whole[1] == chunked[1]

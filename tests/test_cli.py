@@ -19,10 +19,10 @@ import numpy as np
 import pytest
 
 from o3d_cpun import CompletionConfig
-from o3d_cpun.cli import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE, UsageError, \
-    build_parser, config_from_args, exit_code, main
+from o3d_cpun.cli.commands import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE, UsageError,
+                               build_parser, config_from_args, exit_code, main)
 from o3d_cpun.config import config_fields
-from o3d_cpun.core import shapes
+from o3d_cpun.core.evaluation import shapes
 from o3d_cpun.errors import CloudFileError, ConfigError, InputError, TrainingDivergedError
 from o3d_cpun.io import check_file
 
@@ -280,8 +280,8 @@ def test_usage_errors_exit_2(tmp_path, capsys, monkeypatch, args, match):
 
 
 def test_every_error_maps_to_its_documented_exit_code():
-    from o3d_cpun.batch import NoInputsError
-    from o3d_cpun.jobs import OutputPathError
+    from o3d_cpun.batch.runner import NoInputsError
+    from o3d_cpun.batch.jobs import OutputPathError
     for e in (UsageError("x"), ConfigError("x"), OutputPathError("x"), NoInputsError("x")):
         assert exit_code(e) == EXIT_USAGE == 2
     for e in (CloudFileError("x"), InputError("x"), TrainingDivergedError("x"),
@@ -325,7 +325,7 @@ def with_extras(tmp_path_factory):
 
 
 def test_complete_writes_a_review_page_beside_the_cloud(with_extras):
-    from o3d_cpun.review import page_row
+    from o3d_cpun.review.page import page_row
     tmp = with_extras
     r = json.loads((tmp / "r.json").read_text())
     page = (tmp / "review.html").read_text(encoding="utf-8")
@@ -340,7 +340,7 @@ def test_complete_writes_a_review_page_beside_the_cloud(with_extras):
 def test_complete_writes_a_mesh_surface(with_extras):
     tmp = with_extras
     r = json.loads((tmp / "r.json").read_text())
-    from o3d_cpun.colors import COMPLETED_COLOR
+    from o3d_cpun.adapter.colors import COMPLETED_COLOR
     mesh = o3d.io.read_triangle_mesh(str(tmp / "surface.ply"))
     v, colors = np.asarray(mesh.vertices), np.asarray(mesh.vertex_colors)
     assert len(mesh.triangles) > 0 and len(v) > 0 and np.isfinite(v).all()
@@ -354,13 +354,13 @@ def test_complete_writes_a_mesh_surface(with_extras):
 
 
 def test_a_failed_mesh_is_a_failed_job_that_leaves_no_output(tmp_path, capsys, monkeypatch):
-    import o3d_cpun.mesh
+    import o3d_cpun.mesh.surface
     from o3d_cpun.errors import DegenerateCloudError
 
     def no_surface(result, **kw):
         raise DegenerateCloudError("the screened Poisson reconstruction has no triangles")
 
-    monkeypatch.setattr(o3d_cpun.mesh, "reconstruct_mesh", no_surface)
+    monkeypatch.setattr(o3d_cpun.mesh.surface, "reconstruct_mesh", no_surface)
     write(tmp_path / "in.ply", cloud(1))
     before = snapshot(tmp_path)
     rc = main(["complete", str(tmp_path / "in.ply"), "-o", str(tmp_path / "out.ply"),
@@ -513,7 +513,8 @@ def test_a_cloud_without_holes_says_there_is_nothing_to_complete_and_why(tmp_pat
 
 
 def test_numpy_config_values_do_not_break_the_report(tmp_path):
-    from o3d_cpun.jobs import Job, JobOptions, execute
+    from o3d_cpun.batch.job import Job, JobOptions
+    from o3d_cpun.batch.jobs import execute
     write(tmp_path / "in.ply", cloud(1))
     cfg = CompletionConfig(epochs=np.int64(30), restarts=np.int32(1), max_fit_points=300,
                            density_threshold=np.float32(35.0), threads=1)
@@ -542,7 +543,7 @@ def test_complete_and_batch_give_the_same_bytes(tmp_path):
 def test_sigterm_ends_complete_with_130_and_no_temporary_file(tmp_path):
     write(tmp_path / "in.ply", cloud(1, 3000))
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    code = ("import sys; import o3d_cpun.cli as c; print('ready', flush=True); "
+    code = ("import sys; import o3d_cpun.cli.commands as c; print('ready', flush=True); "
             "sys.exit(c.main(sys.argv[1:]))")
     args = ["complete", "in.ply", "-o", "out.ply", "--report", "r.json", "--epochs", "100000",
             "--patience", "100000", "--restarts", "1", "--threads", "1"]
@@ -566,7 +567,7 @@ def test_training_bar_says_which_fit_it_shows(monkeypatch, capsys):
     """On a terminal the CLI's training bar follows the epochs; when they start over (the
     re-centred fit of recenter_rounds, a retried fit) it names the fit instead of
     silently running backwards. Off a terminal there is no bar."""
-    from o3d_cpun.cli import _training_bar
+    from o3d_cpun.cli.commands import _training_bar
     args = build_parser().parse_args(["complete", "in.ply", "-o", "out.ply"])
     cfg = CompletionConfig(epochs=50)
     with _training_bar(args, cfg) as progress:

@@ -16,8 +16,8 @@ o3d = pytest.importorskip("open3d")
 
 import o3d_cpun  # noqa: E402
 from o3d_cpun import CompletionConfig  # noqa: E402
-from o3d_cpun.colors import COMPLETED_COLOR  # noqa: E402
-from o3d_cpun.core import shapes  # noqa: E402
+from o3d_cpun.adapter.colors import COMPLETED_COLOR  # noqa: E402
+from o3d_cpun.core.evaluation import shapes  # noqa: E402
 
 CLOUDCOMPARE = shutil.which("CloudCompare") or shutil.which("cloudcompare")
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from o3d_cpun import CompletionConfig, CompletionError, complete_points
-from o3d_cpun.core import shapes
-from o3d_cpun.core.metrics import detection_metrics
+from o3d_cpun.core.evaluation import shapes
+from o3d_cpun.core.evaluation.metrics import detection_metrics
 
 from .conftest import QUICK, capped
 
@@ -154,7 +154,7 @@ def test_same_seed_same_completion_in_this_and_another_process():
         "import hashlib, numpy as np, torch\n"
         "torch.set_num_threads(1)\n"
         "from o3d_cpun import CompletionConfig, complete_points\n"
-        "from o3d_cpun.core import shapes\n"
+        "from o3d_cpun.core.evaluation import shapes\n"
         "p, _ = shapes.sphere(1500, seed=9)\n"
         "obs = p[~shapes.cut_cap(p, [1, 0, 0], np.radians(30))]\n"
         f"res = complete_points(obs, CompletionConfig(**{kw!r}))\n"
@@ -211,7 +211,7 @@ def test_recentring_runs_only_when_enough_is_missing(hemisphere):
 def test_two_runaway_restarts_do_not_carry_the_completion(monkeypatch):
     """Two of four restarts far out everywhere: the median of four would follow them
     half-way; plausible_radius leaves them out, and their spread keeps the confidence low."""
-    from o3d_cpun.core.regressor import RadialRegressor
+    from o3d_cpun.core.models.regressor import RadialRegressor
 
     real = RadialRegressor.predict_restarts
 

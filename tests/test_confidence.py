@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 
 from o3d_cpun import CompletionConfig, RadialRegressor, complete_points
-from o3d_cpun.core import shapes
-from o3d_cpun.core.confidence import (CONF_ERROR, CONF_SLOPE, ESTIMATE_TERMS, error_estimate,
-                                      error_terms, estimate_confidence, local_residual,
-                                      second_opinion)
-from o3d_cpun.core.spherical import to_spherical
+from o3d_cpun.core.evaluation import shapes
+from o3d_cpun.core.confidence import (CONF_ERROR, CONF_SLOPE, ESTIMATE_TERMS,
+                                      error_estimate, error_terms, estimate_confidence,
+                                      local_residual, second_opinion)
+from o3d_cpun.core.geometry.spherical import to_spherical
 
 from .conftest import QUICK, capped
 

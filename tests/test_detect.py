@@ -1,9 +1,10 @@
 import numpy as np
 import pytest
 
-from o3d_cpun.core import shapes
-from o3d_cpun.core.detect import detect_missing, make_grid
-from o3d_cpun.core.spherical import to_spherical
+from o3d_cpun.core.evaluation import shapes
+from o3d_cpun.core.detect import detect_missing
+from o3d_cpun.core.geometry.grid import make_grid
+from o3d_cpun.core.geometry.spherical import to_spherical
 
 
 def _dirs(points):

@@ -7,7 +7,7 @@ from o3d_cpun import CompletionConfig
 from o3d_cpun.core.detect import detect_holes
 from o3d_cpun.core.fit import fit_model, fit_report
 from o3d_cpun.core.frame import unit_frame
-from o3d_cpun.core.spherical import to_spherical
+from o3d_cpun.core.geometry.spherical import to_spherical
 
 from .conftest import QUICK, capped
 

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from o3d_cpun import CompletionConfig, complete_points
-from o3d_cpun.core import shapes
+from o3d_cpun.core.evaluation import shapes
 from o3d_cpun.core.frame import Frame, auto_pose, unit_frame
-from o3d_cpun.core.spherical import random_rotation, to_spherical
+from o3d_cpun.core.geometry.spherical import random_rotation, to_spherical
 
 from .conftest import QUICK
 

@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 
 from o3d_cpun import CompletionConfig
-from o3d_cpun.core.detect import detect_missing, make_grid
+from o3d_cpun.core.detect import detect_missing
+from o3d_cpun.core.geometry.grid import make_grid
 from o3d_cpun.core.generate import (cell_areas, generate_directions, generate_points,
                                     surface_frame)
-from o3d_cpun.core.spherical import unit_directions
+from o3d_cpun.core.geometry.spherical import unit_directions
 
 from .conftest import QUICK, capped, fitted_stages
 
@@ -126,8 +127,8 @@ def ellipsoid_stages():
 
 
 def test_generated_points_lie_on_the_completed_surface_and_take_its_normals(ellipsoid_stages):
-    from o3d_cpun.core.pose import missing_cell_samples
-    from o3d_cpun.core.rim import CompletedSurface
+    from o3d_cpun.core.geometry.pose import missing_cell_samples
+    from o3d_cpun.core.models.surface import CompletedSurface
     sph, det, model, cfg = ellipsoid_stages
     centre = np.array([0.5, -1.0, 2.0])
     new = generate_points(model, sph, det, cfg, np.random.default_rng(0), centre)
@@ -185,7 +186,7 @@ def test_ring_densities_equal_those_of_the_whole_observed_grid(ellipsoid_stages)
     """Only the ring around each hole has its cell areas computed; the densities are
     those of a map over every occupied cell (the slow, obviously-correct reference), to
     float32 rounding (the network's last bit depends on the batch a direction rides in)."""
-    from o3d_cpun.core.detect import grow_cells
+    from o3d_cpun.core.geometry.grid import grow_cells
     sph, det, model, _ = ellipsoid_stages
     occupied = (~det.missing) & (det.counts > 0)
     full = np.full(det.grid.shape, np.nan)

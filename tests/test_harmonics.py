@@ -2,9 +2,9 @@ import numpy as np
 import pytest
 
 from o3d_cpun import CompletionConfig, RadialRegressor, complete_points
-from o3d_cpun.core import shapes
-from o3d_cpun.core.harmonics import fit_degree, n_coefficients, real_sph_basis
-from o3d_cpun.core.metrics import completion_metrics
+from o3d_cpun.core.evaluation import shapes
+from o3d_cpun.core.models.harmonics import fit_degree, n_coefficients, real_sph_basis
+from o3d_cpun.core.evaluation.metrics import completion_metrics
 
 from .conftest import QUICK
 
@@ -73,7 +73,7 @@ def test_sh_config_is_validated():
 def test_the_recurrence_basis_equals_scipys_harmonics_to_1e_12():
     """The fast basis (three-term recurrences) against one ``sph_harm_y`` call per column,
     the poles and the seam of phi included."""
-    from o3d_cpun.core.harmonics import real_sph_basis_reference
+    from o3d_cpun.core.models.harmonics import real_sph_basis_reference
     rng = np.random.default_rng(3)
     th = np.concatenate([[0.0, np.pi, 1e-12, np.pi / 2], np.arccos(rng.uniform(-1, 1, 500))])
     ph = np.concatenate([[0.0, np.pi, -np.pi, 2.5], rng.uniform(-np.pi, np.pi, 500)])

@@ -1,4 +1,4 @@
-"""What the networks see of a direction (core/inputs.py): the restarts' frames, the input
+"""What the networks see of a direction (core/models/inputs.py): the restarts' frames, the input
 encodings, the rim hold-out and the bending stencil."""
 
 import math
@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from o3d_cpun import CompletionConfig
-from o3d_cpun.core.inputs import (BENDING_GAP_DEG, BENDING_POINTS, BENDING_STEP_DEG,
-                                  INPUT_DIMS, bending_stencil, frame_inputs, restart_frames,
-                                  rim_holdout, scale_inputs)
-from o3d_cpun.core.spherical import to_spherical, unit_directions
+from o3d_cpun.core.models.inputs import (BENDING_GAP_DEG, BENDING_POINTS, BENDING_STEP_DEG,
+                                         INPUT_DIMS, bending_stencil, frame_inputs,
+                                         restart_frames, rim_holdout, scale_inputs)
+from o3d_cpun.core.geometry.spherical import to_spherical, unit_directions
 
 
 def _dirs(n=400, seed=0):

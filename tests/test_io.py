@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from o3d_cpun.core import shapes
+from o3d_cpun.core.evaluation import shapes
 from o3d_cpun.errors import CloudFileError
 from o3d_cpun.io import (check_file, is_mesh_file, read_cloud, read_mesh, read_ply_header,
                          sample_surface)

@@ -11,10 +11,10 @@ import pytest
 o3d = pytest.importorskip("open3d")
 
 import o3d_cpun  # noqa: E402
-import o3d_cpun.open3d_adapter as adapter  # noqa: E402
+import o3d_cpun.adapter.clouds as adapter  # noqa: E402
 from o3d_cpun import CompletionConfig  # noqa: E402
-from o3d_cpun.colors import COMPLETED_COLOR, OBSERVED_COLOR  # noqa: E402
-from o3d_cpun.core import shapes  # noqa: E402
+from o3d_cpun.adapter.colors import COMPLETED_COLOR, OBSERVED_COLOR  # noqa: E402
+from o3d_cpun.core.evaluation import shapes  # noqa: E402
 from o3d_cpun.io import read_arrays  # noqa: E402
 
 QUICK = dict(epochs=30, restarts=1, max_fit_points=300, strict=True)
@@ -152,7 +152,7 @@ def test_pymeshlab_reads_points_colours_and_the_confidence_as_quality(written, k
 
 
 def test_the_command_line_writes_uchar_colours_for_a_colourless_input(cloud, tmp_path):
-    from o3d_cpun.cli import main
+    from o3d_cpun.cli.commands import main
     src = tmp_path / "in.xyz"
     np.savetxt(src, cloud[0])
     out = tmp_path / "out.ply"
@@ -172,7 +172,7 @@ def test_the_command_line_writes_uchar_colours_for_a_colourless_input(cloud, tmp
 def test_the_surface_file_is_read_back_by_open3d_pymeshlab_and_this_library(core_result,
                                                                            tmp_path):
     from o3d_cpun.io import read_mesh_arrays
-    from o3d_cpun.mesh import reconstruct_mesh, write_mesh
+    from o3d_cpun.mesh.surface import reconstruct_mesh, write_mesh
     surf = reconstruct_mesh(core_result, depth=5)
     path = write_mesh(tmp_path / "surface.ply", surf)
     m = read_mesh_arrays(path)

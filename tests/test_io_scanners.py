@@ -11,7 +11,7 @@ import warnings
 import numpy as np
 import pytest
 
-from o3d_cpun.core import shapes
+from o3d_cpun.core.evaluation import shapes
 from o3d_cpun.errors import CloudFileError
 from o3d_cpun.io import INPUT_SUFFIXES, CloudFileWarning, check_file, read_arrays
 
@@ -446,7 +446,7 @@ def test_scanner_files_are_inputs_of_the_command_line_and_batch():
 def test_a_laz_scan_completes_through_the_command_line(tmp_path):
     laspy = _lazrs()
     pytest.importorskip("open3d")
-    from o3d_cpun.cli import main
+    from o3d_cpun.cli.commands import main
     p, _ = shapes.sphere(1200, seed=3)
     p = p[~shapes.cut_cap(p, [0.8, 0.5, 0.3], np.radians(40))] * 2.0
     h = laspy.LasHeader(point_format=1, version="1.2")

@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 
 from o3d_cpun.atomic import to_jsonable, write_json
-from o3d_cpun.jobs import (OutputPathError, check_outputs, cli_spelling, nothing_to_complete,
-                           one_line)
+from o3d_cpun.batch.jobs import (OutputPathError, check_outputs, cli_spelling,
+                                 nothing_to_complete, one_line)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -73,7 +73,8 @@ def test_a_review_page_may_not_replace_an_input(files, what):
     # the page, the surface and the preview are outputs like the cloud: refused before
     # the input is read
     from o3d_cpun import CompletionConfig
-    from o3d_cpun.jobs import Job, JobOptions, execute
+    from o3d_cpun.batch.job import Job, JobOptions
+    from o3d_cpun.batch.jobs import execute
     tmp, a = files
     job = Job(str(a), "in.ply", str(tmp / "out.ply"), **{what: str(tmp / "." / "in.ply")})
     assert (what, job.__dict__[what]) in job.outputs()
@@ -116,7 +117,7 @@ def test_a_missing_output_folder_is_fine_when_its_parent_is_writable(files):
 
 def test_a_read_only_output_folder_is_refused(tmp_path):
     ro = read_only_folder(tmp_path / "ro")
-    code = ("import sys; from o3d_cpun.jobs import check_outputs, OutputPathError\n"
+    code = ("import sys; from o3d_cpun.batch.jobs import check_outputs, OutputPathError\n"
             "try:\n"
             f"    check_outputs([], [('--out', {str(ro / 'sub' / 'o.ply')!r})], probe=True)\n"
             "except OutputPathError as e:\n"

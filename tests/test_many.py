@@ -10,7 +10,7 @@ import pytest
 
 from o3d_cpun import CompletionConfig, CompletionResult, complete, complete_points
 from o3d_cpun.errors import ConfigError, InputError, NotStarShapedWarning, TooFewPointsError
-from o3d_cpun.many import Failure, complete_many
+from o3d_cpun.batch.many import Failure, complete_many
 
 from .test_cli import cloud, thick_shell
 

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from o3d_cpun import CompletionConfig, CompletionError, complete_points
-from o3d_cpun.core import shapes
+from o3d_cpun.core.evaluation import shapes
 from o3d_cpun.core.frame import Frame
 from o3d_cpun.core.merge import check_result, merge
-from o3d_cpun.core.spherical import random_rotation
+from o3d_cpun.core.geometry.spherical import random_rotation
 
 from .conftest import QUICK
 

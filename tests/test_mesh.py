@@ -1,4 +1,4 @@
-"""o3d_cpun.mesh: the Poisson surface of a completed cloud, its per-vertex flags and its PLY."""
+"""o3d_cpun.mesh.surface: the Poisson surface of a completed cloud, its per-vertex flags and its PLY."""
 
 import dataclasses
 import sys
@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 from o3d_cpun import CompletionConfig, complete_points
-from o3d_cpun.colors import COMPLETED_COLOR, OBSERVED_COLOR
-from o3d_cpun.core import shapes
+from o3d_cpun.adapter.colors import COMPLETED_COLOR, OBSERVED_COLOR
+from o3d_cpun.core.evaluation import shapes
 from o3d_cpun.errors import (CloudFileError, ConfigError, DegenerateCloudError, InputError,
                              TooFewPointsError)
-from o3d_cpun.mesh import MeshResult, reconstruct_mesh, to_open3d_mesh, write_mesh
+from o3d_cpun.mesh.surface import MeshResult, reconstruct_mesh, to_open3d_mesh, write_mesh
 
 o3d = pytest.importorskip("open3d")
 

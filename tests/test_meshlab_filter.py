@@ -11,9 +11,9 @@ import pytest
 
 import o3d_cpun
 from o3d_cpun import CompletionConfig
-from o3d_cpun.colors import COMPLETED_COLOR, OBSERVED_COLOR
+from o3d_cpun.adapter.colors import COMPLETED_COLOR, OBSERVED_COLOR
 from o3d_cpun.config import config_fields
-from o3d_cpun.core import shapes
+from o3d_cpun.core.evaluation import shapes
 
 ml = pytest.importorskip("pymeshlab", reason="the filter tests need pymeshlab (extra 'meshlab')")
 import meshlab_filter as mf  # noqa: E402

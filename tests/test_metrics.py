@@ -1,9 +1,9 @@
-"""Completion metrics against a known removed surface (core/metrics.py)."""
+"""Completion metrics against a known removed surface (core/evaluation/metrics.py)."""
 
 import numpy as np
 import pytest
 
-from o3d_cpun.core.metrics import completion_metrics
+from o3d_cpun.core.evaluation.metrics import completion_metrics
 
 
 def _grid(n=30):

@@ -10,11 +10,11 @@ import pytest
 o3d = pytest.importorskip("open3d")
 
 import o3d_cpun  # noqa: E402
-import o3d_cpun.open3d_adapter as adapter  # noqa: E402
+import o3d_cpun.adapter.clouds as adapter  # noqa: E402
 from o3d_cpun import CompletionConfig  # noqa: E402
-from o3d_cpun.colors import COMPLETED_COLOR, OBSERVED_COLOR  # noqa: E402
-from o3d_cpun.core import shapes  # noqa: E402
-from o3d_cpun.open3d_adapter import AttributeRenamedWarning, DisplayError  # noqa: E402
+from o3d_cpun.adapter.colors import COMPLETED_COLOR, OBSERVED_COLOR  # noqa: E402
+from o3d_cpun.core.evaluation import shapes  # noqa: E402
+from o3d_cpun.adapter.clouds import AttributeRenamedWarning, DisplayError  # noqa: E402
 
 #: A small budget that still completes the cap (these tests are about data, not the fit).
 QUICK = dict(epochs=30, restarts=1, max_fit_points=300, strict=True)
@@ -314,7 +314,7 @@ def test_to_tensor_cloud_never_modifies_the_results_cloud(small, fast_core):
 def test_complete_passes_an_open3d_box_region_to_the_core():
     """A region given to the adapter (here an Open3D AxisAlignedBoundingBox) restricts
     the completion as complete_points(region=...) does."""
-    from o3d_cpun.core import shapes
+    from o3d_cpun.core.evaluation import shapes
     pts, _ = shapes.sample_shape("ellipsoid", 1500, 0)
     obs = pts[pts[:, 2] < 0.6 * pts[:, 2].max()]
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(obs))

@@ -17,7 +17,7 @@ pytestmark = pytest.mark.slow
 SMOKE = """
 import sys, numpy as np, o3d_cpun
 assert o3d_cpun.__file__.startswith(sys.prefix), o3d_cpun.__file__
-from o3d_cpun.core import shapes
+from o3d_cpun.core.evaluation import shapes
 p, _ = shapes.sample_shape("ellipsoid", 1500, 0)
 r = o3d_cpun.complete_points(p[p[:, 2] < np.quantile(p[:, 2], 0.7)], o3d_cpun.CompletionConfig(
     epochs=5, restarts=1, max_fit_points=200))

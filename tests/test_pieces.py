@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from o3d_cpun.config import CompletionConfig
-from o3d_cpun.core import shapes
+from o3d_cpun.core.evaluation import shapes
 from o3d_cpun.core.complete import complete_points
 from o3d_cpun.errors import SeparatePiecesError
 

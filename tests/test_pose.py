@@ -2,9 +2,10 @@ import numpy as np
 import pytest
 
 from o3d_cpun import CompletionConfig, complete_points
-from o3d_cpun.core import pose, shapes
-from o3d_cpun.core.metrics import detection_metrics
-from o3d_cpun.core.spherical import random_rotation
+from o3d_cpun.core.geometry import pose
+from o3d_cpun.core.evaluation import shapes
+from o3d_cpun.core.evaluation.metrics import detection_metrics
+from o3d_cpun.core.geometry.spherical import random_rotation
 
 from .conftest import QUICK
 

@@ -86,8 +86,8 @@ def test_complete_and_the_command_line_take_a_preset(tmp_path):
     import numpy as np
 
     import o3d_cpun
-    from o3d_cpun.cli_options import build_parser, config_from_args
-    from o3d_cpun.core import shapes
+    from o3d_cpun.cli.options import build_parser, config_from_args
+    from o3d_cpun.core.evaluation import shapes
     pts, _ = shapes.sample_shape("ellipsoid", 1200, 0)
     obs = pts[pts[:, 2] < np.quantile(pts[:, 2], 0.8)]
     res = o3d_cpun.complete(obs, preset="fast", epochs=5, max_fit_points=200)

@@ -11,10 +11,10 @@ import pytest
 pytest.importorskip("matplotlib", reason="the preview needs matplotlib (the viz extra)")
 
 from o3d_cpun import CompletionConfig, complete_points  # noqa: E402
-from o3d_cpun.core import shapes  # noqa: E402
+from o3d_cpun.core.evaluation import shapes  # noqa: E402
 from o3d_cpun.errors import ConfigError, InputError  # noqa: E402
-from o3d_cpun.preview import (UPRIGHT_TOLERANCE_DEG, preview_figure, save_preview,  # noqa: E402
-                              view_axes)
+from o3d_cpun.review.preview import (UPRIGHT_TOLERANCE_DEG, preview_figure, save_preview,
+                                     view_axes)
 
 SMALL = CompletionConfig(epochs=30, restarts=1, max_fit_points=300)
 AXES = (0.8, 0.45, 0.25)            # semi-axes: clearly a largest, a middle, a smallest

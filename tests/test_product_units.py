@@ -1,8 +1,8 @@
 import numpy as np
 import torch
 
-from o3d_cpun.core import product_units as pu
-from o3d_cpun.core.baselines import mse
+from o3d_cpun.core.models import product_units as pu
+from o3d_cpun.core.models.baselines import mse
 
 
 def test_eq1_and_eq2_agree_for_positive_real_inputs_and_real_weights():
@@ -55,7 +55,7 @@ def test_layer_sizes_follow_the_paper_by_default():
 
 
 def test_hand_derived_gradients_equal_autograd():
-    from o3d_cpun.core.train import network_loss
+    from o3d_cpun.core.models.train import network_loss
     g = torch.Generator().manual_seed(0)
     p = pu.init_params(g, 3, 2, 10, 120)
     p["b1r"] = p["b1r"] - 0.8          # some units on the complex branch
@@ -73,9 +73,9 @@ def test_hand_derived_gradients_equal_autograd():
 def test_inputs_per_restart_give_each_restart_its_own_forward_and_gradient():
     """x of shape (R, N, n_in) (each restart in its own frame): restart k computes exactly
     what it would with x[k] alone, and the hand-derived gradients still equal autograd."""
-    from o3d_cpun.core.baselines import forward as nn_forward
-    from o3d_cpun.core.baselines import init_params as nn_init
-    from o3d_cpun.core.train import network_loss
+    from o3d_cpun.core.models.baselines import forward as nn_forward
+    from o3d_cpun.core.models.baselines import init_params as nn_init
+    from o3d_cpun.core.models.train import network_loss
     g = torch.Generator().manual_seed(5)
     p = pu.init_params(g, 3, 2, 10, 120)
     p["b1r"] = p["b1r"] - 0.8

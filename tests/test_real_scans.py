@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import o3d_cpun
-from o3d_cpun.core.metrics import completion_metrics, detection_metrics
+from o3d_cpun.core.evaluation.metrics import completion_metrics, detection_metrics
 
 from .conftest import require_scan
 

@@ -1,4 +1,4 @@
-"""RadialRegressor (core/regressor.py): estimator manners, restarts and their frames, the
+"""RadialRegressor (core/models/regressor.py): estimator manners, restarts and their frames, the
 combined prediction; and the configuration it validates."""
 
 import numpy as np
@@ -7,10 +7,10 @@ import torch
 
 import o3d_cpun
 from o3d_cpun import CompletionConfig, CompletionError, RadialRegressor
-from o3d_cpun.core import regressor as regressor_mod
-from o3d_cpun.core.inputs import frame_inputs, restart_frames
-from o3d_cpun.core.regressor import R_CAP_FACTOR, Prediction
-from o3d_cpun.core.train import forward_r
+from o3d_cpun.core.models import regressor as regressor_mod
+from o3d_cpun.core.models.inputs import frame_inputs, restart_frames
+from o3d_cpun.core.models.regressor import R_CAP_FACTOR, Prediction
+from o3d_cpun.core.models.train import forward_r
 from o3d_cpun.errors import ConfigError, InputError, NotFittedError, TooFewPointsError
 
 
@@ -364,7 +364,7 @@ def test_bending_makes_the_network_bend_less_in_a_hole():
     0.27 to 0.74 of the variance of r (at 400 epochs, 2 restarts and 800 points: 0.2 % and
     0.23 to 0.63): the network is global, so a smooth continuation costs fit elsewhere
     (in a completion the residual spline carries that misfit at the rim)."""
-    from o3d_cpun.core.inputs import bending_stencil
+    from o3d_cpun.core.models.inputs import bending_stencil
     rng = np.random.default_rng(2)
     u = rng.standard_normal((6000, 3))
     u /= np.linalg.norm(u, axis=1, keepdims=True)

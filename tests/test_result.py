@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from o3d_cpun import CompletionConfig, CompletionReport, CompletionResult, complete_points
-from o3d_cpun.core import shapes
+from o3d_cpun.core.evaluation import shapes
 
 from .conftest import QUICK
 

@@ -18,11 +18,11 @@ import pytest
 pytest.importorskip("plotly", reason="review pages need plotly (the review extra)")
 
 from o3d_cpun import CompletionConfig, complete_points  # noqa: E402
-from o3d_cpun.core import shapes  # noqa: E402
+from o3d_cpun.core.evaluation import shapes  # noqa: E402
 from o3d_cpun.errors import ConfigError, InputError  # noqa: E402
-from o3d_cpun.jobs import Outcome  # noqa: E402
-from o3d_cpun.review import (PLOT_DIV_ID, batch_rows, page_row, review_html,  # noqa: E402
-                             review_row, thumbnail_png, write_review_index)
+from o3d_cpun.batch.job import Outcome  # noqa: E402
+from o3d_cpun.review.page import (PLOT_DIV_ID, batch_rows, page_row, review_html,
+                                  review_row, thumbnail_png, write_review_index)
 
 SMALL = CompletionConfig(epochs=30, restarts=1, max_fit_points=300)
 PNG = b"\x89PNG\r\n\x1a\n"

@@ -1,4 +1,4 @@
-"""The rim of a hole (core/rim.py): the observed neighbours of a completed direction and the
+"""The rim of a hole (core/models/surface.py): the observed neighbours of a completed direction and the
 correction that carries the model's misfit there into the hole."""
 
 import math
@@ -7,11 +7,12 @@ import numpy as np
 import pytest
 
 from o3d_cpun import CompletionConfig, RadialRegressor
-from o3d_cpun.core import spline
-from o3d_cpun.core.rim import (NEIGHBOURS, RIM_FADE_DEG, CompletedSurface, corrected_radius,
-                               rim_correction, rim_neighbours, spline_residuals)
-from o3d_cpun.core.spherical import SphericalSamples, to_spherical, unit_directions
-from o3d_cpun.core.spline import MIN_SUPPORT, support_mask
+from o3d_cpun.core.models import spline
+from o3d_cpun.core.models.surface import (NEIGHBOURS, RIM_FADE_DEG, CompletedSurface,
+                                          corrected_radius, rim_correction, rim_neighbours,
+                                          spline_residuals)
+from o3d_cpun.core.geometry.spherical import SphericalSamples, to_spherical, unit_directions
+from o3d_cpun.core.models.spline import MIN_SUPPORT, support_mask
 
 
 class _SphereModel:
@@ -194,7 +195,7 @@ def test_rim_residuals_of_a_network_equal_those_of_predicting_every_point(cuboid
     element-wise kernels take a scalar path for a tensor's last elements)."""
     from scipy.spatial import cKDTree
     sph, det, model, _ = cuboid_stages
-    from o3d_cpun.core.pose import missing_cell_samples
+    from o3d_cpun.core.geometry.pose import missing_cell_samples
     u = missing_cell_samples(det)
     th, ph = np.arccos(np.clip(u[:, 2], -1, 1)), np.arctan2(u[:, 1], u[:, 0])
     resid, angle = rim_neighbours(model, sph, th, ph)

@@ -9,8 +9,8 @@ from hypothesis import strategies as st
 
 import o3d_cpun
 from o3d_cpun import CompletionConfig, complete_points
-from o3d_cpun.core import regressor as regressor_mod
-from o3d_cpun.core import shapes
+from o3d_cpun.core.models import regressor as regressor_mod
+from o3d_cpun.core.evaluation import shapes
 from o3d_cpun.errors import (DegenerateCloudError, InvalidPointsError, NotStarShapedError,
                              SeparatePiecesError, TooFewPointsError, TrainingDivergedError)
 

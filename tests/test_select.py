@@ -1,15 +1,17 @@
-"""network="auto" (core/select.py): the pseudo-hole, the candidates' scores and the choice."""
+"""network="auto" (core/models/select.py): the pseudo-hole, the candidates' scores and the choice."""
 
 import numpy as np
 import pytest
 from scipy import ndimage
 
 from o3d_cpun import CompletionConfig, complete_points
-from o3d_cpun.core import shapes
-from o3d_cpun.core.detect import detect_missing, make_grid
-from o3d_cpun.core.select import (CANDIDATES, REFERENCE, choose, copy_step, hidden_prediction,
-                                  paired_margin, pseudo_hole, visible_samples)
-from o3d_cpun.core.spherical import to_spherical
+from o3d_cpun.core.evaluation import shapes
+from o3d_cpun.core.detect import detect_missing
+from o3d_cpun.core.geometry.grid import make_grid
+from o3d_cpun.core.models.select import (CANDIDATES, REFERENCE, choose, copy_step,
+                                         hidden_prediction, paired_margin, pseudo_hole,
+                                         visible_samples)
+from o3d_cpun.core.geometry.spherical import to_spherical
 
 from .conftest import QUICK
 
@@ -92,7 +94,7 @@ def test_candidates_are_scored_on_the_rim_corrected_prediction():
     # nearer the visible points, the closer to their radius
     from scipy.spatial import cKDTree
 
-    from o3d_cpun.core.spherical import unit_directions
+    from o3d_cpun.core.geometry.spherical import unit_directions
     u = unit_directions(s.theta, s.phi)
     d = cKDTree(u[~hidden]).query(u[hidden])[0][3:]
     near, far = d < np.quantile(d, 0.25), d > np.quantile(d, 0.75)

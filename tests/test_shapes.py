@@ -1,9 +1,9 @@
-"""The seeded synthetic surfaces with exact ground truth (core/shapes.py)."""
+"""The seeded synthetic surfaces with exact ground truth (core/evaluation/shapes.py)."""
 
 import numpy as np
 import pytest
 
-from o3d_cpun.core import shapes
+from o3d_cpun.core.evaluation import shapes
 
 
 def _on_surface(name, p):

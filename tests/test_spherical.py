@@ -1,8 +1,9 @@
 import numpy as np
 import pytest
 
-from o3d_cpun.core.spherical import (from_spherical, nearest_angle_to, random_rotation,
-                                     to_spherical, unit_directions)
+from o3d_cpun.core.geometry.spherical import (from_spherical, nearest_angle_to,
+                                              random_rotation, to_spherical,
+                                              unit_directions)
 
 
 def test_the_round_trip_is_exact_to_1e12_in_float64():

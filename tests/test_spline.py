@@ -2,9 +2,10 @@ import numpy as np
 import pytest
 
 from o3d_cpun import CompletionConfig, RadialRegressor, complete_points
-from o3d_cpun.core import shapes, spline
-from o3d_cpun.core.metrics import completion_metrics
-from o3d_cpun.core.spline import MIN_SUPPORT, support_mask, thin_directions
+from o3d_cpun.core.evaluation import shapes
+from o3d_cpun.core.models import spline
+from o3d_cpun.core.evaluation.metrics import completion_metrics
+from o3d_cpun.core.models.spline import MIN_SUPPORT, support_mask, thin_directions
 from o3d_cpun.errors import ConfigError, InputError
 
 from .conftest import QUICK
@@ -106,8 +107,8 @@ def test_two_surfaces_along_nearly_one_direction_do_not_make_the_spline_explode(
     (17.6 % of the diagonal at 8,000 points, docs/RESULTS.md); the spline's smoothing
     absorbs it: measured here 2.5 % (1.9 % without the double wall), and the unsmoothed
     interpolant of the same support swings 160 times as far in the hole."""
-    from o3d_cpun.core.pose import missing_cell_samples
-    from o3d_cpun.core.spline import SMOOTHING, fit_spline
+    from o3d_cpun.core.geometry.pose import missing_cell_samples
+    from o3d_cpun.core.models.spline import SMOOTHING, fit_spline
 
     p, _ = shapes.sample_shape("ellipsoid", 3000, 0)
     diag = float(np.linalg.norm(p.max(0) - p.min(0)))
@@ -138,9 +139,10 @@ def test_a_support_of_too_few_distinct_directions_is_a_clear_error():
 
 
 def test_missing_cell_samples_cover_each_cell_to_its_edges():
-    from o3d_cpun.core.detect import detect_missing, make_grid
-    from o3d_cpun.core.pose import missing_cell_samples, missing_directions
-    from o3d_cpun.core.spherical import to_spherical
+    from o3d_cpun.core.detect import detect_missing
+    from o3d_cpun.core.geometry.grid import make_grid
+    from o3d_cpun.core.geometry.pose import missing_cell_samples, missing_directions
+    from o3d_cpun.core.geometry.spherical import to_spherical
     p, _ = shapes.sample_shape("sphere", 6000, 0)
     cut = shapes.cut_cap(p, [0, 1, 0], np.radians(30))
     s = to_spherical(p[~cut])

@@ -1,10 +1,10 @@
-"""How far a cloud is from star-shaped about its centre (core/star.py)."""
+"""How far a cloud is from star-shaped about its centre (core/geometry/star.py)."""
 
 import numpy as np
 
-from o3d_cpun.core import shapes
-from o3d_cpun.core.spherical import to_spherical
-from o3d_cpun.core.star import non_star_share, piece_labels, separate_pieces
+from o3d_cpun.core.evaluation import shapes
+from o3d_cpun.core.geometry.spherical import to_spherical
+from o3d_cpun.core.geometry.star import non_star_share, piece_labels, separate_pieces
 
 
 def _share(points, **kw):
@@ -64,7 +64,7 @@ def test_two_objects_apart_are_two_pieces_and_a_speck_is_none():
 
 
 def test_large_clouds_are_judged_on_a_seeded_subsample():
-    from o3d_cpun.core.star import PIECES_SAMPLE
+    from o3d_cpun.core.geometry.star import PIECES_SAMPLE
     a, _ = shapes.sphere(30000, seed=13)
     b, _ = shapes.sphere(10000, seed=14)
     sizes = separate_pieces(np.vstack([a, b + [5.0, 0.0, 0.0]]), seed=1)

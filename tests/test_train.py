@@ -1,14 +1,14 @@
-"""Training (core/train.py): the fast engine against the reference one, Adam, the learning
+"""Training (core/models/train.py): the fast engine against the reference one, Adam, the learning
 rate, early stopping, divergence and the bending penalty."""
 
 import numpy as np
 import pytest
 import torch
 
-from o3d_cpun.core import baselines
-from o3d_cpun.core import product_units as pu
-from o3d_cpun.core.train import (FlatAdam, bending_penalty, linear_lr, network_loss,
-                                 second_differences, train_fast, train_reference)
+from o3d_cpun.core.models import baselines
+from o3d_cpun.core.models import product_units as pu
+from o3d_cpun.core.models.train import (FlatAdam, bending_penalty, linear_lr, network_loss,
+                                        second_differences, train_fast, train_reference)
 
 
 def _problem(n=120, seed=0):
@@ -172,7 +172,7 @@ def test_second_differences_vanish_on_a_linear_stencil_and_measure_curvature():
 
 
 def test_training_threads_follow_the_cores_other_work_leaves_free():
-    from o3d_cpun.core.train import training_threads
+    from o3d_cpun.core.models.train import training_threads
     top = torch.get_num_threads()
     assert training_threads(3, cores=2, load=9.0) == 3                  # asked for
     assert training_threads(0, cores=2, load=1.0) == min(2, top)        # idle: all

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from o3d_cpun.core import shapes
+from o3d_cpun.core.evaluation import shapes
 from o3d_cpun.core.validate import check_degenerate, check_points
 from o3d_cpun.errors import (CompletionError, DegenerateCloudError, InputError,
                              InvalidPointsError, TooFewPointsError)

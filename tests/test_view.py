@@ -1,14 +1,15 @@
-"""complete(..., viewpoint=...): one camera's view of an object (core/view.py)."""
+"""complete(..., viewpoint=...): one camera's view of an object (core/geometry/view.py)."""
 
 import numpy as np
 import pytest
 
 import o3d_cpun
 from o3d_cpun import CompletionConfig, complete_points
-from o3d_cpun.core import shapes
-from o3d_cpun.core.detect import detect_missing, make_grid
-from o3d_cpun.core.spherical import to_spherical
-from o3d_cpun.core.view import camera_centre, estimate_centre, unseen_cells
+from o3d_cpun.core.evaluation import shapes
+from o3d_cpun.core.detect import detect_missing
+from o3d_cpun.core.geometry.grid import make_grid
+from o3d_cpun.core.geometry.spherical import to_spherical
+from o3d_cpun.core.geometry.view import camera_centre, estimate_centre, unseen_cells
 from o3d_cpun.errors import ConfigError, InputError
 
 from .conftest import QUICK
@@ -163,7 +164,7 @@ def test_unobserved_cells_are_missing_even_where_the_density_rule_would_not_find
 def test_the_command_line_viewpoint_reaches_the_report(tmp_path):
     import json
 
-    from o3d_cpun.cli import main
+    from o3d_cpun.cli.commands import main
     from o3d_cpun.io import write_cloud
     c = np.array([0.5, -0.25, 2.0])
     vis, _ = sphere_view(1500, centre=c)

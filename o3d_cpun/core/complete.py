@@ -15,23 +15,25 @@ from typing import Any, Callable
 import numpy as np
 
 from ..config import CompletionConfig
+from ..presets import resolve_config
 from ..errors import (CompletionError, CompletionWarning, NotStarShapedError,
                       NotStarShapedWarning, SeparatePiecesError, TooFewPointsError)
 from .confidence import completed_confidence
-from .detect import Detection, detect_holes, missing_share, restrict_regions
+from .geometry.grid import Detection
+from .detect import detect_holes, missing_share, restrict_regions
 from .fit import fit_model, fit_report
 from .frame import Frame, auto_pose, unit_frame
 from .generate import GeneratedPoints, generate_points
 from .merge import check_result, merge
 from .progress import announce, as_progress
-from .regressor import RadialRegressor
+from .models.regressor import RadialRegressor
 from .result import CompletionReport, CompletionResult
-from .spherical import to_spherical
+from .geometry.spherical import to_spherical
 from .centres import complete_rims
 from .pieces import complete_pieces
-from .star import non_star_share, piece_labels, separate_pieces
+from .geometry.star import non_star_share, piece_labels, separate_pieces
 from .validate import Region, check_points, check_region
-from .view import UnseenCells, camera_centre, view_frame, view_report
+from .geometry.view import UnseenCells, camera_centre, view_frame, view_report
 
 __all__ = ["complete_points"]
 
@@ -244,13 +246,18 @@ def _nothing_completed(ps: _Pass) -> str | None:
 def complete_points(points: Any, config: CompletionConfig | None = None,
                     normals: np.ndarray | None = None,
                     progress: Any = None, region: Any = None,
-                    viewpoint: Any = None) -> CompletionResult:
+                    viewpoint: Any = None, *, preset: str | None = None,
+                    **fields: Any) -> CompletionResult:
     """Complete a cloud given as arrays.
 
     Parameters
     ----------
     points : (n, 3) float32 or float64
-    config : CompletionConfig, optional
+    config : CompletionConfig, optional; ``fields`` (CompletionConfig field names as
+        keywords: ``complete_points(p, epochs=500)``) are applied on top.
+    preset : str, optional; start from a preset instead of the defaults
+        (:data:`o3d_cpun.presets.PRESETS`); ``fields`` still win. Not together with
+        ``config``.
     normals : (n, 3) float, optional. When given, completed points get normals too.
     progress : True for a tqdm bar over the stages; or a callable (epoch, epochs, loss)
         called during training, which is also told each stage as it starts when it has a
@@ -270,7 +277,7 @@ def complete_points(points: Any, config: CompletionConfig | None = None,
     -------
     CompletionResult
     """
-    cfg = config if config is not None else CompletionConfig()
+    cfg = resolve_config(config, preset, **fields)
     progress, bar = as_progress(progress)
     try:
         return _complete(points, cfg, normals, progress, region, viewpoint)

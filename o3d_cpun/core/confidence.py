@@ -18,9 +18,9 @@ import numpy as np
 
 from ..config import CompletionConfig
 from ..errors import CompletionError
-from .regressor import RadialRegressor
-from .rim import NEIGHBOURS, rim_neighbours
-from .spherical import nearest_angle_to, to_spherical
+from .models.regressor import RadialRegressor
+from .models.surface import NEIGHBOURS, rim_neighbours
+from .geometry.spherical import nearest_angle_to, to_spherical
 
 __all__ = ["error_estimate", "estimate_confidence", "local_residual", "second_opinion",
            "completed_confidence", "error_terms", "ESTIMATE_TERMS", "CONF_SLOPE",

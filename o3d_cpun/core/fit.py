@@ -12,10 +12,10 @@ import math
 from typing import Any, Callable
 
 from ..config import CompletionConfig
-from .detect import Detection
-from .pose import missing_cell_samples
-from .regressor import RadialRegressor
-from .select import select_network
+from .geometry.grid import Detection
+from .geometry.pose import missing_cell_samples
+from .models.regressor import RadialRegressor
+from .models.select import select_network
 
 __all__ = ["fit_model", "fit_report"]
 

@@ -14,9 +14,10 @@ from typing import Callable
 import numpy as np
 
 from ..config import CompletionConfig
-from . import pose as pose_mod
-from .detect import detect_missing, make_grid
-from .spherical import SphericalSamples, to_spherical
+from .geometry import pose as pose_mod
+from .detect import detect_missing
+from .geometry.grid import make_grid
+from .geometry.spherical import SphericalSamples, to_spherical
 
 __all__ = ["Frame", "unit_frame", "auto_pose", "POSE_MAX_POINTS"]
 

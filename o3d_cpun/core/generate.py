@@ -20,8 +20,9 @@ from typing import Callable
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .detect import Detection, grow_cells, missing_share
-from .spherical import nearest_angle, unit_directions
+from .geometry.grid import Detection, grow_cells
+from .detect import missing_share
+from .geometry.spherical import nearest_angle, unit_directions
 
 __all__ = ["surface_frame", "cell_areas", "generate_directions", "Generated",
            "generate_points", "GeneratedPoints"]
@@ -270,8 +271,8 @@ def generate_points(model, sph, det: Detection, cfg, rng: np.random.Generator,
     at the observed density (``cfg.density_scale``, ``cfg.max_new_points``), with normals.
     ``sph``: the observed samples about ``centre`` (3,); ``rim=False``: the model's own
     surface (the pose's quick fill)."""
-    from .pose import missing_cell_samples
-    from .rim import CompletedSurface, corrected_radius, rim_neighbours
+    from .geometry.pose import missing_cell_samples
+    from .models.surface import CompletedSurface, corrected_radius, rim_neighbours
 
     surface = CompletedSurface(model, sph, missing_cell_samples(det)) if rim else None
     gen = generate_directions(model.predict, det, sph.theta, sph.phi, rng,

@@ -9,7 +9,7 @@ from typing import Any, Iterator
 
 import numpy as np
 
-from .detect import Detection
+from .geometry.grid import Detection
 from .frame import Frame
 
 __all__ = ["CompletionResult", "CompletionReport"]

@@ -63,8 +63,9 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError, InvalidPointsError
-from .common import (CLOUD_SUFFIXES, INPUT_SUFFIXES, MESH_SUFFIXES, OUTPUT_SUFFIXES, SCAN_SUFFIXES,
-                     CloudArrays, CloudFileWarning, MeshArrays, _err, _existing, _read_bytes)
+from .common import (CLOUD_SUFFIXES, INPUT_SUFFIXES, MESH_SUFFIXES, OUTPUT_SUFFIXES,
+                     SCAN_SUFFIXES, CloudArrays, CloudFileWarning, MeshArrays, _err,
+                     _existing, _read_bytes)
 from .meshes import _read_obj, _read_off, _read_stl, sample_surface
 from .pcd import _read_pcd
 from .ply import _ply_cloud, _ply_faces, _read_ply
@@ -178,7 +179,7 @@ def read_mesh(path: str | os.PathLike):
     -------
     open3d.geometry.TriangleMesh with at least one vertex.
     """
-    from ..open3d_adapter import import_open3d
+    from ..optional import import_open3d
     path = _existing(path)
     if path.suffix.lower() not in MESH_SUFFIXES + (".ply",):
         raise _err(path, f"not a mesh type ({path.suffix.lower()!r}); meshes are .ply, .obj, "
@@ -222,7 +223,7 @@ def read_cloud(path: str | os.PathLike, *, sample: int | None = None, seed: int 
         lying file, no points, or ``sample`` given for a mesh without triangles.
     InvalidPointsError : ``sample`` given for a mesh with NaN or inf vertex coordinates.
     """
-    from ..open3d_adapter import import_open3d
+    from ..optional import import_open3d
     path = _existing(path)
     o3d = import_open3d()
     if sample is not None and is_mesh_file(path):

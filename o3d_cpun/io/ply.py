@@ -11,8 +11,8 @@ from typing import Any
 import numpy as np
 
 from ..errors import CloudFileError
-from .common import (_COPY_PREFIX, _MAX_HEADER, CloudArrays, CloudFileWarning, _err, _extra_bytes,
-                     _plural)
+from .common import (_COPY_PREFIX, _MAX_HEADER, CloudArrays, CloudFileWarning, _err,
+                     _extra_bytes, _plural)
 from .meshes import _fans
 from .ply_header import (_FACE_LISTS, _PLY_VECTORS, PlyElement, PlyHeader, PlyProperty,
                          _parse_ply_header)

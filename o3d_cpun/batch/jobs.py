@@ -1,0 +1,234 @@
+"""One job: one input file read, completed and written, shared by ``complete`` and ``batch``.
+
+:func:`execute` does the work and raises the library's typed errors; :func:`run_job` is
+the same work for a batch, where a bad file becomes a "failed" :class:`Outcome` instead of
+an exception. The order of the writes is fixed: stale temporary files and the old report
+removed, the cloud written, then the surface mesh, the preview and the review page, the
+report last; so a report that parses and names its output marks a finished file (what
+``batch --resume`` checks, :func:`is_complete`).
+
+The output-path guard both commands run before any work is :func:`check_outputs`
+(:mod:`o3d_cpun.batch.paths`); the report's completion record and the resume check live in
+:mod:`o3d_cpun.batch.resume`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import re
+import time
+import warnings
+from pathlib import Path
+from typing import Any, Callable
+
+from ..atomic import write_json
+from ..errors import CompletionError
+from .paths import OutputPathError, check_outputs
+from .job import Color, Job, JobOptions, Outcome
+from .resume import completion_record, is_complete, sha256
+
+__all__ = ["Job", "JobOptions", "Outcome", "OutputPathError", "execute", "run_job",
+           "is_complete", "check_outputs", "completion_record", "nothing_to_complete",
+           "one_line", "sha256", "torch_threads", "Color"]
+
+# --- one job ----------------------------------------------------------------------------
+
+def run_job(job: Job, options: JobOptions) -> Outcome:
+    """:func:`execute`, except that a bad file (or a bug) gives a "failed" Outcome with the
+    error on one line instead of raising; the job's outputs are then absent, so no stale
+    result of an earlier run sits beside a failure."""
+    t0 = time.perf_counter()
+    try:
+        return execute(job, options)
+    except Exception as e:
+        return Outcome(job.input, job.output, "failed", error=one_line(e, job.input, job.source),
+                       seconds=time.perf_counter() - t0)
+
+
+def execute(job: Job, options: JobOptions,
+            progress: Callable[[int, int, float], None] | None = None) -> Outcome:
+    """Read, complete and write one file; returns a "done" Outcome.
+
+    Raises the library's typed errors: :class:`OutputPathError` when an output is an
+    input, :class:`~o3d_cpun.errors.CloudFileError` for an unreadable input or an output
+    that cannot be written, the core's errors for a cloud that cannot be completed. On any
+    error, and on KeyboardInterrupt, every output of the job is removed (all or nothing).
+    """
+    with torch_threads(options.threads):
+        return _execute(job, options, progress)
+
+
+@contextlib.contextmanager
+def torch_threads(threads: int):
+    """Run the block with ``threads`` torch threads (0: torch's setting as it is), then
+    give the caller back its own setting (in-process runs)."""
+    if not threads:
+        yield
+        return
+    import torch
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
+def _execute(job: Job, options: JobOptions, progress) -> Outcome:
+    t0 = time.perf_counter()
+    cfg = options.config
+    check_outputs([job.source], job.outputs())
+    for _, p in job.outputs():
+        _remove_stale_temps(Path(p))
+    _unlink(job.report)                      # no report: not finished, whatever happens
+    try:
+        from ..adapter.clouds import complete
+        from ..io import read_cloud
+        t = time.perf_counter()
+        cloud = read_cloud(job.source, sample=options.sample, seed=cfg.seed)
+        digest, size = sha256(job.source), os.path.getsize(job.source)
+        read_s = time.perf_counter() - t
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            result = complete(cloud, cfg, progress=progress, viewpoint=options.viewpoint)
+        notes = [" ".join(str(w.message).split()) for w in caught]
+        t = time.perf_counter()
+        _write_cloud(job.output, result, options)
+        if job.mesh:
+            _write_mesh(job.mesh, result, options)
+        if job.preview:
+            from ..review.preview import save_preview
+            save_preview(result, job.preview, title=job.rel, **_colors(options))
+        if job.html:
+            from ..review.page import review_html
+            seen = _colors(options).get("observed_color")
+            review_html(result, job.html, title=job.rel,
+                        **({} if seen is None else {"observed_color": seen}))
+        write_s = time.perf_counter() - t
+        report = dict(result.report)
+        note = nothing_to_complete(report)
+        if job.report:
+            report["seconds"] = {**report.get("seconds", {}), "read": read_s, "write": write_s,
+                                 "job": time.perf_counter() - t0}
+            report.update(completion_record(job, options, notes, digest, size, note))
+            write_json(job.report, report)
+    except BaseException:
+        for what, p in job.outputs():
+            _unlink(p)
+        raise
+    return Outcome(job.input, job.output, "done", int(report["points_in"]),
+                   int(report["points_added"]), time.perf_counter() - t0,
+                   warnings=" | ".join(notes), note=note)
+
+
+def _colors(options: JobOptions) -> dict[str, Color]:
+    """The colours the user gave (the writers' defaults otherwise)."""
+    return {k: v for k, v in (("completed_color", options.completed_color),
+                              ("observed_color", options.observed_color)) if v is not None}
+
+
+def _write_cloud(path: str, result: Any, options: JobOptions) -> None:
+    from ..adapter.clouds import write_completed
+    try:
+        write_completed(path, result, **_colors(options))
+    except CompletionError:
+        raise
+    except OSError as e:
+        from ..errors import CloudFileError
+        raise CloudFileError(f"{path}: cannot be written ({e.strerror or e})") from e
+
+
+def _write_mesh(path: str, result: Any, options: JobOptions) -> None:
+    """The screened Poisson surface of the completed cloud; a surface that cannot be made
+    is an error of the same type that says it was the mesh."""
+    from ..mesh.surface import reconstruct_mesh, write_mesh
+    try:
+        write_mesh(path, reconstruct_mesh(result), **_colors(options))
+    except CompletionError as e:
+        raise _retitled(e, f"the surface mesh {path} cannot be made: {e}") from e
+    except OSError as e:
+        from ..errors import CloudFileError
+        raise CloudFileError(f"{path}: the surface mesh cannot be written "
+                             f"({e.strerror or e})") from e
+
+
+def _retitled(e: CompletionError, message: str) -> CompletionError:
+    """``e``'s type with another message (``e`` itself where the type wants more)."""
+    try:
+        return type(e)(message)
+    except Exception:
+        return e
+
+
+def nothing_to_complete(report: Any) -> str:
+    """Why nothing was added, as one sentence starting "nothing to complete: " ("" when
+    points were): the core's own reason (``nothing_completed``) where the report has
+    it; otherwise derived from the regions and the grid cells below the density
+    threshold."""
+    if report.get("points_added", 0):
+        return ""
+    own = report.get("nothing_completed")
+    if isinstance(own, str) and own:
+        return f"nothing to complete: {own}"
+    regions = report.get("regions") or []
+    missing, total = report.get("cells_missing"), report.get("cells_total")
+    cells = (f"{missing} of {total} cells below the density threshold"
+             if missing is not None and total is not None else "")
+    if not regions:
+        if missing:
+            why = f"{cells}, but none forms a region (see --min-region-cells)"
+        else:
+            why = cells or "no cell below the density threshold"
+        return f"nothing to complete: no missing region found ({why})"
+    return (f"nothing to complete: {len(regions)} missing region(s) found but no point "
+            "generated in them (see --density-scale and --max-new-points)")
+
+
+
+# --- helpers ----------------------------------------------------------------------------
+
+def one_line(e: BaseException, path: str, source: str | None = None) -> str:
+    """``Type: message`` on one line, naming the file (as ``path``, where the message has
+    the absolute ``source``) when the message does not; option names as the command line
+    spells them (``--on-invalid drop``, not ``on_invalid='drop'``)."""
+    msg = cli_spelling(" ".join(str(e).split()) or type(e).__name__)
+    if source and source != path:
+        msg = msg.replace(source, path)
+    if path not in msg:
+        msg = f"{path}: {msg}"
+    return f"{type(e).__name__}: {msg}"
+
+
+def cli_spelling(msg: str) -> str:
+    """Rewrite ``field='value'`` / ``field=value`` of a configuration field in a message as
+    the command-line option ``--field value``."""
+    from ..config import config_fields
+    names = "|".join(sorted((f.name for f in config_fields()), key=len, reverse=True))
+    pat = re.compile(rf"(?<![\w.-])({names})=(?:'([^']*)'|\"([^\"]*)\"|([^\s,;)]+))")
+
+    def flag(m: re.Match) -> str:
+        value = next(g for g in m.groups()[1:] if g is not None)
+        return f"--{m.group(1).replace('_', '-')} {value}"
+    return pat.sub(flag, msg)
+
+
+
+def _unlink(p: str | None) -> None:
+    """Remove a file if it is there; never a folder, never an error."""
+    if p and not os.path.isdir(p):
+        with contextlib.suppress(OSError):
+            os.unlink(p)
+
+
+def _remove_stale_temps(path: Path) -> None:
+    """Temporary files of an earlier, killed writer of ``path`` (``.{stem}.XXXXXXXX{suffix}``,
+    the names ``tempfile.mkstemp`` gives in the atomic writers)."""
+    pat = re.compile(rf"^\.{re.escape(path.stem)}\.[a-z0-9_]{{8}}{re.escape(path.suffix)}$")
+    try:
+        names = os.listdir(path.parent)
+    except OSError:
+        return
+    for n in names:
+        if pat.match(n):
+            _unlink(str(path.parent / n))

@@ -1,0 +1,292 @@
+"""The command line: ``o3d-cpun complete``, ``o3d-cpun batch`` and ``o3d-cpun params``.
+
+Every completion setting is an option generated from :class:`~o3d_cpun.CompletionConfig`
+(``density_threshold`` is ``--density-threshold``, a bool is ``--strict/--no-strict``), so
+it has one name and one default everywhere; ``--config FILE.toml`` gives values by their
+Python names and options override the file. ``--help`` shows the main settings,
+``--help-all`` the expert settings too; every setting is accepted either way.
+
+Exit status (:func:`exit_code`): 0 done, 1 an input could not be completed (or, for
+``batch``, some input failed), 2 a usage or configuration error (nothing is run, nothing
+is written), 130 interrupted (Ctrl-C or SIGTERM). Messages are one line and name the file
+and the problem. The parser and the settings its options give are built in
+:mod:`o3d_cpun.cli.options`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+import threading
+from pathlib import Path
+from typing import Any, Sequence
+
+from .options import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, PROG, UsageError,
+                      build_parser, config_from_args, to_toml)
+from ..config import CompletionConfig
+from ..errors import CompletionError, ConfigError
+
+__all__ = ["main", "console", "build_parser", "config_from_args", "exit_code", "to_toml",
+           "UsageError", "EXIT_OK", "EXIT_FAILED", "EXIT_USAGE", "EXIT_INTERRUPTED"]
+
+
+def exit_code(e: BaseException) -> int:
+    """The documented exit status of an error that ends a command.
+
+    2 for usage and configuration errors (:class:`UsageError`,
+    :class:`~o3d_cpun.errors.ConfigError`, an output that would replace an input or
+    cannot be written, no inputs), 130 for an interrupt, 1 for everything else (an input
+    that cannot be read or completed)."""
+    from ..batch.runner import NoInputsError
+    from ..batch.jobs import OutputPathError
+    if isinstance(e, KeyboardInterrupt):
+        return EXIT_INTERRUPTED
+    if isinstance(e, (UsageError, ConfigError, OutputPathError, NoInputsError)):
+        return EXIT_USAGE
+    return EXIT_FAILED
+
+
+# --- commands -----------------------------------------------------------------------------
+
+def _say(args: argparse.Namespace, msg: str) -> None:
+    if not getattr(args, "quiet", False):
+        print(f"{PROG}: {msg}", file=sys.stderr, flush=True)
+
+
+def _error(msg: str) -> None:
+    print(f"{PROG}: error: {' '.join(str(msg).split())}", file=sys.stderr, flush=True)
+
+
+def _message(e: BaseException, path: str | None = None, source: str | None = None) -> str:
+    """One line for the user: the library's own errors by their message (naming the file),
+    anything else with its type."""
+    from ..batch.jobs import one_line
+    if path is None:
+        from ..batch.jobs import cli_spelling
+        text = cli_spelling(" ".join(str(e).split()) or type(e).__name__)
+        return text if isinstance(e, CompletionError) else f"{type(e).__name__}: {text}"
+    line = one_line(e, path, source)
+    return line.split(": ", 1)[1] if isinstance(e, CompletionError) else line
+
+
+def _colors(args: argparse.Namespace) -> dict[str, Any]:
+    return {k: tuple(getattr(args, k)) if getattr(args, k) is not None else None
+            for k in ("completed_color", "observed_color")}
+
+
+def _check_sample(args: argparse.Namespace) -> None:
+    if args.sample is not None and args.sample < 1:
+        raise UsageError(f"--sample must be a positive number of points, got {args.sample}")
+
+
+def _check_review(args: argparse.Namespace) -> None:
+    """--html needs plotly: say so before any work, not after the fit."""
+    if args.html:
+        from ..optional import require
+        try:
+            require("plotly.graph_objects", "review", "plotly")
+        except ImportError as e:
+            raise UsageError(f"--html: {e}") from e
+
+
+def _cmd_complete(args: argparse.Namespace, cfg: CompletionConfig) -> int:
+    from ..io import OUTPUT_SUFFIXES
+    from ..batch.job import Job, JobOptions
+    from ..batch.jobs import check_outputs, execute
+    out: Path = args.output
+    if out.suffix.lower() not in OUTPUT_SUFFIXES:
+        raise UsageError(f"{out}: unsupported output type {out.suffix or '(none)'!r}; use "
+                         f"{' or '.join(OUTPUT_SUFFIXES)}")
+    if args.preview is not None and args.preview.suffix.lower() != ".png":
+        raise UsageError(f"{args.preview}: the preview is a .png file")
+    if args.html is not None and args.html.suffix.lower() not in (".html", ".htm"):
+        raise UsageError(f"{args.html}: the review page is an .html (or .htm) file")
+    if args.mesh is not None and args.mesh.suffix.lower() != ".ply":
+        raise UsageError(f"{args.mesh}: the surface mesh is written as .ply")
+    _check_sample(args)
+    _check_review(args)
+    inputs = [args.input] + ([args.config] if args.config is not None else [])
+    named = [("-o/--output", out), ("--report", args.report), ("--preview", args.preview),
+             ("--html", args.html), ("--mesh", args.mesh)]
+    check_outputs(inputs, [(w, p) for w, p in named if p is not None], probe=True)
+
+    def opt(p: Path | None) -> str | None:
+        return None if p is None else str(p)
+    job = Job(input=args.input, rel=Path(args.input).name, output=str(out),
+              report=opt(args.report), preview=opt(args.preview), html=opt(args.html),
+              mesh=opt(args.mesh), path=os.path.abspath(args.input))
+    opts = JobOptions(cfg, args.sample, cfg.threads, **_colors(args),
+                      viewpoint=None if args.viewpoint is None else tuple(args.viewpoint))
+    try:
+        with _training_bar(args, cfg) as progress:
+            o = execute(job, opts, progress)
+    except CompletionError as e:
+        if exit_code(e) == EXIT_USAGE:
+            raise
+        _error(_message(e, args.input, job.source))
+        return EXIT_FAILED
+    except (OSError, ValueError, RuntimeError, MemoryError) as e:
+        _error(_message(e, args.input, job.source))
+        return EXIT_FAILED
+    if o.warnings:
+        _say(args, f"warning: {args.input}: {o.warnings}")
+    also = "".join(f", {p}" for _, p in job.extras())
+    if o.note:
+        _say(args, f"{args.input}: {o.points_in} points, {o.note}; wrote {out} with the input "
+                   f"points only{also} ({o.seconds:.1f} s)")
+    else:
+        _say(args, f"{args.input}: {o.points_in} points + {o.points_added} completed -> {out}"
+                   f"{also} ({o.seconds:.1f} s)")
+    return EXIT_OK
+
+
+class _training_bar:
+    """A tqdm bar over the training epochs, on a terminal only. A completion may fit more
+    than once (``recenter_rounds`` fits again about the new centre; a diverged fit is
+    retried): when the epochs start over, the bar says which fit it shows."""
+
+    def __init__(self, args: argparse.Namespace, cfg: CompletionConfig) -> None:
+        self.bar = None
+        self.fit, self.last = 1, 0
+        if not args.quiet and sys.stderr.isatty():
+            from tqdm import tqdm
+            self.bar = tqdm(total=cfg.epochs, unit="epoch", desc="training", file=sys.stderr,
+                            leave=False, dynamic_ncols=True)
+
+    def __enter__(self):
+        if self.bar is None:
+            return None
+
+        def progress(epoch: int, epochs: int, loss: float) -> None:
+            if epoch < self.last:               # another fit has started
+                self.fit += 1
+                self.bar.set_description(f"training (fit {self.fit})", refresh=False)
+            self.last = epoch
+            self.bar.n = epoch
+            self.bar.set_postfix(loss=f"{loss:.3g}", refresh=True)
+        return progress
+
+    def __exit__(self, *exc: Any) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _cmd_batch(args: argparse.Namespace, cfg: CompletionConfig) -> int:
+    from ..batch import runner as batch
+    if args.jobs < 0:
+        raise UsageError(f"--jobs must be 0 or more, got {args.jobs}")
+    _check_sample(args)
+    if args.out.exists() and not args.out.is_dir():
+        raise UsageError(f"{args.out}: --out must be a folder, this is a file")
+    _check_review(args)
+    jobs = batch.plan_jobs(args.inputs, args.out, args.format, previews=args.previews,
+                           html=args.html, meshes=args.mesh)
+    summary = args.summary if args.summary is not None else args.out / "summary.csv"
+    index = args.out / batch.INDEX_NAME if args.html else None
+    also = [args.config] if args.config is not None else []
+    batch.check_plan(jobs, summary, also, index)             # before the first line of work
+    where = (f"Dask scheduler {args.dask_scheduler}" if args.dask_scheduler else
+             f"{args.jobs} worker process(es)" if args.jobs else "this process")
+    _say(args, f"{len(jobs)} input file(s) -> {args.out} on {where}")
+    try:
+        res = batch.run_batch(jobs, cfg, workers=args.jobs, scheduler=args.dask_scheduler,
+                              resume=args.resume, sample=args.sample, summary=summary,
+                              progress="none" if args.quiet else args.progress,
+                              also_inputs=also, **_colors(args))
+    except ImportError as e:
+        raise UsageError(str(e)) from e
+    except OSError as e:
+        if args.dask_scheduler:
+            raise UsageError(f"Dask scheduler {args.dask_scheduler}: {e}") from e
+        raise
+    index_error = "" if index is None else _write_index(res, jobs, index)
+    c = res.counts
+    n = len(jobs)
+    nothing = f", {res.n_nothing} with nothing to complete" if res.n_nothing else ""
+    _say(args, f"{c['done']} done, {c['skipped']} skipped, {c['failed']} failed"
+               + (f", {c['interrupted']} not finished" if c["interrupted"] else "")
+               + f" of {n}{nothing} in {res.seconds:.1f} s"
+               + (f"; summary: {res.summary}" if res.summary is not None else "")
+               + (f"; review: {index}" if index is not None and not index_error else ""))
+    if res.summary_error:
+        _error(res.summary_error)
+    if index_error:
+        _error(index_error)
+    if res.interrupted:
+        _error(f"interrupted: {c['interrupted']} of {n} input(s) not finished; every output "
+               "written is complete; rerun with --resume to finish")
+        return EXIT_INTERRUPTED
+    if c["failed"]:
+        _error(f"{c['failed']} of {n} input(s) failed; see {res.summary or 'the lines above'}")
+        return EXIT_FAILED
+    return EXIT_FAILED if res.summary_error or index_error else EXIT_OK
+
+
+def _write_index(res: Any, jobs: Sequence[Any], index: Path) -> str:
+    """The review index of a batch (every input a row, the pages of the finished ones
+    linked, skipped ones included); "" when written, else the error to report."""
+    from ..review.page import batch_rows, write_review_index
+    try:
+        rows = batch_rows(res.outcomes, [j.html for j in jobs], [j.rel for j in jobs])
+        write_review_index(rows, index)
+    except OSError as e:
+        return f"{index}: the review index cannot be written ({e.strerror or e})"
+    except CompletionError as e:
+        return f"{index}: the review index cannot be written: {e}"
+    return ""
+
+
+def _cmd_params(args: argparse.Namespace, cfg: CompletionConfig) -> int:
+    sys.stdout.write(to_toml(cfg, expert=args.all))
+    return EXIT_OK
+
+
+_COMMANDS = {"complete": _cmd_complete, "batch": _cmd_batch, "params": _cmd_params}
+
+
+def _term_as_interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit status (the console script exits with it).
+
+    SIGTERM is handled like Ctrl-C while a command runs: temporary files are removed and
+    the status is 130."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as e:                      # --help, --version, argparse's usage errors
+        return int(e.code) if isinstance(e.code, int) else EXIT_USAGE
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.getsignal(signal.SIGTERM) if main_thread else None
+    try:
+        if main_thread:
+            signal.signal(signal.SIGTERM, _term_as_interrupt)
+        cfg = config_from_args(args)
+        return _COMMANDS[args.command](args, cfg)
+    except KeyboardInterrupt:
+        _error("interrupted")
+        return EXIT_INTERRUPTED
+    except CompletionError as e:
+        _error(_message(e))
+        return exit_code(e)
+    except Exception as e:     # an unexpected failure still ends as one documented line
+        _error(_message(e))
+        return EXIT_FAILED
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def console(argv: Sequence[str] | None = None) -> None:
+    """The ``o3d-cpun`` script and ``python -m o3d_cpun``: :func:`main`, then exit with its
+    status (see :func:`o3d_cpun.batch.runner.exit_status`)."""
+    from ..batch.runner import exit_status
+    exit_status(main(argv))
+
+
+if __name__ == "__main__":  # pragma: no cover
+    console()
