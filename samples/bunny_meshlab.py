@@ -6,7 +6,8 @@ holes, completed in a MeshSet and closed by screened Poisson; every layer is sav
     python samples/bunny_meshlab.py --below 0.0         # only the holes on the underside
 
 Reads ../shared/data/scans/stanford_bunny.ply (relative to the project root; it is not
-copied into the repository) and skips with a message when it is absent. Writes
+copied into the repository; ``--scans DIR`` names another folder, ``--scan FILE`` another
+mesh) and skips with a message when it is absent. Writes
 ``<out>/stanford_bunny_cpun_completed.ply`` (the completed layer: the confidence as vertex
 quality and as the property ``confidence``, beside ``completed``),
 ``<out>/stanford_bunny_cpun_surface.ply`` and ``<out>/report.json``.
@@ -26,8 +27,8 @@ import meshlab_filter
 import o3d_cpun
 from o3d_cpun.atomic import atomic_path, write_text
 
-ROOT = Path(__file__).resolve().parents[1]
-SCAN = ROOT.parent / "shared" / "data" / "scans" / "stanford_bunny.ply"
+#: The shared scans folder beside the project root (not copied into the repository).
+SCANS = Path(__file__).resolve().parents[2] / "shared" / "data" / "scans"
 
 
 def save_layer(ms, mesh_id: int, path: Path) -> Path:
@@ -43,7 +44,10 @@ def save_layer(ms, mesh_id: int, path: Path) -> Path:
 def main() -> int:
     cfg = o3d_cpun.CompletionConfig()
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scan", type=Path, default=SCAN)
+    ap.add_argument("--scans", type=Path, default=SCANS, metavar="DIR",
+                    help="folder holding stanford_bunny.ply (default: %(default)s)")
+    ap.add_argument("--scan", type=Path, default=None, metavar="FILE",
+                    help="the mesh to complete (default: DIR/stanford_bunny.ply)")
     ap.add_argument("--out", type=Path, default=Path("out") / "bunny_meshlab")
     ap.add_argument("--epochs", type=int, default=cfg.epochs)
     ap.add_argument("--seed", type=int, default=cfg.seed)
@@ -54,6 +58,8 @@ def main() -> int:
     ap.add_argument("--below", type=float, default=None,
                     help="complete only the holes meeting vertices with y below this")
     args = ap.parse_args()
+    if args.scan is None:
+        args.scan = args.scans / "stanford_bunny.ply"
     if not args.scan.exists():
         print(f"skipped: {args.scan} is absent (this sample reads the shared scans folder "
               "../shared/data/scans beside the project; nothing to do)")

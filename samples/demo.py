@@ -16,20 +16,45 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
+import platform
 import time
 from pathlib import Path
 
 import numpy as np
 from scipy.spatial import cKDTree
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+import o3d_cpun
+from o3d_cpun.atomic import write_text
+from o3d_cpun.core.evaluation import shapes
+from o3d_cpun.presets import apply_preset, preset_names
 
-import o3d_cpun  # noqa: E402
-from o3d_cpun.atomic import write_text  # noqa: E402
-from o3d_cpun.core import shapes  # noqa: E402
-from o3d_cpun.presets import apply_preset, preset_names  # noqa: E402
+
+def open3d_poisson(points: np.ndarray, depth: int = 9):
+    """Open3D's Poisson surface of ``points`` (n, 3), the yardstick: normals estimated
+    (radius 2 % of the diagonal, at most 30 neighbours), oriented by a consistent tangent
+    plane (k = 15), then the reconstruction at ``depth``, its vertices below the 1 %
+    quantile of the density trimmed. Returns the open3d TriangleMesh."""
+    o3d = o3d_cpun.import_open3d()
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, np.float64)))
+    diag = float(np.linalg.norm(points.max(0) - points.min(0)))
+    pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=0.02 * diag, max_nn=30))
+    pcd.orient_normals_consistent_tangent_plane(15)
+    mesh, dens = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(pcd, depth=depth)
+    dens = np.asarray(dens)
+    mesh.remove_vertices_by_mask(dens < np.quantile(dens, 0.01))
+    return mesh
+
+
+def cpu_model() -> str:
+    """The CPU's model name (/proc/cpuinfo's "model name", else ``platform.processor()``,
+    else the architecture), printed beside the timing."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
 
 
 def main() -> None:
@@ -66,7 +91,6 @@ def main() -> None:
     print(f"completed in {secs:.1f} s: {res.n_completed} points added in "
           f"{len(res.missing_regions)} region(s)")
     if not args.no_poisson:
-        from benchmarks.common import cpu_model, open3d_poisson
         t = time.perf_counter()
         open3d_poisson(np.asarray(pcd.points), 9)
         poisson = time.perf_counter() - t
