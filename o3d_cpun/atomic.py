@@ -8,6 +8,7 @@ target.
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import math
 import os
@@ -37,8 +38,16 @@ def atomic_path(path: str | os.PathLike) -> Iterator[str]:
     """Yield a temporary path beside ``path`` (same suffix, so writers that choose the
     format by extension work); on success it is fsynced, given the mode a plain ``open``
     would give (``mkstemp`` makes 0600), renamed over ``path`` and the folder fsynced.
-    On any error the temporary file is removed and ``path`` is left as it was."""
+    On any error the temporary file is removed and ``path`` is left as it was. A link to
+    a file is written through (the file replaced, the link kept); a path that is there
+    but is no regular file (a folder, a FIFO, a device) is an OSError before anything is
+    written."""
     path = Path(path)
+    if path.is_symlink():
+        path = Path(os.path.realpath(path))        # written through, the link kept
+    if path.exists() and not path.is_file():
+        raise OSError(errno.EINVAL, f"{path} is not a regular file (a folder, a FIFO or a "
+                      "device): an output only replaces a regular file")
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
     os.close(fd)

@@ -328,8 +328,9 @@ def test_a_job_that_fails_on_the_file_system_is_a_failed_row(tmp_path, monkeypat
     jobs = plan_jobs([tmp_path / "in"], out)
     real = jobs_mod._write_cloud
 
-    def disk_full_for_one(path, result, options):
-        if path == jobs[1].output:
+    def disk_full_for_one(path, result, options, name=""):
+        # written under a temporary name beside the output, renamed once all is written
+        if Path(path).name.startswith("." + Path(jobs[1].output).stem + "."):
             real(path, result, options)            # written, then the disk fills up
             raise OSError(28, "No space left on device")
         real(path, result, options)

@@ -581,3 +581,74 @@ def test_training_bar_says_which_fit_it_shows(monkeypatch, capsys):
         for epoch in range(1, 21):
             progress(epoch, 50, 0.05)
         assert bar.bar.n == 20 and bar.bar.desc.startswith("training (fit 2)")
+
+
+# --- a run that does not finish leaves every destination as it found it ---------------
+
+def _old_outputs(tmp_path: Path) -> dict[str, Path]:
+    old = {"output": tmp_path / "k.ply", "report": tmp_path / "k.json",
+           "html": tmp_path / "k.html", "mesh": tmp_path / "k.mesh.ply"}
+    for what, p in old.items():
+        p.write_bytes(f"an earlier {what}\n".encode())
+    return old
+
+
+def test_a_run_that_fails_before_writing_leaves_the_old_outputs_alone(tmp_path, capsys):
+    old = _old_outputs(tmp_path)
+    before = snapshot(tmp_path)
+    rc = main(["complete", str(tmp_path / "typo.ply"), "-o", str(old["output"]), "--report",
+               str(old["report"]), "--html", str(old["html"]), *FAST])
+    assert rc == EXIT_FAILED and "no such file" in capsys.readouterr().err
+    assert snapshot(tmp_path) == before and not temp_files(tmp_path)
+
+
+def test_a_run_that_fails_while_writing_leaves_the_old_outputs_alone(tmp_path, capsys,
+                                                                     monkeypatch):
+    import o3d_cpun.batch.jobs as jobs_mod
+    write(tmp_path / "in.xyz", cloud(0))
+    old = _old_outputs(tmp_path)
+    before = snapshot(tmp_path)
+
+    def disk_full(path, result, options, name=""):
+        Path(path).write_bytes(b"half a mesh")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(jobs_mod, "_write_mesh", disk_full)   # after the cloud is written
+    rc = main(["complete", str(tmp_path / "in.xyz"), "-o", str(old["output"]), "--report",
+               str(old["report"]), "--mesh", str(old["mesh"]), "--html", str(old["html"]),
+               *FAST])
+    assert rc == EXIT_FAILED and "No space left" in capsys.readouterr().err
+    assert snapshot(tmp_path) == before and not temp_files(tmp_path)
+
+
+def test_a_finished_run_replaces_every_output_and_its_report_names_them(tmp_path):
+    write(tmp_path / "in.xyz", cloud(0))
+    old = _old_outputs(tmp_path)
+    assert main(["complete", str(tmp_path / "in.xyz"), "-o", str(old["output"]),
+                 "--report", str(old["report"]), "--mesh", str(old["mesh"]), *FAST]) == 0
+    rep = json.loads(old["report"].read_text())
+    assert rep["output"] == "k.ply" and rep["output_sha256"] == sha(old["output"])
+    assert rep["mesh"] == "k.mesh.ply" and rep["mesh_sha256"] == sha(old["mesh"])
+    assert not temp_files(tmp_path)
+
+
+def test_an_output_given_through_a_link_is_written_through_the_link(tmp_path):
+    write(tmp_path / "in.xyz", cloud(0))
+    real = tmp_path / "real"
+    real.mkdir()
+    (real / "k.ply").write_bytes(b"an earlier cloud")
+    (tmp_path / "k.ply").symlink_to(real / "k.ply")
+    assert main(["complete", str(tmp_path / "in.xyz"), "-o", str(tmp_path / "k.ply"),
+                 "--report", str(tmp_path / "k.json"), *FAST]) == 0
+    assert (tmp_path / "k.ply").is_symlink()
+    assert json.loads((tmp_path / "k.json").read_text())["output_sha256"] == sha(real / "k.ply")
+    assert not temp_files(tmp_path)
+
+
+def test_a_report_that_is_a_fifo_is_refused_before_any_work(tmp_path, capsys):
+    write(tmp_path / "in.xyz", cloud(0))
+    os.mkfifo(tmp_path / "r.json")
+    rc = main(["complete", str(tmp_path / "in.xyz"), "-o", str(tmp_path / "o.ply"),
+               "--report", str(tmp_path / "r.json"), *FAST])
+    assert rc == EXIT_USAGE and "is a FIFO, not a regular file" in capsys.readouterr().err
+    assert not (tmp_path / "o.ply").exists()

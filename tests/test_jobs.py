@@ -183,3 +183,40 @@ def test_one_line_names_the_file_once_and_the_type():
 ])
 def test_nothing_to_complete_says_why(report, note):
     assert nothing_to_complete(report) == note
+
+
+@pytest.mark.parametrize("kind", ["fifo", "device", "dangling link", "link to a fifo"])
+def test_an_output_that_is_no_regular_file_is_refused_and_left_as_it_is(tmp_path, kind):
+    if kind == "device":
+        p = Path("/dev/null")
+    else:
+        p = tmp_path / "out.json"
+        if kind == "fifo":
+            os.mkfifo(p)
+        elif kind == "dangling link":
+            p.symlink_to(tmp_path / "nowhere.json")
+        else:
+            os.mkfifo(tmp_path / "pipe")
+            p.symlink_to(tmp_path / "pipe")
+    words = {"fifo": "a FIFO", "device": "a character device",
+             "dangling link": "a link to nothing", "link to a fifo": "a FIFO"}[kind]
+    with pytest.raises(OutputPathError, match=f"--report {p} is {words}, not a regular file"):
+        check_outputs([tmp_path / "in.ply"], [("--report", p)])
+    assert p.is_symlink() == ("link" in kind)
+    assert p.exists() or kind == "dangling link"
+
+
+def test_the_atomic_writer_writes_through_a_link_and_refuses_a_fifo(tmp_path):
+    from o3d_cpun.atomic import write_text
+    target = tmp_path / "target.json"
+    target.write_text("old")
+    (tmp_path / "link.json").symlink_to(target)
+    write_text(tmp_path / "link.json", "new")
+    assert (tmp_path / "link.json").is_symlink() and target.read_text() == "new"
+    os.mkfifo(tmp_path / "pipe.json")
+    with pytest.raises(OSError, match="not a regular file"):
+        write_text(tmp_path / "pipe.json", "x")
+    import stat
+    assert stat.S_ISFIFO(os.stat(tmp_path / "pipe.json").st_mode)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link.json", "pipe.json",
+                                                          "target.json"]

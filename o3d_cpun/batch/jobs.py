@@ -2,10 +2,11 @@
 
 :func:`execute` does the work and raises the library's typed errors; :func:`run_job` is
 the same work for a batch, where a bad file becomes a "failed" :class:`Outcome` instead of
-an exception. The order of the writes is fixed: stale temporary files and the old report
-removed, the cloud written, then the surface mesh, the preview and the review page, the
-report last; so a report that parses and names its output marks a finished file (what
-``batch --resume`` checks, :func:`is_complete`).
+an exception. Every output is first written beside its destination under a temporary
+name (the cloud, then the surface mesh, the preview, the review page and the report) and
+renamed into place only when all are written, the report last: a run that fails or is
+interrupted leaves every destination as it found it, and a report that parses and names
+its output marks a finished file (what ``batch --resume`` checks, :func:`is_complete`).
 
 The output-path guard both commands run before any work is :func:`check_outputs`
 (:mod:`o3d_cpun.batch.paths`); the report's completion record and the resume check live in
@@ -15,8 +16,10 @@ The output-path guard both commands run before any work is :func:`check_outputs`
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import os
 import re
+import tempfile
 import time
 import warnings
 from pathlib import Path
@@ -36,8 +39,7 @@ __all__ = ["Job", "JobOptions", "Outcome", "OutputPathError", "execute", "run_jo
 
 def run_job(job: Job, options: JobOptions) -> Outcome:
     """:func:`execute`, except that a bad file (or a bug) gives a "failed" Outcome with the
-    error on one line instead of raising; the job's outputs are then absent, so no stale
-    result of an earlier run sits beside a failure."""
+    error on one line instead of raising; the job's destinations are then as they were."""
     t0 = time.perf_counter()
     try:
         return execute(job, options)
@@ -53,7 +55,7 @@ def execute(job: Job, options: JobOptions,
     Raises the library's typed errors: :class:`OutputPathError` when an output is an
     input, :class:`~o3d_cpun.errors.CloudFileError` for an unreadable input or an output
     that cannot be written, the core's errors for a cloud that cannot be completed. On any
-    error, and on KeyboardInterrupt, every output of the job is removed (all or nothing).
+    error, and on KeyboardInterrupt, every destination is left as it was (all or nothing).
     """
     with torch_threads(options.threads):
         return _execute(job, options, progress)
@@ -81,7 +83,7 @@ def _execute(job: Job, options: JobOptions, progress) -> Outcome:
     check_outputs([job.source], job.outputs())
     for _, p in job.outputs():
         _remove_stale_temps(Path(p))
-    _unlink(job.report)                      # no report: not finished, whatever happens
+    staged: dict[str, str] = {}
     try:
         from ..adapter.clouds import complete
         from ..io import read_cloud
@@ -93,17 +95,24 @@ def _execute(job: Job, options: JobOptions, progress) -> Outcome:
             warnings.simplefilter("always")
             result = complete(cloud, cfg, progress=progress, viewpoint=options.viewpoint)
         notes = [" ".join(str(w.message).split()) for w in caught]
+        # every output is written beside its destination under a temporary name and
+        # renamed into place only when all of them are written: a run that fails or is
+        # interrupted leaves every destination as it found it
+        # a link to a file is written through: the file it points to is replaced
+        dest = {p: os.path.realpath(p) if os.path.islink(p) else p for _, p in job.outputs()}
+        staged = {p: _temp_beside(dest[p]) for _, p in job.outputs()}
+        out = dataclasses.replace(job, **{what: staged[p] for what, p in job.outputs()})
         t = time.perf_counter()
-        _write_cloud(job.output, result, options)
+        _write_cloud(out.output, result, options, name=job.output)
         if job.mesh:
-            _write_mesh(job.mesh, result, options)
+            _write_mesh(out.mesh, result, options, name=job.mesh)
         if job.preview:
             from ..review.preview import save_preview
-            save_preview(result, job.preview, title=job.rel, **_colors(options))
+            save_preview(result, out.preview, title=job.rel, **_colors(options))
         if job.html:
             from ..review.page import review_html
             seen = _colors(options).get("observed_color")
-            review_html(result, job.html, title=job.rel,
+            review_html(result, out.html, title=job.rel,
                         **({} if seen is None else {"observed_color": seen}))
         write_s = time.perf_counter() - t
         report = dict(result.report)
@@ -111,15 +120,34 @@ def _execute(job: Job, options: JobOptions, progress) -> Outcome:
         if job.report:
             report["seconds"] = {**report.get("seconds", {}), "read": read_s, "write": write_s,
                                  "job": time.perf_counter() - t0}
-            report.update(completion_record(job, options, notes, digest, size, note))
-            write_json(job.report, report)
+            report.update(completion_record(job, options, notes, digest, size, note,
+                                            written=out))
+            write_json(out.report, report)
+        # the report last: a report that names its output marks a finished job
+        for _, p in job.outputs():
+            os.replace(staged.pop(p), dest[p])
     except BaseException:
-        for what, p in job.outputs():
-            _unlink(p)
+        for tmp in staged.values():
+            _unlink(tmp)
         raise
     return Outcome(job.input, job.output, "done", int(report["points_in"]),
                    int(report["points_added"]), time.perf_counter() - t0,
                    warnings=" | ".join(notes), note=note)
+
+
+def _temp_beside(path: str) -> str:
+    """An empty temporary file in ``path``'s folder with its suffix
+    (``.{stem}.XXXXXXXX{suffix}``, the name :func:`_remove_stale_temps` knows), so that
+    renaming it onto ``path`` replaces it at once."""
+    p = Path(path)
+    try:
+        p.parent.mkdir(parents=True, exist_ok=True)     # a batch's mirrored folders
+        fd, tmp = tempfile.mkstemp(prefix=f".{p.stem}.", suffix=p.suffix, dir=p.parent)
+    except OSError as e:
+        from ..errors import CloudFileError
+        raise CloudFileError(f"{path}: cannot be written ({e.strerror or e})") from e
+    os.close(fd)
+    return tmp
 
 
 def _colors(options: JobOptions) -> dict[str, Color]:
@@ -128,7 +156,9 @@ def _colors(options: JobOptions) -> dict[str, Color]:
                               ("observed_color", options.observed_color)) if v is not None}
 
 
-def _write_cloud(path: str, result: Any, options: JobOptions) -> None:
+def _write_cloud(path: str, result: Any, options: JobOptions, name: str = "") -> None:
+    """The completed cloud written to ``path``; errors name ``name`` (the destination
+    ``path`` is renamed onto), or ``path``."""
     from ..adapter.clouds import write_completed
     try:
         write_completed(path, result, **_colors(options))
@@ -136,20 +166,21 @@ def _write_cloud(path: str, result: Any, options: JobOptions) -> None:
         raise
     except OSError as e:
         from ..errors import CloudFileError
-        raise CloudFileError(f"{path}: cannot be written ({e.strerror or e})") from e
+        raise CloudFileError(f"{name or path}: cannot be written ({e.strerror or e})") from e
 
 
-def _write_mesh(path: str, result: Any, options: JobOptions) -> None:
+def _write_mesh(path: str, result: Any, options: JobOptions, name: str = "") -> None:
     """The screened Poisson surface of the completed cloud; a surface that cannot be made
-    is an error of the same type that says it was the mesh."""
+    is an error of the same type that says it was the mesh (naming ``name`` or ``path``)."""
     from ..mesh.surface import reconstruct_mesh, write_mesh
+    name = name or path
     try:
         write_mesh(path, reconstruct_mesh(result), **_colors(options))
     except CompletionError as e:
-        raise _retitled(e, f"the surface mesh {path} cannot be made: {e}") from e
+        raise _retitled(e, f"the surface mesh {name} cannot be made: {e}") from e
     except OSError as e:
         from ..errors import CloudFileError
-        raise CloudFileError(f"{path}: the surface mesh cannot be written "
+        raise CloudFileError(f"{name}: the surface mesh cannot be written "
                              f"({e.strerror or e})") from e
 
 

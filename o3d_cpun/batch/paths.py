@@ -10,12 +10,13 @@ from __future__ import annotations
 
 import contextlib
 import os
+import stat
 import tempfile
 from typing import Iterable
 
 from ..errors import CompletionError
 
-__all__ = ["OutputPathError", "check_outputs", "inside"]
+__all__ = ["OutputPathError", "check_outputs", "inside", "special_kind"]
 
 
 class OutputPathError(CompletionError, ValueError):
@@ -40,7 +41,8 @@ def check_outputs(inputs: Iterable[str | os.PathLike],
     ------
     OutputPathError : an output is an input (the same real path, or an existing file that
         is the same file: a hard link), two outputs share a real path, an output is a
-        folder, a file stands where an output's folder should be, or (``probe``) a folder
+        folder, a FIFO, a device or another file that is not a regular one (or a link to
+        one, or to nothing), a file stands where an output's folder should be, or (``probe``) a folder
         is not writable.
     """
     by_key: dict[str, str] = {}
@@ -66,6 +68,11 @@ def check_outputs(inputs: Iterable[str | os.PathLike],
                                   "replaces an input; choose another output path")
         if os.path.isdir(p):
             raise OutputPathError(f"{what} {p} is a folder; it must be a file path")
+        kind = special_kind(p)
+        if kind:
+            raise OutputPathError(f"{what} {p} is {kind}, not a regular file: an output "
+                                  "only replaces a regular file (or writes through a link "
+                                  "to one); choose a file path")
         folders.setdefault(os.path.dirname(os.path.abspath(p)), (what, p))
     insensitive = False
     if probe:
@@ -132,3 +139,20 @@ def inside(p: str, folder: str) -> bool:
         return os.path.commonpath([p, folder]) == folder
     except ValueError:
         return False
+
+
+def special_kind(p: str) -> str:
+    """What ``p`` is when it is there but not a regular file, nor a link to one ("a FIFO",
+    "a character device", "a link to nothing", ...); "" otherwise."""
+    try:
+        mode = os.stat(p).st_mode
+    except FileNotFoundError:
+        return "a link to nothing" if os.path.islink(p) else ""
+    except OSError:
+        return ""
+    for test, kind in ((stat.S_ISREG, ""), (stat.S_ISDIR, "a folder"),
+                       (stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a character device"),
+                       (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return kind
+    return "not a regular file"

@@ -22,23 +22,27 @@ _CHUNK = 1 << 20
 
 
 def completion_record(job: Job, options: JobOptions, notes: Sequence[str], input_sha256: str,
-                      input_bytes: int, note: str = "") -> dict[str, Any]:
+                      input_bytes: int, note: str = "",
+                      written: Job | None = None) -> dict[str, Any]:
     """The report keys that tie a report to its input, output and the files beside it
-    (mesh, preview, html: the name and SHA-256 of each one written), checked on resume."""
+    (mesh, preview, html: the name and SHA-256 of each one written), checked on resume.
+    ``written``: the same job with the paths its files were written to (temporary names
+    beside the destinations), when they are not yet in place."""
     import torch
-    o = Path(job.output)
+    w = job if written is None else written
+    o, wo = Path(job.output), Path(w.output)
     extras: dict[str, Any] = {}
-    for what, p in job.extras():
+    for (what, p), (_, wp) in zip(job.extras(), w.extras()):
         extras[what] = Path(p).name
-        extras[f"{what}_sha256"] = sha256(p)
+        extras[f"{what}_sha256"] = sha256(wp)
     return {
         "input": job.rel,
         "input_bytes": input_bytes,
         "input_sha256": input_sha256,
         "sample": options.sample,
         "output": o.name,
-        "output_bytes": o.stat().st_size,
-        "output_sha256": sha256(o),
+        "output_bytes": wo.stat().st_size,
+        "output_sha256": sha256(wo),
         "completed_color": to_jsonable(options.completed_color),
         "observed_color": to_jsonable(options.observed_color),
         "warnings": list(notes),
