@@ -121,7 +121,8 @@ class CompletionConfig:
                      "'periodic' (no phi seam) or 'directions' (unit vectors)",
                      choices=("angles", "periodic", "directions"), group="expert")
     plausible_radius: float = _f(1.5, "a restart predicting above this multiple of the largest "
-                                 "observed radius is outvoted; 0 = off", lo=0.0, hi=100.0,
+                                 "observed radius is outvoted, and no point is added beyond "
+                                 "it; 0 = off", lo=0.0, hi=100.0,
                                  kind="off_or_factor", group="expert")
     sh_max_degree: int = _f(16, "network='sh': the highest degree tried", lo=0, hi=60,
                             group="expert")

@@ -703,3 +703,24 @@ def test_exit_is_immediate_only_when_a_manager_thread_is_wedged(monkeypatch):
     finally:
         stop.set()
     assert calls == [("_exit", 3)]
+
+
+def test_a_line_break_in_a_file_name_stays_inside_its_summary_cell(tmp_path):
+    from o3d_cpun.batch import Outcome, write_summary
+    names = ["in/a\rb.ply", "in/c\nd.ply", "in/=\r=cmd().ply", "in/plain.ply"]
+    outs = [Outcome(n, f"out/{i}.ply", "failed", error=f"CloudFileError: {n}: bad")
+            for i, n in enumerate(names)]
+    write_summary(tmp_path / "s.csv", outs)
+    with open(tmp_path / "s.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [r["input"] for r in rows] == ["in/a\rb.ply", "in/c\nd.ply", "in/=\r=cmd().ply",
+                                          "in/plain.ply"]
+    assert rows[0]["error"].startswith("CloudFileError") and len(rows) == 4
+
+
+def test_a_line_break_in_a_file_name_prints_no_line_of_its_own():
+    from o3d_cpun.batch.runner import _describe, printable
+    from o3d_cpun.batch import Outcome
+    assert printable("a\nb\rc\td é") == "a\\nb\\rc\\td é"
+    line = _describe(Outcome("x\n[2/2] fake.ply: done", "o.ply", "done", 10, 5, 1.0))
+    assert "\n" not in line and line.startswith("x\\n[2/2] fake.ply: done: done")

@@ -652,3 +652,92 @@ def test_a_report_that_is_a_fifo_is_refused_before_any_work(tmp_path, capsys):
                "--report", str(tmp_path / "r.json"), *FAST])
     assert rc == EXIT_USAGE and "is a FIFO, not a regular file" in capsys.readouterr().err
     assert not (tmp_path / "o.ply").exists()
+
+
+def test_a_reader_warning_reaches_the_report_the_command_line_and_the_page(tmp_path,
+                                                                           capsys):
+    pts = cloud(0)
+    head = ("ply\nformat ascii 1.0\nelement vertex %d\nproperty double x\nproperty double y\n"
+            "property double z\nproperty list uchar int tags\nend_header\n" % len(pts))
+    rows = "".join(f"{float(x)!r} {float(y)!r} {float(z)!r} 1 7\n" for x, y, z in pts)
+    (tmp_path / "in.ply").write_text(head + rows)
+    rc = main(["complete", str(tmp_path / "in.ply"), "-o", str(tmp_path / "o.ply"),
+               "--report", str(tmp_path / "r.json"), "--html", str(tmp_path / "r.html"),
+               *FAST])
+    assert rc == 0
+    said = "the vertex list property 'tags' is not read"
+    assert said in capsys.readouterr().err
+    assert any(said in w for w in json.loads((tmp_path / "r.json").read_text())["warnings"])
+    import html
+    assert html.escape(said) in (tmp_path / "r.html").read_text(encoding="utf-8")
+
+
+@pytest.mark.parametrize("kind", ["device", "fifo", "huge"])
+def test_a_config_that_is_no_settings_file_is_refused_unread(tmp_path, capsys, kind):
+    write(tmp_path / "in.xyz", cloud(0))
+    cfg = tmp_path / "c.toml"
+    if kind == "device":
+        cfg = Path("/dev/zero")
+    elif kind == "fifo":
+        os.mkfifo(cfg)
+    else:
+        cfg.write_text("# " + "x" * (2 << 20) + "\n")
+    rc = main(["complete", str(tmp_path / "in.xyz"), "-o", str(tmp_path / "o.ply"),
+               "--config", str(cfg), *FAST])
+    said = {"device": "is a character device, not a TOML file",
+            "fifo": "is a FIFO, not a TOML file", "huge": "not a settings file"}[kind]
+    assert rc == EXIT_USAGE and said in capsys.readouterr().err
+
+
+def test_a_config_with_a_byte_order_mark_is_read(tmp_path):
+    write(tmp_path / "in.xyz", cloud(0))
+    (tmp_path / "c.toml").write_bytes(b"\xef\xbb\xbfepochs = 20\n")
+    assert main(["complete", str(tmp_path / "in.xyz"), "-o", str(tmp_path / "o.ply"),
+                 "--report", str(tmp_path / "r.json"), "--config", str(tmp_path / "c.toml"),
+                 "--restarts", "1", "--max-fit-points", "300"]) == 0
+    assert json.loads((tmp_path / "r.json").read_text())["config"]["epochs"] == 20
+
+
+def test_two_runs_on_the_same_outputs_leave_the_files_of_one_of_them(tmp_path, monkeypatch):
+    import threading
+
+    import o3d_cpun.batch.jobs as jobs_mod
+    from o3d_cpun.batch import Job, JobOptions
+    from o3d_cpun.io import read_arrays
+    ins = {name: write(tmp_path / f"{name}.xyz", cloud(i)) for i, name in enumerate("ab")}
+    out, rep = tmp_path / "o.ply", tmp_path / "o.json"
+    barrier = threading.Barrier(2)
+    real = os.replace
+
+    def meeting(src, dst):
+        # each run, its cloud in place, waits for the other before its report: without a
+        # lock both clouds land first and the reports race
+        real(src, dst)
+        if str(dst) == str(out):
+            try:
+                barrier.wait(timeout=1.0)
+            except threading.BrokenBarrierError:
+                pass
+
+    monkeypatch.setattr(jobs_mod.os, "replace", meeting)
+    errors = []
+
+    def run(name):
+        job = Job(input=str(ins[name]), rel=f"{name}.xyz", output=str(out), report=str(rep),
+                  path=str(ins[name]))
+        try:
+            jobs_mod.execute(job, JobOptions(FAST_CFG))
+        except Exception as e:                # pragma: no cover - shown by the assert
+            errors.append(e)
+
+    threads = [threading.Thread(target=run, args=(n,)) for n in "ab"]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors
+    r = json.loads(rep.read_text())
+    assert r["output_sha256"] == sha(out)
+    pts = read_arrays(out).positions
+    src = read_arrays(ins[r["input"][0]]).positions
+    assert pts[:src.shape[0]].tobytes() == src.tobytes()

@@ -4,6 +4,7 @@ with memory after a token it could not parse."""
 
 from __future__ import annotations
 
+import os
 import struct
 import warnings
 
@@ -427,3 +428,43 @@ def test_multi_column_attributes_are_written_as_numbered_columns(tmp_path):
                                       attributes={"feat": feat})).attributes
         assert sorted(got) == ["feat_0", "feat_1", "feat_2"]
         np.testing.assert_array_equal(np.hstack([got[f"feat_{k}"] for k in range(3)]), feat)
+
+
+def test_pcl_style_ply_normals_are_read_as_normals(tmp_path):
+    from o3d_cpun.io import read_arrays
+    pts = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], "<f4")
+    nrm = np.array([[0, 0, 1], [0, 1, 0], [1, 0, 0]], "<f4")
+    hdr = (b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n"
+           b"property float y\nproperty float z\nproperty float normal_x\n"
+           b"property float normal_y\nproperty float normal_z\nend_header\n")
+    (tmp_path / "pcl.ply").write_bytes(hdr + np.hstack([pts, nrm]).tobytes())
+    a = read_arrays(tmp_path / "pcl.ply")
+    np.testing.assert_array_equal(a.normals, nrm)
+    assert not a.attributes
+
+
+def test_a_fifo_or_a_device_as_input_is_refused_saying_what_it_is(tmp_path):
+    from o3d_cpun.errors import CloudFileError
+    from o3d_cpun.io import read_arrays
+    os.mkfifo(tmp_path / "pipe.ply")
+    with pytest.raises(CloudFileError, match="is a FIFO, not a regular file"):
+        read_arrays(tmp_path / "pipe.ply")
+    (tmp_path / "null.xyz").symlink_to("/dev/null")
+    with pytest.raises(CloudFileError, match="is a character device, not a regular file"):
+        read_arrays(tmp_path / "null.xyz")
+
+
+def test_a_binary_ply_far_larger_than_its_header_says_is_refused_unread(tmp_path):
+    import resource
+    from o3d_cpun.errors import CloudFileError
+    from o3d_cpun.io import read_arrays
+    hdr = (b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n"
+           b"property float y\nproperty float z\nend_header\n")
+    p = tmp_path / "sparse.ply"
+    with open(p, "wb") as f:
+        f.write(hdr + bytes(36))
+        f.truncate(1 << 31)                   # 2 GB, nearly all of it a hole on disk
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    with pytest.raises(CloudFileError, match="the header does not describe the data"):
+        read_arrays(p)
+    assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before < 200 * 1024  # KB

@@ -466,3 +466,54 @@ def test_a_laz_scan_completes_through_the_command_line(tmp_path):
     assert got.positions[:n].tobytes() == src.positions.tobytes()   # originals bit-identical
     np.testing.assert_array_equal(got.attributes["intensity"][:n, 0], las.intensity)
     np.testing.assert_array_equal(got.attributes["completed"][:, 0], np.arange(len(got)) >= n)
+
+
+def _crc32c(data: bytes) -> int:
+    """CRC-32C (Castagnoli), the E57 page checksum."""
+    table = []
+    for i in range(256):
+        c = i
+        for _ in range(8):
+            c = (c >> 1) ^ 0x82F63B78 if c & 1 else c >> 1
+        table.append(c)
+    c = 0xFFFFFFFF
+    for x in data:
+        c = table[(c ^ x) & 0xFF] ^ (c >> 8)
+    return c ^ 0xFFFFFFFF
+
+
+def _rewrite_e57(src, dst, old: bytes, new: bytes):
+    """``src`` with ``old`` replaced by ``new`` (as long) in its logical bytes and every
+    page's checksum recomputed: a file libE57 takes as well formed."""
+    import struct
+    data = src.read_bytes()
+    pages = [data[i:i + 1024] for i in range(0, len(data), 1024)]
+    logical = bytearray(b"".join(p[:1020] for p in pages))
+    at = logical.find(old)
+    assert at >= 0 and len(old) == len(new)
+    logical[at:at + len(old)] = new
+    out = bytearray()
+    for k in range(len(pages)):
+        chunk = bytes(logical[k * 1020:(k + 1) * 1020])
+        out += chunk + struct.pack(">I", _crc32c(chunk))
+    dst.write_bytes(bytes(out))
+    return dst
+
+
+@pytest.mark.parametrize("count, match", [
+    (b"1500", "declares 1500 points but its data holds 3000"),
+    (b"300x", "declares recordCount='300x': not a count"),
+    (b"3e99", "declares recordCount='3e99': not a count"),
+])
+def test_an_e57_header_that_miscounts_its_points_is_refused(tmp_path, count, match):
+    _libe57()
+    p = np.random.default_rng(0).normal(size=(3000, 3))
+    good = write_e57(tmp_path / "good.e57", [_xyz(p)])
+    assert len(read_arrays(good)) == 3000
+    same = _rewrite_e57(good, tmp_path / "same.e57", b'recordCount="3000"',
+                        b'recordCount="3000"')
+    assert len(read_arrays(same)) == 3000            # the rewrite itself breaks nothing
+    bad = _rewrite_e57(good, tmp_path / "bad.e57", b'recordCount="3000"',
+                       b'recordCount="' + count + b'"')
+    with pytest.raises(CloudFileError, match=match):
+        read_arrays(bad)

@@ -1,6 +1,7 @@
 """The robustness cases: every bad input gets a clear, typed answer; nothing is lost."""
 
 import functools
+import warnings
 
 import numpy as np
 import pytest
@@ -166,9 +167,14 @@ def test_a_huge_learning_rate_never_yields_nan():
     p, _ = _holed()
     # pose="none": in this frame some restarts survive lr=10 (the path under test); in
     # others all four attempts diverge and TrainingDivergedError is the answer
-    res = complete_points(p, CFG.replace(lr=10.0, epochs=30, pose="none"))
-    assert res.n_completed > 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = complete_points(p, CFG.replace(lr=10.0, epochs=30, pose="none"))
     assert np.isfinite(res.points).all() and np.isfinite(res.confidence).all()
+    # what survives lr=10 runs away: its points beyond the plausible radius are not added
+    far = res.report["fit"]["beyond_plausible_radius"]
+    assert res.n_completed > 0 or (far > 0 and "plausible radius" in
+                                   res.report["nothing_completed"])
 
 
 def test_half_the_object_missing_completes_and_reports_the_extrapolation():
@@ -255,3 +261,139 @@ def test_atomic_write_text_replaces_whole_or_not_at_all(tmp_path, monkeypatch):
         atomic.write_text(path, "second, cut short")
     assert path.read_text() == "first\n"                 # the old file, untouched
     assert [p.name for p in path.parent.iterdir()] == ["out.json"]   # no temporary left
+
+
+# --- one stray point never becomes a shell ------------------------------------------------
+
+@pytest.mark.parametrize("far", [1e5, 1e3])
+def test_a_stray_point_is_kept_but_changes_nothing_that_is_completed(far):
+    from o3d_cpun.errors import CompletionWarning
+    p, _ = shapes.sphere(3000, seed=0)
+    obs = p[~shapes.cut_cap(p, [0, 0, 1], 0.6)]
+    clean = complete_points(obs, CFG)
+    q = np.vstack([obs[:1000], [[far, 0.0, 0.0]], obs[1000:]])
+    with pytest.warns(CompletionWarning, match=r"1 point\(s\) far from the rest of the "
+                                               r"cloud \(rows 1000\)"):
+        res = complete_points(q, CFG)
+    assert res.points[:q.shape[0]].tobytes() == q.tobytes()          # kept, in place
+    assert not res.completed_mask[:q.shape[0]].any() and res.confidence[1000] == 1.0
+    np.testing.assert_array_equal(res.completed_points, clean.completed_points)
+    assert res.report["stray_points"] == 1 and res.report["stray_rows"] == [1000]
+    assert res.report["points_in"] == res.report["points_valid"] == q.shape[0]
+    assert res.report["points_out"] == q.shape[0] + clean.n_completed
+    assert np.linalg.norm(res.completed_points, axis=1).max() < 1.1
+
+
+def test_a_clean_cloud_has_no_stray_point():
+    from o3d_cpun.core.geometry.strays import stray_points
+    for make in (shapes.sphere, shapes.ellipsoid, shapes.cylinder, shapes.cone,
+                 shapes.cuboid):
+        p, _ = make(4000, seed=3)
+        assert not stray_points(p).any(), make.__name__
+        assert not stray_points(p[~shapes.cut_cap(p, [1, 0, 0], 0.7)]).any(), make.__name__
+
+
+def test_a_small_group_far_from_the_cloud_is_stray_as_a_whole():
+    from o3d_cpun.core.geometry.strays import STRAY_NEIGHBOURS, stray_points
+    p, _ = shapes.sphere(3000, seed=1)
+    group = np.random.default_rng(0).normal([50.0, 0, 0], 0.01, (STRAY_NEIGHBOURS, 3))
+    flags = stray_points(np.vstack([p, group]))
+    assert flags[p.shape[0]:].all() and not flags[:p.shape[0]].any()
+
+
+def test_no_point_is_generated_beyond_the_plausible_radius():
+    p, _ = shapes.sphere(3000, seed=2)
+    obs = p[~shapes.cut_cap(p, [1, 0, 0], 0.7)]
+    cfg = CFG.replace(local_centres=False, pose="none")
+    res = complete_points(obs, cfg.replace(plausible_radius=1.0))
+    r_obs = np.linalg.norm(obs - res.frame.centre, axis=1).max()
+    r_new = np.linalg.norm(res.completed_points - res.frame.centre, axis=1)
+    assert res.report["fit"]["beyond_plausible_radius"] > 0
+    assert r_new.size and r_new.max() <= r_obs * (1 + 1e-9)
+    assert complete_points(obs, cfg).report["fit"]["beyond_plausible_radius"] == 0
+
+
+# --- every failure is the library's own, typed ---------------------------------------------
+
+def test_a_tiny_cloud_at_min_points_4_completes_or_says_why():
+    p, _ = shapes.sphere(3000, seed=0)
+    for n in (4, 5, 6, 10):
+        try:
+            res = complete_points(p[:n], CFG.replace(min_points=4))
+        except o3d_cpun.CompletionError:
+            continue
+        assert res.points[:n].tobytes() == p[:n].tobytes()
+
+
+@pytest.mark.parametrize("viewpoint, match", [
+    ([1e300, 0.0, 0.0], "times the cloud's RMS radius from its centre"),
+    ([1e154, 0.0, 0.0], "times the cloud's RMS radius from its centre"),
+])
+def test_a_camera_too_far_away_is_a_config_error(viewpoint, match):
+    from o3d_cpun.errors import ConfigError
+    p, _ = _holed()
+    with pytest.raises(ConfigError, match=match):
+        complete_points(p, CFG, viewpoint=viewpoint)
+
+
+def test_a_camera_on_an_observed_point_is_a_config_error():
+    from o3d_cpun.errors import ConfigError
+    p, _ = _holed()
+    with pytest.raises(ConfigError, match="lies on an observed point"):
+        complete_points(p, CFG, viewpoint=p[7])
+
+
+@pytest.mark.parametrize("config, match", [
+    ("fast", r"for a preset pass preset='fast'"),
+    ({"epochs": 20}, r"pass the fields as keywords"),
+    (20, r"got int"),
+])
+def test_a_config_that_is_not_a_config_says_what_to_pass(config, match):
+    from o3d_cpun.errors import ConfigError
+    p, _ = _holed()
+    for call in (o3d_cpun.complete, complete_points):
+        with pytest.raises(ConfigError, match=match):
+            call(p, config)
+
+
+def test_complete_points_takes_a_preset_and_fields_as_complete_does():
+    from o3d_cpun.errors import ConfigError
+    p, _ = _holed()
+    a = complete_points(p, preset="fast", epochs=20, max_fit_points=300)
+    b = o3d_cpun.complete(p, preset="fast", epochs=20, max_fit_points=300)
+    np.testing.assert_array_equal(a.points, b.points)
+    assert a.report["config"]["restarts"] == 2 and a.report["config"]["epochs"] == 20
+    with pytest.raises(ConfigError, match="a config or a preset, not both"):
+        complete_points(p, CFG, preset="fast")
+
+
+def test_positions_of_sixteen_bits_are_written_widened_and_wider_ones_refused(tmp_path):
+    import dataclasses
+    from o3d_cpun.errors import InputError
+    from o3d_cpun.io import read_arrays
+    p, _ = _holed()
+    res = complete_points(p.astype(np.float16), CFG)
+    assert res.points.dtype == np.float16
+    o3d_cpun.write_completed(tmp_path / "half.ply", res)
+    back = read_arrays(tmp_path / "half.ply").positions
+    assert back.dtype == np.float32 and np.array_equal(back, res.points.astype(np.float32))
+    wide = dataclasses.replace(res, points=res.points.astype(np.longdouble),
+                               cloud=res.points.astype(np.longdouble))
+    if np.dtype(np.longdouble).itemsize > 8:
+        with pytest.raises(InputError, match="without losing digits"):
+            o3d_cpun.write_completed(tmp_path / "wide.ply", wide)
+        assert not (tmp_path / "wide.ply").exists()
+
+
+def test_a_ply_list_longer_than_the_file_is_a_truncated_file(tmp_path):
+    import struct
+    from o3d_cpun.errors import CloudFileError
+    from o3d_cpun.io import read_arrays
+    hdr = (b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n"
+           b"property float y\nproperty float z\nelement face 1\n"
+           b"property list uint int vertex_indices\nend_header\n")
+    body = (np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], "<f4").tobytes()
+            + struct.pack("<I", 2 ** 31 + 5) + struct.pack("<3i", 0, 1, 2))
+    (tmp_path / "big.ply").write_bytes(hdr + body)
+    with pytest.raises(CloudFileError, match="truncated"):
+        read_arrays(tmp_path / "big.ply")

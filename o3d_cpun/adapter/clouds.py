@@ -27,6 +27,7 @@ from ..io import OUTPUT_SUFFIXES, check_attribute_name, storable_attribute, writ
 from ..optional import import_open3d
 
 __all__ = ["complete", "write_completed", "to_tensor_cloud", "show", "import_open3d",
+           "tensor_positions",
            "DisplayError", "AttributeRenamedWarning", "RESERVED_ATTRIBUTES"]
 
 #: Attributes every augmented tensor cloud carries (``completed`` uint8, ``confidence``
@@ -196,7 +197,7 @@ def _complete_tensor(cloud: Any, cfg: CompletionConfig, progress, done: tuple,
             res.report, warnings=list(res.report.warnings) + notes))
     idx = res.source_index
     n, m = idx.shape[0], res.n_completed
-    out = o3d.t.geometry.PointCloud(o3d.core.Tensor(res.points))
+    out = o3d.t.geometry.PointCloud(o3d.core.Tensor(tensor_positions(res.points)))
     for k, a in attrs.items():
         a = a[idx]
         if k == "normals":
@@ -224,6 +225,21 @@ def _color_as(rgb: tuple, dtype: np.dtype) -> np.ndarray:
     if np.issubdtype(dtype, np.integer):
         c = np.round(c * np.iinfo(dtype).max)
     return c.astype(dtype)
+
+
+def tensor_positions(points: Any) -> np.ndarray:
+    """Positions (n, 3) in a type a tensor cloud and the PLY and PCD files hold: float32
+    and float64 as they are, float16 as float32 (exactly); anything wider is refused,
+    since no file type would hold it without losing digits."""
+    a = np.asarray(points)
+    if a.dtype == np.float16:
+        return a.astype(np.float32)
+    if a.dtype not in (np.float32, np.float64):
+        raise InputError(f"positions of type {a.dtype} cannot be stored in a tensor cloud or "
+                         "a PLY or PCD file without losing digits (float32 and float64 can; "
+                         "float16 is widened): convert them, e.g. with "
+                         "points.astype(np.float64)")
+    return a
 
 
 def to_tensor_cloud(result: CompletionResult, *, completed_color: Any = None,
@@ -255,7 +271,7 @@ def to_tensor_cloud(result: CompletionResult, *, completed_color: Any = None,
         out = cloud.clone()
         filled = cloud in _FILLED
     else:
-        out = o3d.t.geometry.PointCloud(o3d.core.Tensor(np.asarray(result.points)))
+        out = o3d.t.geometry.PointCloud(o3d.core.Tensor(tensor_positions(result.points)))
         filled = True
         colors = None
         if kind == "legacy":

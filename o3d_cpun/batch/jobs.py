@@ -87,14 +87,22 @@ def _execute(job: Job, options: JobOptions, progress) -> Outcome:
     try:
         from ..adapter.clouds import complete
         from ..io import read_cloud
-        t = time.perf_counter()
-        cloud = read_cloud(job.source, sample=options.sample, seed=cfg.seed)
-        digest, size = sha256(job.source), os.path.getsize(job.source)
-        read_s = time.perf_counter() - t
+        # the reader's warnings (a skipped property, invalid scanner points left out) and
+        # the completion's reach the report, the summary, the page and the command line
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
+            t = time.perf_counter()
+            cloud = read_cloud(job.source, sample=options.sample, seed=cfg.seed)
+            digest, size = sha256(job.source), os.path.getsize(job.source)
+            read_s = time.perf_counter() - t
+            n_read = len(caught)
             result = complete(cloud, cfg, progress=progress, viewpoint=options.viewpoint)
-        notes = [" ".join(str(w.message).split()) for w in caught]
+        notes = list(dict.fromkeys(" ".join(str(w.message).split()) for w in caught))
+        read_notes = [" ".join(str(w.message).split()) for w in caught[:n_read]]
+        if read_notes:
+            result = dataclasses.replace(result, report=dataclasses.replace(
+                result.report, warnings=list(dict.fromkeys(read_notes
+                                                           + list(result.report.warnings)))))
         # every output is written beside its destination under a temporary name and
         # renamed into place only when all of them are written: a run that fails or is
         # interrupted leaves every destination as it found it
@@ -123,9 +131,12 @@ def _execute(job: Job, options: JobOptions, progress) -> Outcome:
             report.update(completion_record(job, options, notes, digest, size, note,
                                             written=out))
             write_json(out.report, report)
-        # the report last: a report that names its output marks a finished job
-        for _, p in job.outputs():
-            os.replace(staged.pop(p), dest[p])
+        # the report last: a report that names its output marks a finished job; under a
+        # lock on the folders, so that two runs on the same outputs never interleave
+        # (the one that renames last leaves all of its files, report and output alike)
+        with _folders_locked(dest.values()):
+            for _, p in job.outputs():
+                os.replace(staged.pop(p), dest[p])
     except BaseException:
         for tmp in staged.values():
             _unlink(tmp)
@@ -133,6 +144,28 @@ def _execute(job: Job, options: JobOptions, progress) -> Outcome:
     return Outcome(job.input, job.output, "done", int(report["points_in"]),
                    int(report["points_added"]), time.perf_counter() - t0,
                    warnings=" | ".join(notes), note=note)
+
+
+@contextlib.contextmanager
+def _folders_locked(paths: Any):
+    """An exclusive advisory lock (``flock``) on the folder of each of ``paths``, taken in
+    one order (so that two runs never wait on each other), for the moment the outputs are
+    renamed into place; nothing is locked where the platform has no ``flock``."""
+    try:
+        import fcntl
+    except ImportError:                       # pragma: no cover - Windows
+        yield
+        return
+    fds = []
+    try:
+        for folder in sorted({os.path.dirname(os.path.abspath(p)) for p in paths}):
+            fd = os.open(folder, os.O_RDONLY)
+            fds.append(fd)
+            fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        for fd in fds:
+            os.close(fd)                      # closing releases the lock
 
 
 def _temp_beside(path: str) -> str:

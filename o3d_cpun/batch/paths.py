@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import contextlib
 import os
-import stat
 import tempfile
 from typing import Iterable
 
 from ..errors import CompletionError
+from ..io.common import special_kind
 
 __all__ = ["OutputPathError", "check_outputs", "inside", "special_kind"]
 
@@ -139,20 +139,3 @@ def inside(p: str, folder: str) -> bool:
         return os.path.commonpath([p, folder]) == folder
     except ValueError:
         return False
-
-
-def special_kind(p: str) -> str:
-    """What ``p`` is when it is there but not a regular file, nor a link to one ("a FIFO",
-    "a character device", "a link to nothing", ...); "" otherwise."""
-    try:
-        mode = os.stat(p).st_mode
-    except FileNotFoundError:
-        return "a link to nothing" if os.path.islink(p) else ""
-    except OSError:
-        return ""
-    for test, kind in ((stat.S_ISREG, ""), (stat.S_ISDIR, "a folder"),
-                       (stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a character device"),
-                       (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket")):
-        if test(mode):
-            return kind
-    return "not a regular file"

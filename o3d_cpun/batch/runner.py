@@ -260,12 +260,19 @@ def _reporter(progress: str | Callable, total: int, skipped: int) -> Callable:
                      f"{progress!r}")
 
 
+def printable(text: str) -> str:
+    """``text`` on one line: control characters (a newline or a CR in a file name) written
+    as Python escapes them, so that no name can print a line of its own."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 def _describe(o: Outcome) -> str:
+    name = printable(o.input)
     if o.status == "failed":
-        return f"{o.input}: failed: {o.error}"
+        return f"{name}: failed: {printable(o.error)}"
     what = (f"{o.points_in} points, {o.note}" if o.note else
             f"{o.points_in} points + {o.points_added} completed")
-    return (f"{o.input}: {o.status}: {what}, {o.seconds or 0:.2f} s"
+    return (f"{name}: {o.status}: {what}, {o.seconds or 0:.2f} s"
             + (f" (warning: {o.warnings})" if o.warnings else ""))
 
 

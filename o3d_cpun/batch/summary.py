@@ -47,11 +47,14 @@ def write_summary(path: str | os.PathLike, outcomes: Iterable[Outcome]) -> Path:
     """The summary CSV (columns :data:`SUMMARY_FIELDS`), written atomically.
 
     ``output`` is relative to the summary's folder when it lies below it; text cells
-    that a spreadsheet would read as a formula start with a single quote."""
+    that a spreadsheet would read as a formula start with a single quote; a cell with a
+    line break in it is quoted (rows end in CRLF, as RFC 4180 has them)."""
     path = Path(path)
     here = Path(os.path.abspath(path.parent))
     buf = _io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=list(SUMMARY_FIELDS), lineterminator="\n")
+    # rows end in CRLF (RFC 4180), so that a cell holding a CR or a LF (a file name may)
+    # is quoted instead of splitting its row
+    w = csv.DictWriter(buf, fieldnames=list(SUMMARY_FIELDS), lineterminator="\r\n")
     w.writeheader()
     for o in outcomes:
         w.writerow(_row(o, here))

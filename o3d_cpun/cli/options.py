@@ -268,6 +268,10 @@ def config_from_args(args: argparse.Namespace) -> CompletionConfig:
     return cfg
 
 
+#: A --config file larger than this is refused unread (every setting takes under 4 KB).
+MAX_CONFIG_BYTES = 1 << 20
+
+
 def _read_toml(path: Path) -> dict[str, Any]:
     try:
         import tomllib
@@ -276,15 +280,24 @@ def _read_toml(path: Path) -> dict[str, Any]:
             import tomli as tomllib  # type: ignore[no-redef]
         except ImportError as e:
             raise UsageError("--config needs Python >= 3.11 or: pip install tomli") from e
+    from ..io.common import special_kind
+    kind = special_kind(path)
+    if kind and kind != "a folder":
+        raise UsageError(f"{path}: is {kind}, not a TOML file")
     try:
         with open(path, "rb") as f:
-            data = f.read()
+            data = f.read(MAX_CONFIG_BYTES + 1)
+        if len(data) > MAX_CONFIG_BYTES:
+            raise UsageError(f"{path}: larger than {MAX_CONFIG_BYTES // 1024} KB: not a "
+                             "settings file (o3d-cpun params writes one of about 3 KB)")
     except FileNotFoundError:
         raise UsageError(f"{path}: no such file") from None
     except IsADirectoryError:
         raise UsageError(f"{path}: is a folder, not a TOML file") from None
     except OSError as e:
         raise UsageError(f"{path}: cannot be read ({e.strerror or e})") from None
+    if data.startswith(b"\xef\xbb\xbf"):
+        data = data[3:]                   # a byte-order mark, as some editors write UTF-8
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as e:

@@ -31,9 +31,11 @@ from .result import CompletionReport, CompletionResult
 from .geometry.spherical import to_spherical
 from .centres import complete_rims
 from .pieces import complete_pieces
+from .geometry.strays import stray_points
 from .geometry.star import non_star_share, piece_labels, separate_pieces
-from .validate import Region, check_points, check_region
-from .geometry.view import UnseenCells, camera_centre, view_frame, view_report
+from .validate import Region, check_points, check_region, region_of_rows
+from .geometry.view import (UnseenCells, camera_centre, check_camera, view_frame,
+                            view_report)
 
 __all__ = ["complete_points"]
 
@@ -141,6 +143,13 @@ def _complete_about(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig,
         if cfg.on_not_star == "raise":
             raise NotStarShapedError(msg)
         ps.warnings.append((msg, CompletionWarning))
+    if new.beyond_plausible:
+        ps.warnings.append((
+            f"{new.beyond_plausible} completed point(s) would lie beyond plausible_radius="
+            f"{cfg.plausible_radius} times the largest observed radius and were not added: "
+            "the fitted surface runs away there (a poor fit: too high a learning rate, too "
+            "few epochs?) or the cloud is no radial function about its centre",
+            CompletionWarning))
     estimate = None
     conf_new = np.zeros(new.points.shape[0])
     if new.points.shape[0] and with_confidence:
@@ -239,6 +248,10 @@ def _nothing_completed(ps: _Pass) -> str | None:
     if not det.regions:
         return (f"no missing region found: no grid cell of {cells} is below the density "
                 "threshold (the cloud looks complete at this grid and threshold)")
+    if ps.new is not None and ps.new.beyond_plausible:
+        return (f"{len(det.regions)} missing region(s) found, but all "
+                f"{ps.new.beyond_plausible} completed point(s) would lie beyond the plausible "
+                "radius (plausible_radius times the largest observed radius)")
     return (f"{len(det.regions)} missing region(s) found ({det.n_missing_cells} of {cells} "
             "cells), but the observed surface already covers them at the observed spacing")
 
@@ -288,9 +301,11 @@ def complete_points(points: Any, config: CompletionConfig | None = None,
 
 def _complete(points: Any, cfg: CompletionConfig, normals: np.ndarray | None,
               progress: Progress | None, region: Any,
-              viewpoint: Any = None, split: bool = True) -> CompletionResult:
+              viewpoint: Any = None, split: bool = True,
+              strays: bool = True) -> CompletionResult:
     """:func:`complete_points` with ``progress`` resolved; ``split=False`` completes
-    the cloud as one piece (each piece of a split cloud is completed so)."""
+    the cloud as one piece (each piece of a split cloud is completed so);
+    ``strays=False``: the points are known to hold no stray point."""
     t_start = time.perf_counter()
     seconds: dict[str, float] = {}
     chk = check_points(points, min_points=cfg.min_points, on_invalid=cfg.on_invalid)
@@ -304,6 +319,10 @@ def _complete(points: Any, cfg: CompletionConfig, normals: np.ndarray | None,
     n = pts_in.shape[0]
     reg = check_region(region, pts_in, int(np.asarray(points).shape[0]), chk.source_index)
     cam = None if viewpoint is None else camera_centre(viewpoint)
+    stray = stray_points(pts_in, cfg.seed) if strays else None
+    if stray is not None and stray.any():
+        return _without_strays(chk, stray, cfg, normals, progress, reg, viewpoint,
+                               int(np.asarray(points).shape[0]), t_start, split)
 
     # frame: centred, unit scale; with pose="auto" detect and fit in a canonical frame
     mean, scale, q = unit_frame(pts_in)
@@ -323,7 +342,10 @@ def _complete(points: Any, cfg: CompletionConfig, normals: np.ndarray | None,
     if cam is not None:
         # one camera's view: the object's centre lies behind the visible side, not at its
         # mean; the working frame's origin moves there (:mod:`.view`)
-        view = view_frame(q, (cam - mean) / scale, seed=cfg.seed)
+        with np.errstate(over="ignore", invalid="ignore"):
+            cam_unit = (cam - mean) / scale
+        check_camera(cam_unit, q)
+        view = view_frame(q, cam_unit, seed=cfg.seed)
         q = q - view.centre
         origin = mean + view.centre * scale
     seconds["prepare"] = time.perf_counter() - t_start
@@ -403,6 +425,60 @@ def _complete(points: Any, cfg: CompletionConfig, normals: np.ndarray | None,
         # checked against its own detection in centres.complete_rims
         check_result(dataclasses.replace(res, detection=None) if local else res, pts_in)
     return res
+
+
+def _without_strays(chk, stray: np.ndarray, cfg: CompletionConfig,
+                    normals: np.ndarray | None, progress: Progress | None,
+                    region: Region | None, viewpoint: Any, n_input: int, t_start: float,
+                    split: bool) -> CompletionResult:
+    """The completion of the valid points ``chk.points`` without the ``stray`` ones
+    (:mod:`.geometry.strays`), which come back in the output as observed points, in
+    their places; the report counts them (``stray_points``, ``stray_rows``)."""
+    pts = chk.points
+    n = pts.shape[0]
+    rows = np.flatnonzero(~stray)
+    sub = _complete(pts[rows], cfg, None if normals is None else normals[rows], progress,
+                    region_of_rows(region, rows), viewpoint, split=split, strays=False)
+    new = sub.points[rows.size:]
+    all_pts = np.concatenate([pts.astype(sub.points.dtype, copy=False), new], axis=0)
+    m = new.shape[0]
+    mask = np.zeros(n + m, dtype=bool)
+    mask[n:] = True
+    conf = np.concatenate([np.ones(n), sub.confidence[rows.size:]])
+    out_normals = None
+    if normals is not None:
+        out_normals = np.concatenate([np.asarray(normals, dtype=sub.normals.dtype),
+                                      sub.normals[rows.size:]], axis=0)
+    stray_rows = chk.source_index[stray]
+    msg = (f"{stray_rows.size} point(s) far from the rest of the cloud (rows "
+           f"{_rows_text(stray_rows)}) are kept as observed points but left out of the "
+           "centre, the fit and the detection")
+    warnings.warn(msg, CompletionWarning, stacklevel=4)
+    rep = sub.report
+    pieces = rep.pieces
+    if pieces is not None:
+        pieces = [{**e, "first_row": int(chk.source_index[rows[e["first_row"]]])}
+                  if "first_row" in e else e for e in pieces]
+    seconds = {**rep.seconds, "total": time.perf_counter() - t_start}
+    report = dataclasses.replace(
+        rep, points_in=n_input, points_valid=int(n),
+        points_dropped_invalid=int(chk.dropped.size), dropped_rows=chk.dropped.tolist(),
+        at_centre_rows=[int(chk.source_index[rows[r]]) for r in rep.at_centre_rows],
+        points_out=int(n + m), stray_points=int(stray_rows.size),
+        stray_rows=stray_rows.tolist(), warnings=list(rep.warnings) + [msg],
+        pieces=pieces, seconds=seconds)
+    res = dataclasses.replace(sub, points=all_pts, completed_mask=mask, confidence=conf,
+                              normals=out_normals, source_index=chk.source_index,
+                              report=report, cloud=all_pts)
+    if cfg.strict:
+        check_result(dataclasses.replace(res, detection=None, pieces=()), pts)
+    return res
+
+
+def _rows_text(rows: np.ndarray, shown: int = 10) -> str:
+    """The first ``shown`` of ``rows``, and how many more."""
+    head = ", ".join(str(int(r)) for r in rows[:shown])
+    return head + (f" and {rows.size - shown} more" if rows.size > shown else "")
 
 
 def _in_units(value: float, scale: float, power: int) -> float | None:

@@ -51,6 +51,7 @@ def fit_report(model: RadialRegressor, cfg: CompletionConfig, selection: dict | 
         "validation": model.validation_kind_,
         "capped_predictions": new.capped if new is not None else 0,
         "implausible_predictions": new.implausible if new is not None else 0,
+        "beyond_plausible_radius": new.beyond_plausible if new is not None else 0,
         "training_seconds": model.training_seconds_,
     }
     if model.config.network == "sh":

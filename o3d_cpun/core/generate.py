@@ -13,6 +13,8 @@ are dropped, so partly observed rim cells are filled only where they are empty).
 
 from __future__ import annotations
 
+import dataclasses
+
 import math
 from dataclasses import dataclass
 from typing import Callable
@@ -250,6 +252,8 @@ class GeneratedPoints:
     capped, implausible : int, predictions capped / with a restart left out.
     neighbours : (resid, angle) of :func:`.rim.rim_neighbours`, or (None, None).
     rim_report : dict or None, the rim correction's size and which model carried it.
+    beyond_plausible : int, directions left without a point because the completed radius
+        there was above ``plausible_radius`` times the largest observed radius.
     """
 
     directions: Generated
@@ -262,6 +266,7 @@ class GeneratedPoints:
     implausible: int
     neighbours: tuple
     rim_report: dict | None
+    beyond_plausible: int = 0
 
 
 def generate_points(model, sph, det: Detection, cfg, rng: np.random.Generator,
@@ -299,7 +304,21 @@ def generate_points(model, sph, det: Detection, cfg, rng: np.random.Generator,
                       "max_abs": float(np.max(np.abs(r_new - r_model)) / s),
                       "model": surface.used, "spline_error": surface.failed,
                       "units": "relative to the median observed radius"}
+    capped, implausible = pred.capped, pred.implausible
+    # nothing is added farther out than the observed surface allows: the rule that
+    # outvotes a restart (plausible_radius) applies to the points themselves
+    far = (r_new > cfg.plausible_radius * float(sph.r.max()) if cfg.plausible_radius > 0
+           else np.zeros(r_new.shape, dtype=bool))
+    if far.any():
+        keep = ~far
+        gen = dataclasses.replace(gen, theta=gen.theta[keep], phi=gen.phi[keep],
+                                  region=gen.region[keep],
+                                  nearest_observed=gen.nearest_observed[keep])
+        r_model, r_new, spread, normals = r_model[keep], r_new[keep], spread[keep], normals[keep]
+        capped, implausible = capped[keep], implausible[keep]
+        if neighbours[0] is not None:
+            neighbours = tuple(a[keep] for a in neighbours)
     points = centre + unit_directions(gen.theta, gen.phi) * r_new[:, None]
     return GeneratedPoints(gen, points, normals, r_model, r_new, spread,
-                           int(pred.capped.sum()), int(pred.implausible.sum()), neighbours,
-                           rim_report)
+                           int(capped.sum()), int(implausible.sum()), neighbours,
+                           rim_report, beyond_plausible=int(far.sum()))

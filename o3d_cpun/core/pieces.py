@@ -20,23 +20,13 @@ from ..errors import DegenerateCloudError, TooFewPointsError
 from .frame import Frame
 from .merge import check_result
 from .result import CompletionReport, CompletionResult
-from .validate import CheckedPoints, Region
+from .validate import CheckedPoints, Region, region_of_rows
 
 __all__ = ["complete_pieces"]
 
 #: Report fields of a piece that its summary leaves out (the whole cloud's, or bulky).
 _SUMMARY_DROPS = ("config", "versions", "seed", "dropped_rows", "points_dropped_invalid",
                   "points_in", "points_valid")
-
-
-def _piece_region(region: Region | None, rows: np.ndarray) -> Any:
-    """The ``region=`` argument for the piece of ``rows``: the same box, or the mask of
-    the selected points among them."""
-    if region is None:
-        return None
-    if region.box is not None:
-        return region.box
-    return region.selected[rows]
 
 
 def complete_pieces(chk: CheckedPoints, labels: np.ndarray, cfg: CompletionConfig,
@@ -58,7 +48,7 @@ def complete_pieces(chk: CheckedPoints, labels: np.ndarray, cfg: CompletionConfi
         rows = np.flatnonzero(labels == k)
         try:
             sub = complete_one(pts[rows], cfg, None if normals is None else normals[rows],
-                               progress, _piece_region(region, rows), **kwargs)
+                               progress, region_of_rows(region, rows), **kwargs)
             subs.append((k, rows, sub, None))
         except (TooFewPointsError, DegenerateCloudError) as exc:
             subs.append((k, rows, None, f"left uncompleted: {exc}"))

@@ -30,7 +30,9 @@ class CompletionReport(Mapping):
     global centre or a local one (``centre``), and why; ``pieces`` the report summary of
     each separate piece completed on its own (None for one piece); ``view`` the camera of
     a ``viewpoint=`` completion, the centre estimate and the low-confidence flag
-    (:mod:`.view`; None without a viewpoint).
+    (:mod:`.view`; None without a viewpoint); ``stray_points`` and ``stray_rows`` the
+    points far from the rest of the cloud (input rows), kept in the output as observed
+    but left out of the centre, the fit and the detection (:mod:`.geometry.strays`).
     """
 
     points_in: int
@@ -68,6 +70,8 @@ class CompletionReport(Mapping):
     centres: list = field(default_factory=list)
     pieces: list | None = None
     view: dict | None = None
+    stray_points: int = 0
+    stray_rows: list = field(default_factory=list)
     _json: dict = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:

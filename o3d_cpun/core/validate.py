@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from ..errors import DegenerateCloudError, InputError, InvalidPointsError, TooFewPointsError
 
-__all__ = ["CheckedPoints", "check_points", "check_degenerate", "Region", "check_region"]
+__all__ = ["CheckedPoints", "check_points", "check_degenerate", "Region", "check_region",
+           "region_of_rows"]
 
 #: A cloud whose second or third principal extent is below this fraction of its first is
 #: collinear or coplanar (float64 noise on exactly flat data is ~1e-16).
@@ -146,3 +148,14 @@ def check_region(region: object, points: np.ndarray, n_input: int,
     raise InputError(f"region must be a box (min, max) of two 3-vectors, a boolean mask over "
                      f"the {n_input} input points or a 1-D array of row indices; got an "
                      f"array of shape {a.shape} and dtype {a.dtype}")
+
+
+def region_of_rows(region: Region | None, rows: np.ndarray) -> Any:
+    """The ``region=`` argument for a completion of the points ``rows`` (k,) of the ones
+    ``region`` was resolved for: the same box, or the mask of the selected points among
+    them (a piece of the cloud, the cloud without its stray points)."""
+    if region is None:
+        return None
+    if region.box is not None:
+        return region.box
+    return region.selected[rows]

@@ -68,7 +68,7 @@ from .common import (CLOUD_SUFFIXES, INPUT_SUFFIXES, MESH_SUFFIXES, OUTPUT_SUFFI
                      _existing, _read_bytes)
 from .meshes import _read_obj, _read_off, _read_stl, sample_surface
 from .pcd import _read_pcd
-from .ply import _ply_cloud, _ply_faces, _read_ply
+from .ply import _ply_cloud, _ply_faces, _read_ply, check_ply_size
 from .ply_header import PlyHeader, read_ply_header
 from .scanners import read_scan
 from .text import _read_text
@@ -135,6 +135,8 @@ def _read_arrays(path: Path, allow_empty: bool = False) -> CloudArrays:
         if len(out) == 0 and not allow_empty:
             raise _err(path, "the file holds no points")
         return out
+    if suffix == ".ply":
+        check_ply_size(path)
     data = _read_bytes(path)
     if suffix == ".ply":
         hdr, parsed = _read_ply(path, data)
@@ -153,6 +155,8 @@ def read_mesh_arrays(path: str | os.PathLike) -> MeshArrays:
     """A triangle mesh (.ply with faces, .obj, .stl, .off) as NumPy arrays."""
     path = _existing(path)
     suffix = path.suffix.lower()
+    if suffix == ".ply":
+        check_ply_size(path)
     data = _read_bytes(path)
     if suffix == ".ply":
         hdr, parsed = _read_ply(path, data)

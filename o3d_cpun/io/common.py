@@ -5,6 +5,7 @@ declared bytes, then at most 4096 bytes of padding) and file access with typed e
 from __future__ import annotations
 
 import os
+import stat
 import sys
 import warnings
 from dataclasses import dataclass, field
@@ -96,12 +97,32 @@ def _extra_bytes(path: Path, data: bytes | memoryview, need: int, what: str) -> 
 
 # --- helpers --------------------------------------------------------------------------
 
+def special_kind(p: str | os.PathLike) -> str:
+    """What ``p`` is when it is there but not a regular file, nor a link to one ("a FIFO",
+    "a character device", "a link to nothing", ...); "" otherwise (also when absent)."""
+    try:
+        mode = os.stat(p).st_mode
+    except FileNotFoundError:
+        return "a link to nothing" if os.path.islink(p) else ""
+    except OSError:
+        return ""
+    for test, kind in ((stat.S_ISREG, ""), (stat.S_ISDIR, "a folder"),
+                       (stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a character device"),
+                       (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return kind
+    return "not a regular file"
+
+
 def _existing(path: str | os.PathLike) -> Path:
     path = Path(path)
     if not path.exists():
         raise _err(path, "no such file")
     if path.is_dir():
         raise _err(path, "is a folder, not a file")
+    kind = special_kind(path)
+    if kind:
+        raise _err(path, f"is {kind}, not a regular file: the readers take files only")
     if path.stat().st_size == 0:
         raise _err(path, "the file is empty (0 bytes)")
     if path.suffix.lower() not in INPUT_SUFFIXES:

@@ -12,7 +12,9 @@
   single-precision fields); normals from the ``nor:normalX/Y/Z`` extension fields;
 * a field only some scans have is not read (with a warning);
 * refused: no ``ASTM-E57`` signature, a length other than the header's (a cut file), a
-  page checksum that does not match, a scan that yields fewer records than it declares.
+  page checksum that does not match, a scan that yields fewer records than it declares,
+  a record count that is no plain number (``"300x"``, ``"3e99"``) or that is smaller than
+  the records its data holds.
 """
 
 from __future__ import annotations
@@ -63,7 +65,8 @@ def read_e57(path: str | os.PathLike) -> CloudArrays:
     except lib.E57Exception as e:
         raise _err(path, _e57_problem(e)) from None
     try:
-        scans = _e57_scans(path, lib, imf)
+        declared = _e57_declared(path)
+        scans = _e57_scans(path, lib, imf, declared)
     except lib.E57Exception as e:
         raise _err(path, _e57_problem(e)) from None
     finally:
@@ -82,13 +85,107 @@ def _e57_problem(e: Exception) -> str:
     return f"a corrupt E57 file (libE57: {msg})"
 
 
-def _e57_scans(path: Path, lib: Any, imf: Any) -> list[dict[str, Any]]:
+def _e57_scans(path: Path, lib: Any, imf: Any,
+               declared: list[tuple[str, int]]) -> list[dict[str, Any]]:
     root = imf.root()
     if not root.isDefined("data3D"):
         return []
     data3d = lib.VectorNode(root.get("data3D"))
-    return [_e57_scan(path, lib, imf, lib.StructureNode(data3d.get(i)), i)
+    return [_e57_scan(path, lib, imf, lib.StructureNode(data3d.get(i)), i,
+                      declared[i] if i < len(declared) else None)
             for i in range(data3d.childCount())]
+
+
+# --- what the file declares, checked against its data ---------------------------------
+# libE57 takes a record count of "300x" as 300 and "3e99" as 3, and reads only as many
+# records as declared: a header that under-declares its points would drop the rest. The
+# XML's counts are therefore read here, and each scan's binary section is walked packet
+# by packet (E57 standard, section 9) to count the records its data holds.
+
+_PAGE, _PAGE_DATA = 1024, 1020
+
+
+def _logical(f: Any, offset: int, size: int) -> bytes:
+    """``size`` bytes of the file's logical stream (every page without its 4-byte
+    checksum) from the logical ``offset``."""
+    out = bytearray()
+    while size > 0:
+        page, within = divmod(offset, _PAGE_DATA)
+        f.seek(page * _PAGE + within)
+        chunk = f.read(min(size, _PAGE_DATA - within))
+        if not chunk:
+            break
+        out += chunk
+        offset += len(chunk)
+        size -= len(chunk)
+    return bytes(out)
+
+
+def _to_logical(physical: int) -> int:
+    page, within = divmod(physical, _PAGE)
+    return page * _PAGE_DATA + within
+
+
+def _e57_declared(path: Path) -> list[tuple[str, int]]:
+    """(recordCount as written, the binary section's physical offset) of each compressed
+    vector of points, in the XML's order (the order of ``data3D``). A count that is not
+    a plain decimal number is refused."""
+    import re
+    with _open(path) as f:
+        head = _logical(f, 0, 48)
+        if len(head) < 48:
+            raise _err(path, "truncated: shorter than an E57 header")
+        xml_at, xml_len = int.from_bytes(head[24:32], "little"), \
+            int.from_bytes(head[32:40], "little")
+        if xml_len > (1 << 30):
+            raise _err(path, f"a corrupt E57 header (an XML section of {xml_len} bytes)")
+        xml = _logical(f, _to_logical(xml_at), xml_len)
+    out = []
+    for i, tag in enumerate(re.findall(rb"<points\b[^>]*>", xml)):
+        if b'"CompressedVector"' not in tag:
+            continue
+        count = re.search(rb'recordCount="([^"]*)"', tag)
+        offset = re.search(rb'fileOffset="([^"]*)"', tag)
+        text = count.group(1).decode("utf-8", "replace") if count else ""
+        if not re.fullmatch(r"[0-9]{1,19}", text):
+            raise _err(path, f"E57 scan {len(out)} declares recordCount={text!r}: not a count "
+                             "of points (a corrupt header)")
+        off = offset.group(1).decode("ascii", "replace") if offset else ""
+        out.append((text, int(off) if off.isdigit() else -1))
+    return out
+
+
+def _e57_records_in_data(path: Path, section: int, bits: list[int]) -> int | None:
+    """The records the binary section at physical offset ``section`` holds: its data
+    packets' bytestreams summed per field, divided by each field's bits per record
+    (``bits``, in the prototype's order; 0 where unknown); the most any field holds.
+    None where the section cannot be walked (then libE57's own checks stand)."""
+    totals = [0] * len(bits)
+    with _open(path) as f:
+        start = _to_logical(section)
+        head = _logical(f, start, 32)
+        if len(head) < 32 or head[0] != 1:
+            return None
+        length = int.from_bytes(head[8:16], "little")
+        pos = _to_logical(int.from_bytes(head[16:24], "little"))
+        end = start + length
+        while pos < end:
+            ph = _logical(f, pos, 6)
+            if len(ph) < 6:
+                return None
+            kind, size = ph[0], int.from_bytes(ph[2:4], "little") + 1
+            if kind == 1:                                  # a data packet
+                streams = int.from_bytes(ph[4:6], "little")
+                lens = _logical(f, pos + 6, 2 * streams)
+                if streams != len(bits) or len(lens) < 2 * streams:
+                    return None
+                for k in range(streams):
+                    totals[k] += int.from_bytes(lens[2 * k:2 * k + 2], "little")
+            elif kind not in (0, 2):                       # index, empty packets
+                return None
+            pos += size
+    counts = [8 * t // b for t, b in zip(totals, bits) if b >= 8]
+    return max(counts) if counts else None
 
 
 def _typed(lib: Any, node: Any) -> Any:
@@ -121,11 +218,22 @@ def _field_buffer(lib: Any, node: Any) -> tuple[np.dtype, np.dtype]:
     return np.dtype(np.float64), np.dtype(np.float64)     # scaled integers, scaled
 
 
-def _e57_scan(path: Path, lib: Any, imf: Any, scan: Any, index: int) -> dict[str, Any]:
+def _e57_scan(path: Path, lib: Any, imf: Any, scan: Any, index: int,
+              declared: tuple[str, int] | None = None) -> dict[str, Any]:
     points = lib.CompressedVectorNode(scan.get("points"))
     proto = lib.StructureNode(points.prototype())
     fields = {proto.get(i).elementName(): proto.get(i) for i in range(proto.childCount())}
     n = int(points.childCount())
+    if declared is not None:
+        if int(declared[0]) != n:
+            raise _err(path, f"E57 scan {index} declares recordCount={declared[0]!r}, read by "
+                             f"libE57 as {n}: a corrupt header")
+        if declared[1] >= 0:
+            bits = [_field_bits(lib, proto.get(i)) for i in range(proto.childCount())]
+            held = _e57_records_in_data(path, declared[1], bits)
+            if held is not None and held > n:
+                raise _err(path, f"E57 scan {index} declares {n} points but its data holds "
+                                 f"{held}: a corrupt header (the rest would be dropped)")
     if {"cartesianX", "cartesianY", "cartesianZ"} <= set(fields):
         coords, state = ("cartesianX", "cartesianY", "cartesianZ"), "cartesianInvalidState"
     elif {"sphericalRange", "sphericalAzimuth", "sphericalElevation"} <= set(fields):
@@ -172,6 +280,16 @@ def _e57_scan(path: Path, lib: Any, imf: Any, scan: Any, index: int) -> dict[str
             _warn(f"{path}: E57 scan {index}: {int((arrays[flag][keep] != 0).sum())} "
                   f"point(s) are marked {flag}; their values are read as written")
     return out
+
+
+def _field_bits(lib: Any, node: Any) -> int:
+    """Bits a record of the field ``node`` takes in its bytestream (0 where not known)."""
+    c = _typed(lib, node)
+    if isinstance(c, lib.FloatNode):
+        return 32 if c.precision() == lib.FloatPrecision.E57_SINGLE else 64
+    if isinstance(c, (lib.IntegerNode, lib.ScaledIntegerNode)):
+        return int(c.maximum() - c.minimum()).bit_length()
+    return 0
 
 
 def _e57_plausible(path: Path, lib: Any, coords: list[Any], n: int, index: int) -> None:

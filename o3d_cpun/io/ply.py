@@ -11,11 +11,11 @@ from typing import Any
 import numpy as np
 
 from ..errors import CloudFileError
-from .common import (_COPY_PREFIX, _MAX_HEADER, CloudArrays, CloudFileWarning, _err,
-                     _extra_bytes, _plural)
+from .common import (_COPY_PREFIX, _MAX_HEADER, _MAX_PADDING, CloudArrays, CloudFileWarning,
+                     _err, _extra_bytes, _plural)
 from .meshes import _fans
 from .ply_header import (_FACE_LISTS, _PLY_VECTORS, PlyElement, PlyHeader, PlyProperty,
-                         _parse_ply_header)
+                         _parse_ply_header, read_ply_header)
 from .text import _as_type, _check_chars, _nonblank_lines, _one, _table
 
 
@@ -92,8 +92,8 @@ def _ply_binary_lists(path: Path, data: bytes, pos: int, e: PlyElement, endian: 
             ok = False
             break
         k = int(np.frombuffer(data, cd, 1, off)[0])
-        if k < 0:
-            ok = False
+        if k < 0 or off + cd.itemsize + k * np.dtype(p.dtype).itemsize > len(data):
+            ok = False                   # the walk below names the problem (a huge length)
             break
         fields.append(("#n " + p.name, cd))
         fields.append(("#v " + p.name, np.dtype(endian + p.dtype), (k,)) if k else
@@ -230,6 +230,29 @@ def _ply_ascii_lists(path: Path, lines: list[bytes], e: PlyElement
     return rows, lists
 
 
+def check_ply_size(path: Path) -> None:
+    """Refuse, before the body is read, a binary PLY whose size its header cannot explain:
+    shorter than its elements need (truncated), or, where no element has lists, longer by
+    more than padding (a 3 GB file declaring three vertices is not read into memory)."""
+    hdr = read_ply_header(path)
+    if hdr.format == "ascii":
+        return
+    size = path.stat().st_size
+    need = hdr.data_offset
+    exact = True
+    for e in hdr.elements:
+        row = sum(np.dtype(p.count_dtype or p.dtype).itemsize for p in e.properties)
+        need += e.count * row            # with lists: their counts, each at least empty
+        exact = exact and not e.has_lists
+    if size < need:
+        raise _err(path, f"truncated: the header declares {_ply_what(hdr)} ({need} bytes with "
+                         f"the header) but the file has {size} bytes")
+    if exact and size > need + _MAX_PADDING:
+        raise _err(path, f"the header declares {_ply_what(hdr)} ({need} bytes with the header) "
+                         f"but the file has {size} bytes: the header does not describe the "
+                         "data")
+
+
 def _read_ply(path: Path, data: bytes) -> tuple[PlyHeader, dict]:
     hdr = _parse_ply_header(path, data[:_MAX_HEADER])
     if hdr.format == "ascii":
@@ -248,6 +271,10 @@ def _vector(arr: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
     return out
 
 
+#: The normals as PCL writes them to PLY (``nx ny nz`` are read first where both are).
+_PCL_NORMALS = ("normal_x", "normal_y", "normal_z")
+
+
 def _ply_cloud(path: Path, hdr: PlyHeader, parsed: dict) -> CloudArrays:
     vertex = hdr.element("vertex")
     assert vertex is not None
@@ -263,6 +290,8 @@ def _ply_cloud(path: Path, hdr: PlyHeader, parsed: dict) -> CloudArrays:
     out: dict[str, Any] = {}
     for key in ("normals", "colors"):
         group = _PLY_VECTORS[key]
+        if key == "normals" and not set(group) <= names and set(_PCL_NORMALS) <= names:
+            group = _PCL_NORMALS             # PCL's (and PCD's) names, as Open3D reads them
         if set(group) <= names:
             v = _vector(rows, group)
             if key == "normals" and v.dtype.kind != "f":

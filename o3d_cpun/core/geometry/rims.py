@@ -74,10 +74,13 @@ def boundary_points(p: np.ndarray, k: int = RIM_NEIGHBOURS, gap_deg: float = RIM
     ``cKDTree`` of ``p``, when the caller has one."""
     from scipy.spatial import cKDTree
 
-    if tree is None:
-        tree = cKDTree(p)
     n = p.shape[0]
     edge = np.zeros(n, dtype=bool)
+    k = min(k, n - 1)                    # a cloud of fewer points: all its other points
+    if k < 3:
+        return edge, 0.0                 # no tangent plane to see a gap in
+    if tree is None:
+        tree = cKDTree(p)
     nearest = np.empty(n)
     for s in range(0, n, BOUNDARY_CHUNK):
         q = p[s:s + BOUNDARY_CHUNK]

@@ -23,7 +23,7 @@ from ...errors import ConfigError, InputError
 from .grid import Grid
 
 __all__ = ["camera_centre", "CameraView", "estimate_centre", "CENTRE_METHODS",
-           "unseen_cells", "UnseenCells", "view_frame"]
+           "unseen_cells", "UnseenCells", "view_frame", "check_camera", "MAX_CAMERA_DISTANCE"]
 
 #: Centre estimates :func:`estimate_centre` knows.
 CENTRE_METHODS = ("centroid", "extent", "sphere", "normals")
@@ -43,6 +43,27 @@ SILHOUETTE_SECTORS = 36
 #: The silhouette of a sector is at this quantile of its observed directions' cosine to
 #: the camera (a few stray points do not move it).
 SILHOUETTE_QUANTILE = 0.005
+
+
+#: A camera farther than this many RMS radii from the cloud's centre sees no depth (and
+#: its squares overflow): refused, as a viewpoint in other units most likely is.
+MAX_CAMERA_DISTANCE = 1e6
+
+
+def check_camera(camera_unit: np.ndarray, points_unit: np.ndarray) -> None:
+    """Refuse a camera centre ``camera_unit`` (3,) (in the unit frame, RMS radius 1) that is
+    farther than :data:`MAX_CAMERA_DISTANCE` from the cloud or on one of its points
+    ``points_unit`` (n, 3): ConfigError saying which."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        d = float(np.linalg.norm(camera_unit))
+    if not d <= MAX_CAMERA_DISTANCE:
+        raise ConfigError(f"viewpoint is {d:.3g} times the cloud's RMS radius from its centre "
+                          f"(at most {MAX_CAMERA_DISTANCE:.0e}): a camera that far sees no "
+                          "depth; give the camera centre in the cloud's units")
+    nearest = float(np.sqrt(np.min(np.sum((points_unit - camera_unit) ** 2, axis=1))))
+    if nearest <= 1e-9:
+        raise ConfigError("viewpoint lies on an observed point: a camera sees its points "
+                          "from a distance; give the camera centre it was taken from")
 
 
 def camera_centre(viewpoint: Any) -> np.ndarray:
