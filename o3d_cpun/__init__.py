@@ -17,22 +17,48 @@ The package by layer, each importing only from the layers below it:
 * :mod:`.cli`: the ``o3d-cpun`` command line.
 """
 
+from __future__ import annotations
+
+import importlib as _importlib
+
 from ._version import version as _version
 from .config import CompletionConfig
-from .core.complete import complete_points
-from .core.models import RadialRegressor
-from .core.result import CompletionReport, CompletionResult
 from .errors import (AttributeRenamedWarning, CloudFileError, CompletionError,
                      CompletionWarning, ConfigError, DegenerateCloudError, DisplayError,
                      InputError, InvalidPointsError, NotFittedError, NotStarShapedError,
                      NotStarShapedWarning, SeparatePiecesError, TooFewPointsError,
                      TrainingDivergedError, WorkerDiedError)
 from .optional import import_open3d
-from .adapter.clouds import complete, show, to_tensor_cloud, write_completed
-from .mesh import MeshResult, reconstruct_mesh, to_open3d_mesh, write_mesh
-from .batch.many import Failure, complete_many
 
 __version__ = _version()
+
+#: The public names of the layers above the base, imported on first use (PEP 562), so that
+#: ``import o3d_cpun`` and ``o3d-cpun --help`` do not load the models and their engines.
+_LAZY = {
+    "complete_points": "core.complete", "RadialRegressor": "core.models",
+    "CompletionReport": "core.result", "CompletionResult": "core.result",
+    "complete": "adapter.clouds", "show": "adapter.clouds",
+    "to_tensor_cloud": "adapter.clouds", "write_completed": "adapter.clouds",
+    "MeshResult": "mesh", "reconstruct_mesh": "mesh", "to_open3d_mesh": "mesh",
+    "write_mesh": "mesh", "Failure": "batch.many", "complete_many": "batch.many",
+}
+_SUBPACKAGES = ("core", "io", "adapter", "mesh", "review", "batch", "cli", "presets",
+                "atomic")
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        value = getattr(_importlib.import_module(f".{_LAZY[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    if name in _SUBPACKAGES:
+        return _importlib.import_module(f".{name}", __name__)
+    raise AttributeError(f"module 'o3d_cpun' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted({n for n in globals() if not n.startswith("_")} | set(_LAZY)
+                  | set(_SUBPACKAGES) | {"__version__"})
 
 
 def save_preview(*args, **kwargs):
@@ -54,12 +80,12 @@ def write_review_index(*args, **kwargs):
 
 
 __all__ = [
-    "CompletionConfig", "CompletionResult", "CompletionReport", "RadialRegressor", "complete", "complete_points",
-    "write_completed", "to_tensor_cloud", "show", "save_preview", "review_html", "write_review_index",
-    "MeshResult", "reconstruct_mesh", "to_open3d_mesh", "write_mesh",
-    "complete_many", "Failure", "WorkerDiedError", "import_open3d",
+    "CompletionConfig", "CompletionResult", "CompletionReport", "RadialRegressor", "complete",
+    "complete_points", "write_completed", "to_tensor_cloud", "show", "save_preview",
+    "review_html", "write_review_index", "MeshResult", "reconstruct_mesh", "to_open3d_mesh",
+    "write_mesh", "complete_many", "Failure", "WorkerDiedError", "import_open3d",
     "CompletionError", "ConfigError", "InputError", "TooFewPointsError", "InvalidPointsError",
     "DegenerateCloudError", "NotStarShapedError", "NotStarShapedWarning",
-    "CompletionWarning", "SeparatePiecesError", "DisplayError", "AttributeRenamedWarning", "NotFittedError",
-    "TrainingDivergedError", "CloudFileError", "__version__",
+    "CompletionWarning", "SeparatePiecesError", "DisplayError", "AttributeRenamedWarning",
+    "NotFittedError", "TrainingDivergedError", "CloudFileError", "__version__",
 ]

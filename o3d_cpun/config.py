@@ -241,13 +241,18 @@ def config_fields(group: str | None = None) -> Iterator[dataclasses.Field]:
             if group is None or f.metadata["group"] == group)
 
 
+#: The widest hidden layer: a 10-120 network's weights are 1,400 numbers, 4096 x 4096
+#: would already take a fit's matrices past 1 GB.
+MAX_LAYER = 4096
+
+
 def allowed(f: dataclasses.Field) -> str:
     """Human-readable allowed values of a field."""
     m = f.metadata
     if m["choices"]:
         return "one of " + ", ".join(repr(c) for c in m["choices"])
     if m["kind"] == "layers":
-        return "None or two positive integers"
+        return f"None or two integers in [1, {MAX_LAYER}] (a tuple or list)"
     if f.type in ("bool",) or isinstance(f.default, bool):
         return "True or False"
     lo, hi = m["lo"], m["hi"]
@@ -274,12 +279,16 @@ def _validate(f: dataclasses.Field, v: Any) -> None:
     if m["kind"] == "layers":
         if v is None:
             return
+        if not isinstance(v, (tuple, list)):
+            raise bad(" (not a sequence: a set has no order)")
         try:
             ok = len(v) == 2 and all(_is_int(c) and c >= 1 for c in v)
         except TypeError:
             ok = False
         if not ok:
             raise bad()
+        if any(c > MAX_LAYER for c in v):
+            raise bad(f" (a layer above {MAX_LAYER} units)")
         return
     if isinstance(f.default, bool):
         if not isinstance(v, bool):

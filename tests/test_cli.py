@@ -257,7 +257,7 @@ def test_configuration_errors_exit_2_and_say_what(tmp_path, capsys, toml, flags,
 
 
 @pytest.mark.parametrize("args, match", [
-    (["complete", "in.ply"], "-o/--output"),
+    (["complete", "in.ply"], "nothing to write: give -o OUT"),
     (["complete", "in.ply", "-o", "out.xyz"], "unsupported output type '.xyz'"),
     (["complete", "in.ply", "-o", "out.ply", "--preview", "p.jpg"], ".png"),
     (["complete", "in.ply", "-o", "out.ply", "--epochs", "many"], "invalid int value"),
@@ -366,7 +366,7 @@ def test_a_failed_mesh_is_a_failed_job_that_leaves_no_output(tmp_path, capsys, m
     rc = main(["complete", str(tmp_path / "in.ply"), "-o", str(tmp_path / "out.ply"),
                "--report", str(tmp_path / "r.json"), "--preview", str(tmp_path / "p.png"),
                "--mesh", str(tmp_path / "m.ply"), *FAST])
-    err = capsys.readouterr().err.strip()
+    err = capsys.readouterr().err.strip().splitlines()[-1]    # after the stage lines
     assert rc == EXIT_FAILED
     assert err.startswith(f"o3d-cpun: error: {tmp_path / 'in.ply'}: the surface mesh "
                           f"{tmp_path / 'm.ply'} cannot be made: the screened Poisson"), err
@@ -478,10 +478,12 @@ def test_complete_failures_exit_1_name_the_file_and_write_nothing(tmp_path, caps
         out = tmp_path / f"out_{name}.ply"
         rc = main(["complete", str(tmp_path / name), "-o", str(out), "--report",
                    str(tmp_path / "r.json"), "--on-not-star", "raise", *FAST])
-        err = capsys.readouterr().err.strip()
+        lines = capsys.readouterr().err.strip().splitlines()
+        errors = [line for line in lines if line.startswith("o3d-cpun: error:")]
+        err = errors[0] if errors else "\n".join(lines)
         assert rc == EXIT_FAILED, name
         assert err.startswith(f"o3d-cpun: error: {tmp_path / name}:") and match in err, err
-        assert len(err.splitlines()) == 1 and "on_invalid=" not in err
+        assert len(errors) == 1 and lines[-1] == err and "on_invalid=" not in err
         assert not out.exists() and not (tmp_path / "r.json").exists()
     assert not temp_files(tmp_path)
 
@@ -490,7 +492,9 @@ def test_not_star_shaped_is_a_warning_by_default(tmp_path, capsys):
     write(tmp_path / "nested.xyz", thick_shell())
     assert main(["complete", str(tmp_path / "nested.xyz"), "-o", str(tmp_path / "o.ply"),
                  *FAST]) == 0
-    assert f"warning: {tmp_path / 'nested.xyz'}: " in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert f"warning: {tmp_path / 'nested.xyz'}: " in err
+    assert "(--star-tolerance 10.0 %)" in err and "star_tolerance=" not in err
 
 
 def test_a_cloud_without_holes_says_there_is_nothing_to_complete_and_why(tmp_path, capsys):
@@ -552,9 +556,15 @@ def test_sigterm_ends_complete_with_130_and_no_temporary_file(tmp_path):
                             start_new_session=True)
     try:
         assert proc.stdout.readline().strip() == "ready"
-        time.sleep(2.0)                      # into reading and training
+        seen = []
+        for line in proc.stderr:             # the log's stage lines: wait for the fit
+            seen.append(line)
+            if ": fit (" in line:
+                break
+        time.sleep(0.5)                      # into training
         proc.send_signal(signal.SIGTERM)
         _, err = proc.communicate(timeout=120)
+        err = "".join(seen) + err
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -563,24 +573,92 @@ def test_sigterm_ends_complete_with_130_and_no_temporary_file(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["in.ply"]
 
 
-def test_training_bar_says_which_fit_it_shows(monkeypatch, capsys):
-    """On a terminal the CLI's training bar follows the epochs; when they start over (the
-    re-centred fit of recenter_rounds, a retried fit) it names the fit instead of
-    silently running backwards. Off a terminal there is no bar."""
-    from o3d_cpun.cli.commands import _training_bar
-    args = build_parser().parse_args(["complete", "in.ply", "-o", "out.ply"])
-    cfg = CompletionConfig(epochs=50)
-    with _training_bar(args, cfg) as progress:
-        assert progress is None                     # captured stderr is not a terminal
+def test_the_progress_bar_names_each_stage_and_which_fit_it_shows(monkeypatch):
+    """On a terminal the bar follows the stages by name and the fit's epochs; when the
+    epochs start over (a re-centred or retried fit) it names the fit."""
+    from o3d_cpun.cli.commands import _Progress
     monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
-    bar = _training_bar(args, cfg)
+    args = build_parser().parse_args(["complete", "in.ply", "-o", "out.ply"])
+    bar = _Progress(args, CompletionConfig(epochs=50))
     with bar as progress:
+        progress.stage("fit")
         for epoch in range(1, 51):
             progress(epoch, 50, 0.1)
-        assert bar.bar.n == 50 and bar.bar.desc == "training"
+        assert bar.bar.n == 50 and bar.bar.desc.startswith("fit")
         for epoch in range(1, 21):
             progress(epoch, 50, 0.05)
-        assert bar.bar.n == 20 and bar.bar.desc.startswith("training (fit 2)")
+        assert bar.bar.n == 20 and bar.bar.desc.startswith("fit (2)")
+        progress.stage("generate")
+        assert bar.bar.desc.startswith("generate")
+
+
+def test_in_a_log_every_stage_prints_a_line(tmp_path, capsys):
+    write(tmp_path / "in.xyz", cloud(0))
+    assert main(["complete", str(tmp_path / "in.xyz"), "-o", str(tmp_path / "o.ply"),
+                 *FAST]) == 0                        # captured stderr: no terminal, a log
+    err = capsys.readouterr().err
+    for stage in ("read", "pose", "detect", "fit", "generate", "confidence", "merge",
+                  "write"):
+        assert f"{tmp_path / 'in.xyz'}: {stage} (" in err, stage
+    assert main(["complete", str(tmp_path / "in.xyz"), "-o", str(tmp_path / "o.ply"),
+                 "--progress", "none", *FAST]) == 0
+    assert ": fit (" not in capsys.readouterr().err
+
+
+def test_an_abbreviated_option_is_refused_and_a_typo_gets_the_nearest(tmp_path, capsys):
+    write(tmp_path / "in.xyz", cloud(0))
+    rc = main(["complete", str(tmp_path / "in.xyz"), "-o", str(tmp_path / "o.ply"),
+               "--epoch", "100"])
+    err = capsys.readouterr().err
+    assert rc == EXIT_USAGE and "unrecognized arguments: --epoch" in err
+    assert "did you mean --epochs?" in err and not (tmp_path / "o.ply").exists()
+
+
+def test_the_help_points_to_each_commands_own_help(capsys):
+    assert main(["--help"]) == 0
+    out = capsys.readouterr().out
+    assert "o3d-cpun COMMAND --help" in out and "docs/" not in out
+
+
+def test_complete_may_write_a_report_and_a_page_without_the_cloud(tmp_path, capsys):
+    write(tmp_path / "in.xyz", cloud(0))
+    assert main(["complete", str(tmp_path / "in.xyz"), "--report", str(tmp_path / "r.json"),
+                 "--html", str(tmp_path / "r.html"), *FAST]) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["in.xyz", "r.html", "r.json"]
+    rep = json.loads((tmp_path / "r.json").read_text())
+    assert rep["output"] is None and rep["points_added"] > 0
+    assert rep["html_sha256"] == sha(tmp_path / "r.html")
+    assert main(["complete", str(tmp_path / "in.xyz"), *FAST]) == EXIT_USAGE
+    assert "nothing to write" in capsys.readouterr().err
+
+
+def test_a_missing_output_folder_is_refused_before_the_work_unless_mkdir(tmp_path, capsys):
+    write(tmp_path / "in.xyz", cloud(0))
+    out = tmp_path / "new" / "deeper" / "o.ply"
+    rc = main(["complete", str(tmp_path / "in.xyz"), "-o", str(out), *FAST])
+    assert rc == EXIT_USAGE and "does not exist" in capsys.readouterr().err
+    assert not (tmp_path / "new").exists()
+    assert main(["complete", str(tmp_path / "in.xyz"), "-o", str(out), "--mkdir",
+                 *FAST]) == 0
+    from o3d_cpun.io import read_arrays
+    assert len(read_arrays(out)) > len(cloud(0))
+
+
+def test_region_on_the_command_line_completes_only_the_holes_it_touches(tmp_path):
+    p, _ = shapes.sphere(3000, seed=5)
+    obs = p[~shapes.cut_cap(p, [1, 0, 0], 0.5)]
+    write(tmp_path / "in.xyz", obs)
+    runs = {}
+    for name, box in (("near", ["0.8", "-0.3", "-0.3", "1.2", "0.3", "0.3"]),
+                      ("far", ["-1.2", "-0.3", "-0.3", "-0.8", "0.3", "0.3"])):
+        rep = tmp_path / f"{name}.json"
+        assert main(["complete", str(tmp_path / "in.xyz"), "--report", str(rep),
+                     "--region", *box, *FAST]) == 0
+        runs[name] = json.loads(rep.read_text())
+    assert runs["near"]["points_added"] > 0 and runs["near"]["region"]["kind"] == "box"
+    assert runs["far"]["points_added"] == 0 and not runs["far"]["region"]["regions_kept"]
+    assert main(["complete", str(tmp_path / "in.xyz"), "--report", str(tmp_path / "x.json"),
+                 "--region", "1", "0", "0", "0", "0", "0"]) == EXIT_USAGE
 
 
 # --- a run that does not finish leaves every destination as it found it ---------------

@@ -517,3 +517,20 @@ def test_an_e57_header_that_miscounts_its_points_is_refused(tmp_path, count, mat
                        b'recordCount="' + count + b'"')
     with pytest.raises(CloudFileError, match=match):
         read_arrays(bad)
+
+
+@pytest.mark.parametrize("field, value, match", [
+    (131, 0.0, "scales"), (131, float("nan"), "scales"), (155, float("inf"), "offsets")])
+def test_a_las_scale_of_zero_or_nan_or_an_infinite_offset_is_a_corrupt_header(
+        tmp_path, field, value, match):
+    import struct
+    _laspy()
+    path = tmp_path / "s.las"
+    write_las(path)
+    data = bytearray(path.read_bytes())
+    data[field:field + 8] = struct.pack("<d", value)          # X's scale or offset
+    path.write_bytes(bytes(data))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)        # no raw NumPy warning
+        with pytest.raises(CloudFileError, match=f"header's {match}"):
+            read_arrays(path)

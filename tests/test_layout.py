@@ -151,3 +151,16 @@ def test_a_seeded_completion_is_the_one_computed_before_the_modules_moved():
     diag = float(np.linalg.norm(obs.max(0) - obs.min(0)))
     np.testing.assert_allclose(res.points, ref["points"], rtol=0, atol=1e-9 * diag)
     np.testing.assert_allclose(res.confidence, ref["confidence"], rtol=0, atol=1e-9)
+
+
+def test_the_package_and_the_command_line_parser_load_without_the_models():
+    # `o3d-cpun --help` and `import o3d_cpun` stay quick: the names above the base load on
+    # first use (the models, and torch with them, only when a completion runs)
+    import subprocess
+    import sys
+    code = ("import sys, o3d_cpun, o3d_cpun.cli; o3d_cpun.cli.build_parser(show_all=True); "
+            "heavy = [m for m in ('torch', 'open3d', 'o3d_cpun.core.complete', "
+            "'o3d_cpun.core.models') if m in sys.modules]; print(heavy); "
+            "assert not heavy; assert callable(o3d_cpun.complete); "
+            "assert 'o3d_cpun.core.complete' in sys.modules")
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)

@@ -65,16 +65,16 @@ def test_raise_stops_the_others_and_raises_the_first_failures_own_type(clouds):
 
 
 def test_in_this_process_skip_gives_failures_and_raise_the_typed_error(clouds, capsys):
-    got = complete_many([clouds[0], "not a cloud", np.zeros((0, 3))], TINY, jobs=0,
+    got = complete_many([clouds[0], 42, np.zeros((0, 3))], TINY, jobs=0,
                         on_error="skip", progress=True)
     same(got[0], complete_points(clouds[0], TINY))
     assert [type(g) for g in got[1:]] == [Failure, Failure]
-    assert got[1].error == "InputError" and "str" in got[1].message
+    assert got[1].error == "InputError" and "int" in got[1].message
     assert got[2].index == 2 and got[2].error in ("TooFewPointsError", "InputError")
     err = capsys.readouterr().err
     assert "3/3" in err and "clouds[1]: InputError" in err       # a bar, failures above it
     with pytest.raises(InputError, match=r"^clouds\[0\]: expected an open3d"):
-        complete_many(["not a cloud", clouds[1]], TINY, jobs=0)
+        complete_many([42, clouds[1]], TINY, jobs=0)
 
 
 def test_settings_are_fields_and_bad_arguments_fail_before_any_work(clouds):

@@ -264,7 +264,9 @@ def test_write_completed_refuses_an_unsupported_suffix_before_writing(small, fas
 
 def test_overrides_and_bad_types():
     with pytest.raises(o3d_cpun.InputError, match="expected an open3d.geometry.PointCloud"):
-        o3d_cpun.complete("not a cloud")
+        o3d_cpun.complete(42)
+    with pytest.raises(o3d_cpun.CloudFileError, match="not a cloud.ply: no such file"):
+        o3d_cpun.complete("not a cloud.ply")              # a path, read as the CLI reads it
     with pytest.raises(o3d_cpun.ConfigError, match="unknown parameter"):
         o3d_cpun.complete(np.zeros((100, 3)), epochz=3)
 

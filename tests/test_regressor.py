@@ -300,7 +300,7 @@ def test_bad_input_gives_typed_errors(args, err, match):
     ({"epochs": 0}, r"epochs = 0 .*\[1, 1000000\]"),
     ({"lr": -1.0}, r"lr = -1.0.*\(0.0, 10.0\]"),
     ({"density_threshold": 150.0}, r"density_threshold = 150.0"),
-    ({"layers": (10,)}, r"layers.*two positive integers"),
+    ({"layers": (10,)}, r"layers.*two integers in \[1, 4096\]"),
     ({"epochs": 2.5}, r"epochs = 2.5 is invalid \(not an integer\)"),
     ({"strict": "yes"}, r"strict = 'yes' is invalid \(not a bool\)"),
     ({"inputs": "cartesian"}, r"inputs = 'cartesian'"),

@@ -397,3 +397,33 @@ def test_a_ply_list_longer_than_the_file_is_a_truncated_file(tmp_path):
     (tmp_path / "big.ply").write_bytes(hdr + body)
     with pytest.raises(CloudFileError, match="truncated"):
         read_arrays(tmp_path / "big.ply")
+
+
+def test_region_indices_are_checked_and_an_int_mask_is_refused_as_ambiguous():
+    from o3d_cpun.errors import InputError
+    p, _ = _holed()
+    with pytest.raises(InputError, match=r"must lie in \[0, "):
+        complete_points(p, CFG, region=np.array([-1, 3]))
+    with pytest.raises(InputError, match=r"must lie in \[0, "):
+        complete_points(p, CFG, region=np.array([2 ** 64 - 1], dtype=np.uint64))
+    ones = np.zeros(p.shape[0], dtype=np.int64)
+    ones[:10] = 1
+    with pytest.raises(InputError, match="a mask or row indices"):
+        complete_points(p, CFG, region=ones)
+
+
+@pytest.mark.parametrize("layers, match", [({10, 120}, "a set has no order"),
+                                           ((10, 100_000), "above 4096 units")])
+def test_layers_are_an_ordered_pair_of_bounded_sizes(layers, match):
+    from o3d_cpun.errors import ConfigError
+    with pytest.raises(ConfigError, match=match):
+        CompletionConfig(layers=layers)
+
+
+def test_a_review_page_or_preview_given_a_folder_says_so(tmp_path):
+    from o3d_cpun.errors import ConfigError
+    res = complete_points(_holed()[0], CFG)
+    with pytest.raises(ConfigError, match="is a folder: a review page is written to a file"):
+        o3d_cpun.review_html(res, tmp_path)
+    with pytest.raises(ConfigError, match="is a folder: a preview is written to a file"):
+        o3d_cpun.save_preview(res, tmp_path)

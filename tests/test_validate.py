@@ -119,9 +119,11 @@ def test_a_region_mask_or_indices_are_over_the_input_rows():
     reg = check_region(mask, chk.points, 300, chk.source_index)
     assert reg.kind == "mask" and reg.selected.shape == (297,)
     np.testing.assert_array_equal(chk.source_index[reg.selected], [3, 41])
-    idx = check_region(np.array([3, 5, 41, -1]), chk.points, 300, chk.source_index)
+    idx = check_region(np.array([3, 5, 41, 299]), chk.points, 300, chk.source_index)
     assert idx.kind == "indices"
     np.testing.assert_array_equal(chk.source_index[idx.selected], [3, 41, 299])
+    with pytest.raises(InputError, match=r"must lie in \[0, 300\)"):
+        check_region(np.array([3, -1]), chk.points, 300, chk.source_index)
 
 
 @pytest.mark.parametrize("region, match", [

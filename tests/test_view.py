@@ -178,3 +178,12 @@ def test_the_command_line_viewpoint_reaches_the_report(tmp_path):
     assert np.allclose(view["camera"], eye)
     assert main(["complete", str(src), "-o", str(tmp_path / "bad.ply"), "-q",
                  "--viewpoint", "nan", "0", "0"]) == 2
+
+
+def test_a_view_completed_with_low_confidence_says_so_as_a_warning(half_view):
+    res = half_view[0]
+    view = res.report["view"]
+    said = [w for w in res.report["warnings"] if "completed with low confidence" in w]
+    assert bool(said) == view["low_confidence"]
+    if said:
+        assert view["low_confidence_reason"] in said[0]

@@ -8,8 +8,21 @@ modules (config, presets, errors, optional, atomic); nothing above it (mesh, rev
 batch, cli).
 """
 
-from .clouds import RESERVED_ATTRIBUTES, complete, show, to_tensor_cloud, write_completed
-from .colors import COMPLETED_COLOR, OBSERVED_COLOR, check_color, result_colors
+import importlib as _importlib
+
+#: Imported on first use (PEP 562): the colours alone do not load the completion.
+_LAZY = {"complete": ".clouds", "write_completed": ".clouds", "to_tensor_cloud": ".clouds",
+         "show": ".clouds", "RESERVED_ATTRIBUTES": ".clouds", "COMPLETED_COLOR": ".colors",
+         "OBSERVED_COLOR": ".colors", "check_color": ".colors", "result_colors": ".colors"}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        value = getattr(_importlib.import_module(_LAZY[name], __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = ["complete", "write_completed", "to_tensor_cloud", "show", "RESERVED_ATTRIBUTES",
            "COMPLETED_COLOR", "OBSERVED_COLOR", "check_color", "result_colors"]

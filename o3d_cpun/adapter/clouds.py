@@ -54,8 +54,9 @@ def _kind(cloud: Any) -> str:
             return "tensor"
     if isinstance(cloud, (list, tuple)):
         return "array"
-    raise InputError(f"expected an open3d.geometry.PointCloud, an open3d.t.geometry.PointCloud "
-                     f"or an (n, 3) array, got {type(cloud).__name__}")
+    raise InputError(f"expected an open3d.geometry.PointCloud, an "
+                     f"open3d.t.geometry.PointCloud, an (n, 3) array or a file path, got "
+                     f"{type(cloud).__name__}")
 
 
 def complete(cloud: Any, config: CompletionConfig | None = None,
@@ -67,8 +68,9 @@ def complete(cloud: Any, config: CompletionConfig | None = None,
 
     Parameters
     ----------
-    cloud : open3d.geometry.PointCloud, open3d.t.geometry.PointCloud or (n, 3) array
-        Never modified.
+    cloud : open3d.geometry.PointCloud, open3d.t.geometry.PointCloud, (n, 3) array, or
+        the path of a file :func:`o3d_cpun.io.read_cloud` reads (then completed as the
+        tensor cloud it gives). Never modified.
     config : CompletionConfig, optional
         Keyword ``overrides`` (CompletionConfig fields) are applied on top
         (``complete(pcd, epochs=500)``).
@@ -114,6 +116,9 @@ def complete(cloud: Any, config: CompletionConfig | None = None,
     done = check_color("completed_color", completed_color)
     seen = check_color("observed_color", observed_color)
     cfg = resolve_config(config, preset, **overrides)
+    if isinstance(cloud, (str, os.PathLike)):
+        from ..io import read_cloud
+        cloud = read_cloud(cloud)         # a file, as the command line reads it
     kind = _kind(cloud)
     if kind == "array":
         return complete_points(np.asarray(cloud), cfg, progress=progress, region=region,

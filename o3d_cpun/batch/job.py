@@ -44,8 +44,9 @@ class Job:
                                           ("html", self.html)) if p]
 
     def outputs(self) -> list[tuple[str, str]]:
-        """(what, path) of every file this job writes."""
-        out = [("output", self.output)]
+        """(what, path) of every file this job writes (``output`` "" : no cloud, only the
+        report, page, preview or surface)."""
+        out = [("output", self.output)] if self.output else []
         if self.report:
             out.append(("report", self.report))
         return out + self.extras()
@@ -58,7 +59,8 @@ class JobOptions:
     ``threads`` is the torch thread count for the whole job (0 = leave torch's setting);
     the colours are the writer's (None = :data:`o3d_cpun.adapter.colors.COMPLETED_COLOR` and
     ``OBSERVED_COLOR``); ``viewpoint`` the camera centre of a one-view cloud
-    (``complete(..., viewpoint=...)``)."""
+    (``complete(..., viewpoint=...)``); ``region`` a box (min, max) whose holes alone are
+    completed (``complete(..., region=...)``)."""
 
     config: CompletionConfig
     sample: int | None = None
@@ -66,6 +68,7 @@ class JobOptions:
     completed_color: Color | None = None
     observed_color: Color | None = None
     viewpoint: tuple[float, float, float] | None = None
+    region: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
 
 
 @dataclass

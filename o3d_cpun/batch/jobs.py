@@ -30,6 +30,7 @@ from ..errors import CompletionError
 from .paths import OutputPathError, check_outputs
 from .job import Color, Job, JobOptions, Outcome
 from .resume import completion_record, is_complete, sha256
+from ..core.progress import announce
 
 __all__ = ["Job", "JobOptions", "Outcome", "OutputPathError", "execute", "run_job",
            "is_complete", "check_outputs", "completion_record", "nothing_to_complete",
@@ -92,11 +93,13 @@ def _execute(job: Job, options: JobOptions, progress) -> Outcome:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             t = time.perf_counter()
+            announce(progress, "read")
             cloud = read_cloud(job.source, sample=options.sample, seed=cfg.seed)
             digest, size = sha256(job.source), os.path.getsize(job.source)
             read_s = time.perf_counter() - t
             n_read = len(caught)
-            result = complete(cloud, cfg, progress=progress, viewpoint=options.viewpoint)
+            result = complete(cloud, cfg, progress=progress, viewpoint=options.viewpoint,
+                              region=options.region)
         notes = list(dict.fromkeys(" ".join(str(w.message).split()) for w in caught))
         read_notes = [" ".join(str(w.message).split()) for w in caught[:n_read]]
         if read_notes:
@@ -111,7 +114,9 @@ def _execute(job: Job, options: JobOptions, progress) -> Outcome:
         staged = {p: _temp_beside(dest[p]) for _, p in job.outputs()}
         out = dataclasses.replace(job, **{what: staged[p] for what, p in job.outputs()})
         t = time.perf_counter()
-        _write_cloud(out.output, result, options, name=job.output)
+        announce(progress, "write")
+        if job.output:
+            _write_cloud(out.output, result, options, name=job.output)
         if job.mesh:
             _write_mesh(out.mesh, result, options, name=job.mesh)
         if job.preview:

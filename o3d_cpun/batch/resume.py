@@ -30,7 +30,6 @@ def completion_record(job: Job, options: JobOptions, notes: Sequence[str], input
     beside the destinations), when they are not yet in place."""
     import torch
     w = job if written is None else written
-    o, wo = Path(job.output), Path(w.output)
     extras: dict[str, Any] = {}
     for (what, p), (_, wp) in zip(job.extras(), w.extras()):
         extras[what] = Path(p).name
@@ -40,9 +39,9 @@ def completion_record(job: Job, options: JobOptions, notes: Sequence[str], input
         "input_bytes": input_bytes,
         "input_sha256": input_sha256,
         "sample": options.sample,
-        "output": o.name,
-        "output_bytes": wo.stat().st_size,
-        "output_sha256": sha256(wo),
+        "output": Path(job.output).name if job.output else None,
+        "output_bytes": Path(w.output).stat().st_size if job.output else None,
+        "output_sha256": sha256(w.output) if job.output else None,
         "completed_color": to_jsonable(options.completed_color),
         "observed_color": to_jsonable(options.observed_color),
         "warnings": list(notes),

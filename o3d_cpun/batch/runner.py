@@ -30,7 +30,7 @@ from ..atomic import write_json
 from ..config import CompletionConfig
 from ..errors import WorkerDiedError
 from .job import Color, Job, JobOptions, Outcome
-from .jobs import OutputPathError, is_complete, one_line, run_job, sha256
+from .jobs import OutputPathError, cli_spelling, is_complete, one_line, run_job, sha256
 from .plan import INDEX_NAME, MESH_SUFFIX, NoInputsError, check_plan, plan_jobs
 from .pool import available_cores, exit_status, run_local, threads_per_worker
 from .summary import SUMMARY_FIELDS, write_summary
@@ -273,7 +273,7 @@ def _describe(o: Outcome) -> str:
     what = (f"{o.points_in} points, {o.note}" if o.note else
             f"{o.points_in} points + {o.points_added} completed")
     return (f"{name}: {o.status}: {what}, {o.seconds or 0:.2f} s"
-            + (f" (warning: {o.warnings})" if o.warnings else ""))
+            + (f" (warning: {printable(cli_spelling(o.warnings))})" if o.warnings else ""))
 
 
 class _Log:

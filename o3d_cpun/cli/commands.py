@@ -16,10 +16,12 @@ and the problem. The parser and the settings its options give are built in
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import signal
 import sys
 import threading
+import time
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -95,10 +97,22 @@ def _cmd_complete(args: argparse.Namespace, cfg: CompletionConfig) -> int:
     from ..io import OUTPUT_SUFFIXES
     from ..batch.job import Job, JobOptions
     from ..batch.jobs import check_outputs, execute
-    out: Path = args.output
-    if out.suffix.lower() not in OUTPUT_SUFFIXES:
+    out: Path | None = args.output
+    if out is None and all(p is None for p in (args.report, args.html, args.preview,
+                                               args.mesh)):
+        raise UsageError("nothing to write: give -o OUT (the completed cloud), --report, "
+                         "--html, --preview or --mesh")
+    if out is not None and out.suffix.lower() not in OUTPUT_SUFFIXES:
         raise UsageError(f"{out}: unsupported output type {out.suffix or '(none)'!r}; use "
                          f"{' or '.join(OUTPUT_SUFFIXES)}")
+    region = None
+    if args.region is not None:
+        lo, hi = tuple(args.region[:3]), tuple(args.region[3:])
+        if not all(math.isfinite(v) for v in args.region) or any(a > b for a, b in
+                                                                   zip(lo, hi)):
+            raise UsageError(f"--region {' '.join(f'{v:g}' for v in args.region)}: the box is "
+                             "X0 Y0 Z0 X1 Y1 Z1, finite, the first corner at most the second")
+        region = (lo, hi)
     if args.preview is not None and args.preview.suffix.lower() != ".png":
         raise UsageError(f"{args.preview}: the preview is a .png file")
     if args.html is not None and args.html.suffix.lower() not in (".html", ".htm"):
@@ -108,19 +122,27 @@ def _cmd_complete(args: argparse.Namespace, cfg: CompletionConfig) -> int:
     _check_sample(args)
     _check_review(args)
     inputs = [args.input] + ([args.config] if args.config is not None else [])
-    named = [("-o/--output", out), ("--report", args.report), ("--preview", args.preview),
-             ("--html", args.html), ("--mesh", args.mesh)]
-    check_outputs(inputs, [(w, p) for w, p in named if p is not None], probe=True)
+    named = [(w, p) for w, p in (("-o/--output", out), ("--report", args.report),
+                                 ("--preview", args.preview), ("--html", args.html),
+                                 ("--mesh", args.mesh)) if p is not None]
+    check_outputs(inputs, named, probe=True)
+    if not args.mkdir:
+        for what, p in named:
+            folder = os.path.dirname(os.path.abspath(p))
+            if not os.path.isdir(folder):
+                raise UsageError(f"{what} {p}: the folder {folder} does not exist (create "
+                                 "it, or pass --mkdir to have it created)")
 
     def opt(p: Path | None) -> str | None:
         return None if p is None else str(p)
-    job = Job(input=args.input, rel=Path(args.input).name, output=str(out),
+    job = Job(input=args.input, rel=Path(args.input).name, output=opt(out) or "",
               report=opt(args.report), preview=opt(args.preview), html=opt(args.html),
               mesh=opt(args.mesh), path=os.path.abspath(args.input))
     opts = JobOptions(cfg, args.sample, cfg.threads, **_colors(args),
-                      viewpoint=None if args.viewpoint is None else tuple(args.viewpoint))
+                      viewpoint=None if args.viewpoint is None else tuple(args.viewpoint),
+                      region=region)
     try:
-        with _training_bar(args, cfg) as progress:
+        with _Progress(args, cfg) as progress:
             o = execute(job, opts, progress)
     except CompletionError as e:
         if exit_code(e) == EXIT_USAGE:
@@ -131,42 +153,63 @@ def _cmd_complete(args: argparse.Namespace, cfg: CompletionConfig) -> int:
         _error(_message(e, args.input, job.source))
         return EXIT_FAILED
     if o.warnings:
-        _say(args, f"warning: {args.input}: {o.warnings}")
-    also = "".join(f", {p}" for _, p in job.extras())
+        from ..batch.jobs import cli_spelling
+        _say(args, f"warning: {args.input}: {cli_spelling(o.warnings)}")
+    wrote = ", ".join(p for _, p in job.outputs())
     if o.note:
-        _say(args, f"{args.input}: {o.points_in} points, {o.note}; wrote {out} with the input "
-                   f"points only{also} ({o.seconds:.1f} s)")
+        _say(args, f"{args.input}: {o.points_in} points, {o.note}; wrote {wrote}"
+                   + (" (the input points only)" if out is not None else "")
+                   + f" ({o.seconds:.1f} s)")
     else:
-        _say(args, f"{args.input}: {o.points_in} points + {o.points_added} completed -> {out}"
-                   f"{also} ({o.seconds:.1f} s)")
+        _say(args, f"{args.input}: {o.points_in} points + {o.points_added} completed -> "
+                   f"{wrote} ({o.seconds:.1f} s)")
     return EXIT_OK
 
 
-class _training_bar:
-    """A tqdm bar over the training epochs, on a terminal only. A completion may fit more
-    than once (``recenter_rounds`` fits again about the new centre; a diverged fit is
-    retried): when the epochs start over, the bar says which fit it shows."""
+class _Progress:
+    """What ``complete`` shows while it runs (``--progress``): on a terminal a bar named
+    after the stage running (the fit's epochs counted on it), in a log one line as each
+    stage starts (read, pose, detect, fit, generate, confidence, merge, write) with the
+    seconds since the start; nothing with ``none`` or ``--quiet``."""
 
     def __init__(self, args: argparse.Namespace, cfg: CompletionConfig) -> None:
+        mode = "none" if args.quiet else args.progress
+        if mode == "auto":
+            mode = "bar" if sys.stderr.isatty() else "log"
+        self.mode, self.name = mode, args.input
         self.bar = None
-        self.fit, self.last = 1, 0
-        if not args.quiet and sys.stderr.isatty():
+        self.fit, self.last, self.current = 0, 0, ""
+        self.t0 = time.perf_counter()
+        if mode == "bar":
             from tqdm import tqdm
-            self.bar = tqdm(total=cfg.epochs, unit="epoch", desc="training", file=sys.stderr,
+            self.bar = tqdm(total=cfg.epochs, unit="epoch", desc="reading", file=sys.stderr,
                             leave=False, dynamic_ncols=True)
 
-    def __enter__(self):
-        if self.bar is None:
-            return None
+    def stage(self, name: str) -> None:
+        if name == self.current:
+            return
+        self.current = name
+        if self.bar is not None:
+            self.bar.set_description(name, refresh=True)
+        elif self.mode == "log":
+            from ..batch.runner import printable
+            print(f"{PROG}: {printable(self.name)}: {name} "
+                  f"({time.perf_counter() - self.t0:.1f} s)", file=sys.stderr, flush=True)
 
-        def progress(epoch: int, epochs: int, loss: float) -> None:
-            if epoch < self.last:               # another fit has started
-                self.fit += 1
-                self.bar.set_description(f"training (fit {self.fit})", refresh=False)
-            self.last = epoch
-            self.bar.n = epoch
-            self.bar.set_postfix(loss=f"{loss:.3g}", refresh=True)
-        return progress
+    def __call__(self, epoch: int, epochs: int, loss: float) -> None:
+        if self.bar is None:
+            return
+        if epoch < self.last or self.fit == 0:    # a fit has started (another: a retry...)
+            self.fit += 1
+            if self.fit > 1:
+                self.bar.set_description(f"fit ({self.fit})", refresh=False)
+            self.bar.reset(total=epochs)
+        self.last = epoch
+        self.bar.n = epoch
+        self.bar.set_postfix(loss=f"{loss:.3g}", refresh=True)
+
+    def __enter__(self):
+        return None if self.mode == "none" else self
 
     def __exit__(self, *exc: Any) -> None:
         if self.bar is not None:
@@ -283,9 +326,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def console(argv: Sequence[str] | None = None) -> None:
     """The ``o3d-cpun`` script and ``python -m o3d_cpun``: :func:`main`, then exit with its
-    status (see :func:`o3d_cpun.batch.runner.exit_status`)."""
-    from ..batch.runner import exit_status
-    exit_status(main(argv))
+    status (see :func:`o3d_cpun.batch.pool.exit_status`)."""
+    status = main(argv)
+    pool = sys.modules.get("o3d_cpun.batch.pool")    # no pool ran when it was never loaded
+    if pool is not None:
+        pool.exit_status(status)
+    sys.exit(status)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -130,10 +130,39 @@ def _subparsers(p: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse with its usage errors on one line, like every other message."""
+    """argparse with its usage errors on one line, like every other message; no
+    abbreviations (``--epoch`` is not taken as ``--epochs``), and a mistyped option gets the
+    nearest ones it could have meant."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
 
     def error(self, message: str):
-        self.exit(EXIT_USAGE, f"{PROG}: error: {message} (see {self.prog} --help)\n")
+        hint = ""
+        if message.startswith("unrecognized arguments: "):
+            import difflib
+            known = sorted({o for a in _all_actions(self) for o in a.option_strings
+                            if o.startswith("--")})
+            for word in message[len("unrecognized arguments: "):].split():
+                if word.startswith("--"):
+                    near = difflib.get_close_matches(word.split("=")[0], known, n=1,
+                                                     cutoff=0.6)
+                    if near:
+                        hint = f"; did you mean {' or '.join(near)}?"
+                        break
+        self.exit(EXIT_USAGE, f"{PROG}: error: {message}{hint} (see {self.prog} --help)\n")
+
+
+def _all_actions(parser: argparse.ArgumentParser) -> list[argparse.Action]:
+    """The parser's actions and its subcommands' (an unknown option of ``complete`` is
+    reported by the top-level parser)."""
+    out = list(parser._actions)
+    for a in parser._actions:
+        if isinstance(a, argparse._SubParsersAction):
+            for sub in a.choices.values():
+                out += _all_actions(sub)
+    return out
 
 
 def _formatter(prog: str) -> argparse.HelpFormatter:
@@ -173,17 +202,19 @@ def build_parser(show_all: bool = False) -> argparse.ArgumentParser:
         description="Complete incomplete 3D point clouds with complex-valued product-unit "
                     "networks (CPUN).",
         epilog="Exit status: 0 done, 1 an input failed, 2 usage or configuration error, "
-               "130 interrupted. See docs/CLI.md.")
+               "130 interrupted. Each command's options: o3d-cpun COMMAND --help.")
     p.add_argument("--version", action="version", version=f"{PROG} {version()}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
     c = sub.add_parser("complete", help="complete one file", formatter_class=_formatter,
-                       usage=f"{PROG} complete IN -o OUT [options]",
-                       description="Complete one point cloud or mesh file.")
+                       usage=f"{PROG} complete IN [-o OUT] [--report R] [--html H] [options]",
+                       description="Complete one point cloud or mesh file: the completed "
+                       "cloud (-o), its report, review page, preview or surface, at least "
+                       "one of them.")
     _help_all(c, "complete")
     c.add_argument("input", metavar="IN", help=f"a cloud ({' '.join(CLOUD_SUFFIXES)}) or a "
                    f"mesh (.ply with faces, {' '.join(MESH_SUFFIXES)})")
-    c.add_argument("-o", "--output", metavar="OUT", required=True, type=Path,
+    c.add_argument("-o", "--output", metavar="OUT", type=Path,
                    help=f"the completed cloud ({' or '.join(OUTPUT_SUFFIXES)}) with the fields "
                         "completed and confidence")
     c.add_argument("--report", metavar="FILE.json", type=Path, help="write the JSON report")
@@ -196,6 +227,14 @@ def build_parser(show_all: bool = False) -> argparse.ArgumentParser:
     c.add_argument("--viewpoint", nargs=3, type=float, metavar=("X", "Y", "Z"),
                    help="the cloud is one depth camera's view from this camera centre: "
                         "complete the side it could not see")
+    c.add_argument("--region", nargs=6, type=float,
+                   metavar=("X0", "Y0", "Z0", "X1", "Y1", "Z1"),
+                   help="complete only the holes this axis-aligned box (min corner, max "
+                        "corner, in the cloud's units) touches")
+    c.add_argument("--mkdir", action="store_true",
+                   help="create the output folders that do not exist (default: refuse)")
+    c.add_argument("--progress", choices=("auto", "bar", "log", "none"), default="auto",
+                   help="a bar on a terminal, a line per stage otherwise (default: auto)")
     _writer_options(c)
     add_config_arguments(c, show_all)
 

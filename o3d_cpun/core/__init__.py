@@ -16,10 +16,22 @@ package's base modules (config, presets, errors, version) besides NumPy, SciPy a
 the reference engine, torch.
 """
 
-from .complete import complete_points
-from .geometry.spherical import SphericalSamples, from_spherical, to_spherical, unit_directions
-from .models import RadialRegressor
-from .result import CompletionReport, CompletionResult
+import importlib as _importlib
+
+#: Imported on first use (PEP 562): a module of the core loads only what it needs.
+_LAZY = {"complete_points": ".complete", "CompletionResult": ".result",
+         "CompletionReport": ".result", "RadialRegressor": ".models",
+         "SphericalSamples": ".geometry.spherical", "to_spherical": ".geometry.spherical",
+         "from_spherical": ".geometry.spherical", "unit_directions": ".geometry.spherical"}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        value = getattr(_importlib.import_module(_LAZY[name], __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = ["complete_points", "CompletionResult", "CompletionReport", "RadialRegressor",
            "SphericalSamples", "to_spherical", "from_spherical", "unit_directions"]

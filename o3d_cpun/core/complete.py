@@ -369,6 +369,13 @@ def _complete(points: Any, cfg: CompletionConfig, normals: np.ndarray | None,
                                                                        progress, reg)
     new_q, conf_new, new_n = _with_local(ps, local)
     messages = [m_ for p_ in passes + local for m_ in p_.warnings]
+    view_rep = None if view is None else view_report(
+        view, cam, origin, mean, scale, passes[0].extra.get("unseen_share", 0.0), conf_new)
+    if view_rep is not None and view_rep["low_confidence"]:
+        # the flag is a warning like any other: the command line, the summary and the
+        # review page say it
+        messages.append((f"one camera's view, completed with low confidence: "
+                         f"{view_rep['low_confidence_reason']}", CompletionWarning))
     for msg, kind in dict.fromkeys(messages):
         warnings.warn(msg, kind, stacklevel=3)
     for key in ("detect", "fit", "generate", "confidence"):
@@ -413,9 +420,7 @@ def _complete(points: Any, cfg: CompletionConfig, normals: np.ndarray | None,
         warnings=list(dict.fromkeys(m_ for m_, _ in messages)),
         region=ps.extra.get("region"),
         centres=[_centre_in_units(e, rot, origin, scale) for e in centres],
-        view=None if view is None else view_report(view, cam, origin, mean, scale,
-                                                   passes[0].extra.get("unseen_share", 0.0),
-                                                   conf_new))
+        view=view_rep)
     res = CompletionResult(points=all_pts, completed_mask=mask, confidence=conf,
                            normals=out_normals, source_index=chk.source_index,
                            missing_regions=regions, model=model, report=report, frame=frame,

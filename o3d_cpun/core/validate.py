@@ -138,10 +138,14 @@ def check_region(region: object, points: np.ndarray, n_input: int,
         inside = ((p >= box[0]) & (p <= box[1])).all(axis=1)
         return Region(inside, box, "box")
     if a.ndim == 1 and (np.issubdtype(a.dtype, np.integer) or a.size == 0):
-        idx = a.astype(np.int64)
-        if idx.size and (idx.min() < -n_input or idx.max() >= n_input):
+        if a.size and (int(a.min()) < 0 or int(a.max()) >= n_input):
             raise InputError(f"region indices must lie in [0, {n_input}), got "
-                             f"{int(idx.min())}..{int(idx.max())}")
+                             f"{int(a.min())}..{int(a.max())}")
+        if a.size == n_input > 2 and set(np.unique(a).tolist()) <= {0, 1}:
+            raise InputError(f"region is {n_input} integers, all 0 or 1: a mask or row "
+                             "indices? Pass a boolean mask (region.astype(bool)) or the rows "
+                             "(np.flatnonzero(region))")
+        idx = a.astype(np.int64)
         mask = np.zeros(n_input, dtype=bool)
         mask[idx] = True
         return Region(mask[source_index], None, "indices")

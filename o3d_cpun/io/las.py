@@ -166,6 +166,14 @@ def _laz_chunks(path: Path, f: Any, size: int, hdr: Any, n: int) -> None:
 
 def _las_arrays(path: Path, las: Any, hdr: Any) -> CloudArrays:
     n = len(las.points)
+    scales = np.asarray(hdr.scales, np.float64)
+    offsets = np.asarray(hdr.offsets, np.float64)
+    if not (np.isfinite(scales).all() and (scales != 0).all()):
+        raise _err(path, f"the LAS header's scales are {scales.tolist()}: each must be a "
+                         "finite number other than 0 (a corrupt header)")
+    if not np.isfinite(offsets).all():
+        raise _err(path, f"the LAS header's offsets are {offsets.tolist()}: each must be "
+                         "finite (a corrupt header)")
     pos = np.empty((n, 3), np.float64)
     for j, raw in enumerate((las.X, las.Y, las.Z)):
         pos[:, j] = np.asarray(raw).astype(np.float64) * float(hdr.scales[j]) \

@@ -7,7 +7,9 @@ from __future__ import annotations
 import html
 import json
 import math
+import os
 import re
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -115,3 +117,15 @@ def _scale_rgb(values: np.ndarray, colorscale: str) -> np.ndarray:
     t = np.clip(np.nan_to_num(values, nan=0.0), 0.0, 1.0)
     out = np.stack([np.interp(t, stops, rgb[:, i]) for i in range(3)], axis=1)
     return np.round(out).astype(np.uint8)
+
+
+def _check_destination(path: str | os.PathLike, what: str) -> Path:
+    """``path`` as a Path, or ConfigError where it is a folder or another file that is not
+    a regular one (a FIFO, a device): a page or figure is one file."""
+    from ..io.common import special_kind
+    path = Path(path)
+    kind = special_kind(path)
+    if kind:
+        raise ConfigError(f"{path} is {kind}: {what} is written to a file; give a file "
+                          "path")
+    return path

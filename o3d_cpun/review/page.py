@@ -31,8 +31,8 @@ from ..core.result import CompletionResult
 from ..errors import ConfigError
 from ..optional import require
 from .preview import view_axes
-from .common import (_COLORSCALE, _STYLE, _check_result, _esc, _fmt_count, _fmt_seconds,
-                     _num, _scale, _script_json)
+from .common import (_COLORSCALE, _STYLE, _check_destination, _check_result, _esc,
+                     _fmt_count, _fmt_seconds, _num, _scale, _script_json)
 from .index import _ROW_FORMAT, _ROW_ID, ROW_KEYS, batch_rows, page_row, write_review_index
 from .thumbnail import THUMBNAIL_SIZE, thumbnail_png
 
@@ -203,6 +203,7 @@ def review_html(result: CompletionResult, path: str | os.PathLike, *,
     the first ``.plotly-graph-div`` of the page (id :data:`PLOT_DIV_ID`); its trace 0 is
     the observed points, trace 1 the completed ones.
     """
+    path = _check_destination(path, "a review page")
     go = _plotly()
     pts, mask, conf = _check_result(result)
     k_max = _check_max_points(max_points)

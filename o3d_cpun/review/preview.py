@@ -244,6 +244,8 @@ def save_preview(result: CompletionResult, path: str | os.PathLike, title: str =
     Layers are drawn in order, observed, truth, completed, so completed points are never
     hidden behind observed ones: a review figure, not a depth-correct rendering.
     """
+    from .common import _check_destination
+    path = _check_destination(path, "a preview")
     fig = preview_figure(result, title, views, max_points, truth, up=up,
                          completed_color=completed_color, observed_color=observed_color,
                          cmap=cmap)
