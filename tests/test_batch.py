@@ -436,6 +436,12 @@ def test_batch_html_writes_an_index_linking_every_page(tmp_path, capsys):
         assert o3d.io.read_triangle_mesh(str(out / f"{rel}.mesh.ply")).has_triangles()
         assert rep["mesh_sha256"] == sha(out / f"{rel}.mesh.ply")
     assert "a/broken.ply" in index and "CloudFileError" in index
+    # the pages share one plotly script beside the index: a page is the cloud and its
+    # report, not 4.8 MB of JavaScript each
+    assert (out / "plotly.min.js").stat().st_size > 3_000_000
+    for rel, up in (("a/s00", "../"), ("b/s01", "../")):
+        page = (out / f"{rel}.html").read_text(encoding="utf-8")
+        assert f'src="{up}plotly.min.js"' in page and len(page) < 1_000_000
     assert not (out / "a" / "broken.html").exists() and not temp_files(out)
     # resumed files keep their pages; a missing page is a file to redo
     (out / "b" / "s01.html").unlink()

@@ -468,3 +468,19 @@ def test_a_binary_ply_far_larger_than_its_header_says_is_refused_unread(tmp_path
     with pytest.raises(CloudFileError, match="the header does not describe the data"):
         read_arrays(p)
     assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before < 200 * 1024  # KB
+
+
+def test_a_binary_pcd_far_larger_than_its_header_says_is_refused_unread(tmp_path):
+    from o3d_cpun.errors import CloudFileError
+    from o3d_cpun.io import read_arrays
+    hdr = (b"VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 3\n"
+           b"HEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 3\nDATA binary\n")
+    p = tmp_path / "sparse.pcd"
+    with open(p, "wb") as f:
+        f.write(hdr + bytes(36))
+        f.truncate(1 << 31)
+    with pytest.raises(CloudFileError, match="the header does not describe the data"):
+        read_arrays(p)
+    p.write_bytes(hdr + bytes(20))
+    with pytest.raises(CloudFileError, match="truncated"):
+        read_arrays(p)

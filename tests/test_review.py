@@ -442,3 +442,43 @@ def test_index_sorts_rows_by_a_clicked_column(browser, result, nothing, tmp_path
     browser.find_element("css selector", 'th[data-key="name"]').click()
     assert browser.execute_script(names) == ["broken", "closed", "scan #1", "zzz"]
     assert _severe(browser) == []
+
+
+def test_pages_sharing_one_script_load_it_from_beside_them_in_a_browser(browser, result,
+                                                                        tmp_path):
+    from o3d_cpun.review.page import write_plotly_js
+    script = write_plotly_js(tmp_path / "plotly.min.js")
+    page = review_html(result, tmp_path / "a" / "b" / "r.html", max_points=SHOWN,
+                       plotly_js=script)
+    text = page.read_text(encoding="utf-8")
+    assert 'src="../../plotly.min.js"' in text
+    assert len(text) < 200_000 < script.stat().st_size          # the 4.8 MB are shared
+    assert _open(browser, page) == []
+    _wait_plot(browser)
+    assert _drawn(browser) == [min(_counts(result)[0], SHOWN - min(_counts(result)[1],
+                                                                   SHOWN // 2)),
+                               min(_counts(result)[1], SHOWN // 2)]
+
+
+def test_a_page_inlines_the_script_unless_told_to_share_it(result, tmp_path):
+    alone = review_html(result, tmp_path / "alone.html", max_points=SHOWN)
+    shared = review_html(result, tmp_path / "shared.html", max_points=SHOWN,
+                         plotly_js=tmp_path / "p.js")
+    assert (tmp_path / "p.js").stat().st_size > 3_000_000        # written when missing
+    assert alone.stat().st_size > 3_000_000 > 20 * shared.stat().st_size
+
+
+def test_observed_points_keep_the_scans_own_colours(tmp_path):
+    import o3d_cpun
+    o3d = pytest.importorskip("open3d")
+    p, _ = shapes.sphere(1500, seed=2)
+    p = p[p[:, 2] < 0.6]
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(p))
+    pcd.colors = o3d.utility.Vector3dVector(np.tile([0.2, 0.8, 0.4], (len(p), 1)))
+    res = o3d_cpun.complete(pcd, CompletionConfig(epochs=20, restarts=1, max_fit_points=200))
+    text = review_html(res, tmp_path / "c.html", plotly_js=tmp_path / "p.js").read_text()
+    assert '"#33cc66"' in text                                   # 0.2, 0.8, 0.4
+    grey = review_html(complete_points(p, CompletionConfig(epochs=20, restarts=1,
+                                                          max_fit_points=200)),
+                       tmp_path / "g.html", plotly_js=tmp_path / "p.js").read_text()
+    assert '"#33cc66"' not in grey and '"color":"rgb(' in grey.replace(" ", "")

@@ -427,3 +427,14 @@ def test_a_review_page_or_preview_given_a_folder_says_so(tmp_path):
         o3d_cpun.review_html(res, tmp_path)
     with pytest.raises(ConfigError, match="is a folder: a preview is written to a file"):
         o3d_cpun.save_preview(res, tmp_path)
+
+
+def test_a_box_far_out_along_a_holes_direction_does_not_touch_it():
+    p, _ = shapes.sphere(3000, seed=5)
+    obs = p[~shapes.cut_cap(p, [1, 0, 0], 0.5)]
+    near = complete_points(obs, CFG, region=([0.8, -0.3, -0.3], [1.2, 0.3, 0.3]))
+    far = complete_points(obs, CFG, region=([50.0, -0.3, -0.3], [51.0, 0.3, 0.3]))
+    big = complete_points(obs, CFG, region=([0.9, -5.0, -5.0], [1.1, 5.0, 5.0]))
+    assert near.n_completed > 0 and far.n_completed == 0
+    assert not far.report["region"]["regions_kept"]
+    assert big.n_completed > 0          # corners far away, a face through the hole

@@ -27,7 +27,7 @@ from ..io import OUTPUT_SUFFIXES, check_attribute_name, storable_attribute, writ
 from ..optional import import_open3d
 
 __all__ = ["complete", "write_completed", "to_tensor_cloud", "show", "import_open3d",
-           "tensor_positions",
+           "tensor_positions", "input_colors",
            "DisplayError", "AttributeRenamedWarning", "RESERVED_ATTRIBUTES"]
 
 #: Attributes every augmented tensor cloud carries (``completed`` uint8, ``confidence``
@@ -230,6 +230,28 @@ def _color_as(rgb: tuple, dtype: np.dtype) -> np.ndarray:
     if np.issubdtype(dtype, np.integer):
         c = np.round(c * np.iinfo(dtype).max)
     return c.astype(dtype)
+
+
+def input_colors(result: CompletionResult) -> np.ndarray | None:
+    """(n, 3) float64 in [0, 1]: the colours the input cloud gave its n observed points, or
+    None where it had none (the colours :func:`complete` filled in do not count) or the
+    result's cloud is an array."""
+    cloud = result.cloud
+    if cloud is None or isinstance(cloud, np.ndarray) or cloud in _FILLED:
+        return None
+    n = int(np.count_nonzero(~np.asarray(result.completed_mask, dtype=bool)))
+    kind = _kind(cloud)
+    if kind == "legacy":
+        if not cloud.has_colors():
+            return None
+        col = np.asarray(cloud.colors)[:n]
+    elif kind == "tensor" and "colors" in cloud.point:
+        col = cloud.point["colors"].numpy()[:n]
+    else:
+        return None
+    if col.dtype.kind in "iu":
+        col = col / float(np.iinfo(col.dtype).max)
+    return np.asarray(col, dtype=np.float64)
 
 
 def tensor_positions(points: Any) -> np.ndarray:

@@ -60,7 +60,8 @@ class JobOptions:
     the colours are the writer's (None = :data:`o3d_cpun.adapter.colors.COMPLETED_COLOR` and
     ``OBSERVED_COLOR``); ``viewpoint`` the camera centre of a one-view cloud
     (``complete(..., viewpoint=...)``); ``region`` a box (min, max) whose holes alone are
-    completed (``complete(..., region=...)``)."""
+    completed (``complete(..., region=...)``); ``plotly_js`` the script the review pages
+    share (None: each page inlines it)."""
 
     config: CompletionConfig
     sample: int | None = None
@@ -69,6 +70,7 @@ class JobOptions:
     observed_color: Color | None = None
     viewpoint: tuple[float, float, float] | None = None
     region: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
+    plotly_js: str | None = None
 
 
 @dataclass

@@ -125,7 +125,7 @@ def _execute(job: Job, options: JobOptions, progress) -> Outcome:
         if job.html:
             from ..review.page import review_html
             seen = _colors(options).get("observed_color")
-            review_html(result, out.html, title=job.rel,
+            review_html(result, out.html, title=job.rel, plotly_js=options.plotly_js,
                         **({} if seen is None else {"observed_color": seen}))
         write_s = time.perf_counter() - t
         report = dict(result.report)

@@ -18,6 +18,7 @@ outputs on ``jobs=1``, ``jobs=2`` or Dask whenever the thread count per worker i
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import sys
@@ -73,8 +74,7 @@ class BatchResult:
 def _dask_job(job: Job, options: JobOptions, threads: dict[str, int]) -> Outcome:
     from distributed import get_worker
     t = options.config.threads or threads.get(get_worker().address, options.threads)
-    return run_job(job, JobOptions(options.config, options.sample, t,
-                                   options.completed_color, options.observed_color))
+    return run_job(job, dataclasses.replace(options, threads=t))
 
 
 # --- the batch --------------------------------------------------------------------------
@@ -84,7 +84,8 @@ def run_batch(jobs: Sequence[Job], config: CompletionConfig | None = None, *,
               sample: int | None = None, summary: str | os.PathLike | None = None,
               progress: str | Callable[[Outcome, int, int], None] = "auto",
               completed_color: Color | None = None, observed_color: Color | None = None,
-              also_inputs: Iterable[str | os.PathLike] = ()) -> BatchResult:
+              also_inputs: Iterable[str | os.PathLike] = (),
+              review_script: str | os.PathLike | None = None) -> BatchResult:
     """Run ``jobs`` and write the summary CSV.
 
     Parameters
@@ -100,6 +101,8 @@ def run_batch(jobs: Sequence[Job], config: CompletionConfig | None = None, *,
         a callable(outcome, finished, total)
     completed_color, observed_color : the writer's colours (None = the defaults)
     also_inputs : other files the run reads (a configuration file): never replaced
+    review_script : where the jobs' review pages share plotly's script (written once,
+        before the jobs; None: each page inlines it)
 
     Returns
     -------
@@ -114,7 +117,11 @@ def run_batch(jobs: Sequence[Job], config: CompletionConfig | None = None, *,
     t0 = time.perf_counter()
     cfg = config if config is not None else CompletionConfig()
     check_plan(jobs, summary, also_inputs)
-    base = JobOptions(cfg, sample, 0, completed_color, observed_color)
+    script = None
+    if review_script is not None and any(j.html for j in jobs):
+        from ..review.page import write_plotly_js
+        script = os.path.abspath(write_plotly_js(review_script))
+    base = JobOptions(cfg, sample, 0, completed_color, observed_color, plotly_js=script)
     outcomes: dict[int, Outcome] = {}
     todo: list[int] = []
     for i, j in enumerate(jobs):
@@ -139,7 +146,7 @@ def run_batch(jobs: Sequence[Job], config: CompletionConfig | None = None, *,
                 pass                # the final write reports it; the work goes on
 
     def with_threads(threads: int) -> JobOptions:
-        return JobOptions(cfg, sample, threads, completed_color, observed_color)
+        return dataclasses.replace(base, threads=threads)
 
     interrupted = False
     try:

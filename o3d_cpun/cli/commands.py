@@ -126,6 +126,8 @@ def _cmd_complete(args: argparse.Namespace, cfg: CompletionConfig) -> int:
                                  ("--preview", args.preview), ("--html", args.html),
                                  ("--mesh", args.mesh)) if p is not None]
     check_outputs(inputs, named, probe=True)
+    if args.report is not None and args.report.suffix.lower() != ".json":
+        raise UsageError(f"{args.report}: the report is a .json file")
     if not args.mkdir:
         for what, p in named:
             folder = os.path.dirname(os.path.abspath(p))
@@ -230,6 +232,8 @@ def _cmd_batch(args: argparse.Namespace, cfg: CompletionConfig) -> int:
     index = args.out / batch.INDEX_NAME if args.html else None
     also = [args.config] if args.config is not None else []
     batch.check_plan(jobs, summary, also, index)             # before the first line of work
+    if summary.suffix.lower() != ".csv":
+        raise UsageError(f"{summary}: the summary is a .csv file")
     where = (f"Dask scheduler {args.dask_scheduler}" if args.dask_scheduler else
              f"{args.jobs} worker process(es)" if args.jobs else "this process")
     _say(args, f"{len(jobs)} input file(s) -> {args.out} on {where}")
@@ -237,7 +241,8 @@ def _cmd_batch(args: argparse.Namespace, cfg: CompletionConfig) -> int:
         res = batch.run_batch(jobs, cfg, workers=args.jobs, scheduler=args.dask_scheduler,
                               resume=args.resume, sample=args.sample, summary=summary,
                               progress="none" if args.quiet else args.progress,
-                              also_inputs=also, **_colors(args))
+                              also_inputs=also, **_colors(args),
+                              review_script=args.out / PLOTLY_JS if args.html else None)
     except ImportError as e:
         raise UsageError(str(e)) from e
     except OSError as e:
@@ -265,6 +270,10 @@ def _cmd_batch(args: argparse.Namespace, cfg: CompletionConfig) -> int:
         _error(f"{c['failed']} of {n} input(s) failed; see {res.summary or 'the lines above'}")
         return EXIT_FAILED
     return EXIT_FAILED if res.summary_error or index_error else EXIT_OK
+
+
+#: The script the review pages of a batch share, in its output folder.
+PLOTLY_JS = "plotly.min.js"
 
 
 def _write_index(res: Any, jobs: Sequence[Any], index: Path) -> str:

@@ -74,6 +74,11 @@ def _check_star(sph, cfg: CompletionConfig) -> tuple[float, str | None]:
     return star, None
 
 
+#: A box region's directions count where it lies within this multiple of the largest
+#: observed radius (the plausible radius of what is generated).
+BOX_REACH = 1.5
+
+
 def _restrict(det: Detection, sph, region: Region | None, frame_of) -> tuple[Detection,
                                                                                dict | None]:
     """The detection with only the holes ``region`` touches (``frame_of`` turns input
@@ -82,11 +87,16 @@ def _restrict(det: Detection, sph, region: Region | None, frame_of) -> tuple[Det
         return det, None
     extra = None
     if region.box is not None:
+        # the box's directions, from a 5 x 5 x 5 lattice through it (its corners, faces and
+        # middle), where it lies no farther out than the surface could: a box far from
+        # every point touches no hole by being in its direction
         lo, hi = region.box
-        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
-                            for z in (lo[2], hi[2])] + [0.5 * (lo + hi)])
-        d = frame_of(corners)
-        extra = np.stack([d.theta, d.phi], axis=1)
+        f = np.linspace(0.0, 1.0, 5)
+        lattice = lo + (hi - lo) * np.stack(np.meshgrid(f, f, f, indexing="ij"),
+                                            axis=-1).reshape(-1, 3)
+        d = frame_of(lattice)
+        near = d.r <= BOX_REACH * float(sph.r.max())
+        extra = np.stack([d.theta[near], d.phi[near]], axis=1)
     out, kept = restrict_regions(det, sph.theta, sph.phi, region.selected[sph.index], extra)
     return out, {"kind": region.kind, "selected_points": int(region.selected.sum()),
                  "regions_found": len(det.regions), "regions_kept": kept}

@@ -67,7 +67,7 @@ from .common import (CLOUD_SUFFIXES, INPUT_SUFFIXES, MESH_SUFFIXES, OUTPUT_SUFFI
                      SCAN_SUFFIXES, CloudArrays, CloudFileWarning, MeshArrays, _err,
                      _existing, _read_bytes)
 from .meshes import _read_obj, _read_off, _read_stl, sample_surface
-from .pcd import _read_pcd
+from .pcd import _read_pcd, check_pcd_size
 from .ply import _ply_cloud, _ply_faces, _read_ply, check_ply_size
 from .ply_header import PlyHeader, read_ply_header
 from .scanners import read_scan
@@ -137,6 +137,8 @@ def _read_arrays(path: Path, allow_empty: bool = False) -> CloudArrays:
         return out
     if suffix == ".ply":
         check_ply_size(path)
+    elif suffix == ".pcd":
+        check_pcd_size(path)
     data = _read_bytes(path)
     if suffix == ".ply":
         hdr, parsed = _read_ply(path, data)

@@ -9,7 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import _MAX_HEADER, CloudArrays, _err, _extra_bytes, _plural
+from .common import (_MAX_HEADER, _MAX_PADDING, CloudArrays, _err, _extra_bytes, _open,
+                     _plural)
 from .ply import _fold_copies
 from .text import _as_type, _nonblank_lines, _table
 
@@ -110,6 +111,30 @@ def _pcd_int(s: str) -> int:
     if not (s.isascii() and s.isdigit()):
         raise ValueError(s)
     return int(s)
+
+
+def check_pcd_size(path: Path) -> None:
+    """Refuse, before the body is read, a binary PCD whose size its header cannot explain
+    (shorter than its points need, or longer by more than padding), and a compressed one
+    whose size words say more than the file holds."""
+    with _open(path) as f:
+        head = f.read(_MAX_HEADER)
+    hdr = _parse_pcd_header(path, head)
+    size = path.stat().st_size
+    what = _plural(hdr.points, "point")
+    if hdr.kind == "binary":
+        need = hdr.data_offset + hdr.points * hdr.row_bytes
+    elif hdr.kind == "binary_compressed" and len(head) >= hdr.data_offset + 8:
+        comp = int(np.frombuffer(head, "<u4", 1, hdr.data_offset)[0])
+        need = hdr.data_offset + 8 + comp
+    else:
+        return
+    if size < need:
+        raise _err(path, f"truncated: the header declares {what} ({need} bytes with the "
+                         f"header) but the file has {size} bytes")
+    if size > need + _MAX_PADDING:
+        raise _err(path, f"the header declares {what} ({need} bytes with the header) but the "
+                         f"file has {size} bytes: the header does not describe the data")
 
 
 def _read_pcd(path: Path, data: bytes) -> CloudArrays:

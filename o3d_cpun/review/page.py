@@ -36,7 +36,8 @@ from .common import (_COLORSCALE, _STYLE, _check_destination, _check_result, _es
 from .index import _ROW_FORMAT, _ROW_ID, ROW_KEYS, batch_rows, page_row, write_review_index
 from .thumbnail import THUMBNAIL_SIZE, thumbnail_png
 
-__all__ = ["review_html", "write_review_index", "review_row", "page_row", "batch_rows",
+__all__ = ["review_html", "write_plotly_js", "write_review_index", "review_row", "page_row",
+           "batch_rows",
            "thumbnail_png", "ROW_KEYS", "PLOT_DIV_ID", "THUMBNAIL_SIZE"]
 
 #: The id of the plotly figure's ``<div>`` in a review page.
@@ -47,6 +48,40 @@ PLOT_DIV_ID = "o3d-cpun-view"
 
 def _plotly():
     return require("plotly.graph_objects", "review", "plotly")
+
+
+def write_plotly_js(path: str | os.PathLike) -> Path:
+    """plotly's JavaScript (the installed plotly's) at ``path``, for pages that share it;
+    rewritten only when it differs, atomically."""
+    from plotly.offline import get_plotlyjs
+    path = _check_destination(path, "plotly's script")
+    text = get_plotlyjs()
+    try:
+        if path.read_text(encoding="utf-8") == text:
+            return path
+    except (OSError, UnicodeDecodeError):
+        pass
+    write_text(path, text)
+    return path
+
+
+def _shared_script(script: Path, page: Path) -> str:
+    """The ``src`` a page at ``page`` gives the shared ``script`` (written if absent): its
+    path relative to the page's folder, with forward slashes."""
+    if not script.suffix == ".js":
+        raise ConfigError(f"plotly_js must be a .js file, got {script}")
+    if not script.is_file():
+        write_plotly_js(script)
+    rel = os.path.relpath(os.path.abspath(script), os.path.dirname(os.path.abspath(page)))
+    return rel.replace(os.sep, "/")
+
+
+def _input_colors(result: CompletionResult, n_observed: int) -> np.ndarray | None:
+    """(n_observed, 3) float in [0, 1]: the observed points' own colours where the input
+    cloud had colours (not the ones the adapter filled in), else None."""
+    from ..adapter.clouds import input_colors
+    c = input_colors(result)
+    return c if c is not None and c.shape == (n_observed, 3) else None
 
 
 def _check_max_points(max_points: Any) -> int:
@@ -169,17 +204,20 @@ def review_row(result: CompletionResult, name: str, page: str | os.PathLike | No
 
 
 def review_html(result: CompletionResult, path: str | os.PathLike, *,
-                title: str | None = None, max_points: int = 200_000, seed: int = 0,
+                title: str | None = None, max_points: int = 50_000, seed: int = 0,
                 observed_color: Sequence[float] = OBSERVED_COLOR,
-                colorscale: str = _COLORSCALE) -> Path:
-    """Write one self-contained HTML page that reviews ``result``, atomically.
+                colorscale: str = _COLORSCALE,
+                plotly_js: str | os.PathLike | None = None) -> Path:
+    """Write one HTML page that reviews ``result``, atomically.
 
-    The page opens offline (plotly's JavaScript is inlined, nothing is fetched): a 3-D
-    view (drag to turn, scroll to zoom) of the observed points in ``observed_color`` and
-    the completed points coloured by confidence (``colorscale``, 0 to 1, with a colour
-    bar), buttons and legend entries that show or hide either layer, and a table of the
-    report's main figures: points in / added / out, the missing regions, network, epochs,
-    loss, seconds, pose, why nothing was completed, warnings.
+    The page opens offline (nothing is fetched): a 3-D view (drag to turn, scroll to zoom)
+    of the observed points in the scan's own colours (``observed_color`` where it has
+    none) and the completed points coloured by confidence (``colorscale``, 0 to 1, with a
+    colour bar), buttons and legend entries that show or hide either layer, and a table of
+    the report's main figures: points in / added / out, the missing regions, network,
+    epochs, loss, seconds, pose, why nothing was completed, warnings. plotly's JavaScript
+    (4.8 MB) is inlined, or with ``plotly_js`` read from that file (written there if it is
+    not; ``batch --html`` shares one beside all its pages).
 
     Parameters
     ----------
@@ -193,6 +231,8 @@ def review_html(result: CompletionResult, path: str | os.PathLike, *,
     seed : the seed of that subsample (the same seed gives the same page).
     observed_color : (r, g, b) in [0, 1] of the observed points.
     colorscale : a plotly colour scale name for the confidence.
+    plotly_js : None (inline), or the path of a ``plotly.min.js`` the page loads by its
+        path relative to the page (so that the folder moves whole).
 
     Returns
     -------
@@ -218,23 +258,39 @@ def review_html(result: CompletionResult, path: str | os.PathLike, *,
     k_obs, k_new = _display_split(len(obs_all), len(new_all), k_max)
     rng = np.random.default_rng(seed)
     obs_i, new_i = _pick(obs_all, k_obs, rng), _pick(new_all, k_new, rng)
-    rgb = "rgb({:.0f},{:.0f},{:.0f})".format(*(255 * np.asarray(seen)))
+    rgb: Any = "rgb({:.0f},{:.0f},{:.0f})".format(*(255 * np.asarray(seen)))
+    own = _input_colors(result, len(obs_all))
+    if own is not None:                 # the scan's own colours, as #rrggbb
+        c = np.clip(np.round(own[obs_i - obs_all[0]] * 255), 0, 255).astype(np.int64)
+        rgb = [f"#{r:02x}{g:02x}{b:02x}" for r, g, b in c]
     dot = 2.0 if len(obs_i) + len(new_i) <= 20_000 else 1.2      # dense clouds: finer dots
+    # float32 coordinates (plotly stores arrays in binary) halve the page; float64 where
+    # float32 would move a point by 1e-5 of the object's size (offsets of 1e6, say), so that
+    # the coordinates the page shows on hover stay the cloud's
+    diag = float(np.linalg.norm(np.ptp(pts, axis=0)))
+    shown_pts = pts.astype(np.float32)
+    if not np.abs(shown_pts - pts).max() <= 1e-5 * diag:
+        shown_pts = pts
     observed = go.Scatter3d(
-        x=pts[obs_i, 0], y=pts[obs_i, 1], z=pts[obs_i, 2], mode="markers",
+        x=shown_pts[obs_i, 0], y=shown_pts[obs_i, 1], z=shown_pts[obs_i, 2], mode="markers",
         name=f"observed ({len(obs_all):,})", marker=dict(size=dot, color=rgb),
         hovertemplate="x %{x}<br>y %{y}<br>z %{z}<extra>observed</extra>")
     completed = go.Scatter3d(
-        x=pts[new_i, 0], y=pts[new_i, 1], z=pts[new_i, 2], mode="markers",
+        x=shown_pts[new_i, 0], y=shown_pts[new_i, 1], z=shown_pts[new_i, 2], mode="markers",
         name=f"completed ({len(new_all):,})",
-        marker=dict(size=1.25 * dot, color=conf[new_i], colorscale=colorscale, cmin=0.0,
+        marker=dict(size=1.25 * dot, color=conf[new_i].astype(np.float32),
+                    colorscale=colorscale, cmin=0.0,
                     cmax=1.0, showscale=bool(len(new_i)),
                     colorbar=dict(title=dict(text="confidence"), len=0.6)),
         hovertemplate=("x %{x}<br>y %{y}<br>z %{z}<br>confidence %{marker.color:.2f}"
                        "<extra>completed</extra>"))
     rot = view_axes(pts, toward=pts[new_all] if len(new_all) else None)
     right, up, out = rot
-    eye = 1.9 * out + 0.35 * up
+    # plotly scales the scene so that its longest side spans the view: the eye steps back
+    # as the object stands taller than it is wide, so that a tall one is not cropped
+    ext = np.ptp(pts @ rot.T, axis=0)
+    tall = float(ext[1] / max(ext[0], 1e-300)) if ext[0] > 0 else 1.0
+    eye = (1.9 * out + 0.35 * up) * max(1.0, min(tall, 8.0)) ** 0.7
     fig = go.Figure([observed, completed])
     fig.update_layout(
         margin=dict(l=0, r=0, t=10, b=0),
@@ -251,7 +307,10 @@ def review_html(result: CompletionResult, path: str | os.PathLike, *,
                                    args=[{"visible": [True, False]}]),
                               dict(label="completed", method="restyle",
                                    args=[{"visible": [False, True]}])])])
-    plot = fig.to_html(full_html=False, include_plotlyjs=True, div_id=PLOT_DIV_ID,
+    script: Any = True
+    if plotly_js is not None:
+        script = _shared_script(Path(plotly_js), path)
+    plot = fig.to_html(full_html=False, include_plotlyjs=script, div_id=PLOT_DIV_ID,
                        default_height="100%", default_width="100%",
                        config=dict(displaylogo=False, responsive=True,
                                    toImageButtonOptions=dict(filename="review")))
