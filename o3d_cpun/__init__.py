@@ -19,8 +19,6 @@ The package by layer, each importing only from the layers below it:
 
 from __future__ import annotations
 
-import importlib as _importlib
-
 from ._version import version as _version
 from .config import CompletionConfig
 from .errors import (AttributeRenamedWarning, CloudFileError, CompletionError,
@@ -29,31 +27,25 @@ from .errors import (AttributeRenamedWarning, CloudFileError, CompletionError,
                      NotStarShapedWarning, SeparatePiecesError, TooFewPointsError,
                      TrainingDivergedError, WorkerDiedError)
 from .optional import import_open3d
+from .optional import lazy_attributes as _lazy_attributes
 
 __version__ = _version()
 
 #: The public names of the layers above the base, imported on first use (PEP 562), so that
 #: ``import o3d_cpun`` and ``o3d-cpun --help`` do not load the models and their engines.
 _LAZY = {
-    "complete_points": "core.complete", "RadialRegressor": "core.models",
-    "CompletionReport": "core.result", "CompletionResult": "core.result",
-    "complete": "adapter.clouds", "show": "adapter.clouds",
-    "to_tensor_cloud": "adapter.clouds", "write_completed": "adapter.clouds",
-    "MeshResult": "mesh", "reconstruct_mesh": "mesh", "to_open3d_mesh": "mesh",
-    "write_mesh": "mesh", "Failure": "batch.many", "complete_many": "batch.many",
+    "complete_points": ".core.complete", "RadialRegressor": ".core.models",
+    "CompletionReport": ".core.result", "CompletionResult": ".core.result",
+    "complete": ".adapter.clouds", "show": ".adapter.clouds",
+    "to_tensor_cloud": ".adapter.clouds", "write_completed": ".adapter.clouds",
+    "MeshResult": ".mesh", "reconstruct_mesh": ".mesh", "to_open3d_mesh": ".mesh",
+    "write_mesh": ".mesh", "Failure": ".batch.many", "complete_many": ".batch.many",
 }
 _SUBPACKAGES = ("core", "io", "adapter", "mesh", "review", "batch", "cli", "presets",
                 "atomic")
 
 
-def __getattr__(name: str):
-    if name in _LAZY:
-        value = getattr(_importlib.import_module(f".{_LAZY[name]}", __name__), name)
-        globals()[name] = value
-        return value
-    if name in _SUBPACKAGES:
-        return _importlib.import_module(f".{name}", __name__)
-    raise AttributeError(f"module 'o3d_cpun' has no attribute {name!r}")
+__getattr__ = _lazy_attributes(__name__, _LAZY, _SUBPACKAGES)
 
 
 def __dir__() -> list[str]:

@@ -8,21 +8,14 @@ modules (config, presets, errors, optional, atomic); nothing above it (mesh, rev
 batch, cli).
 """
 
-import importlib as _importlib
+from ..optional import lazy_attributes as _lazy_attributes
 
 #: Imported on first use (PEP 562): the colours alone do not load the completion.
 _LAZY = {"complete": ".clouds", "write_completed": ".clouds", "to_tensor_cloud": ".clouds",
          "show": ".clouds", "RESERVED_ATTRIBUTES": ".clouds", "COMPLETED_COLOR": ".colors",
          "OBSERVED_COLOR": ".colors", "check_color": ".colors", "result_colors": ".colors"}
 
-
-def __getattr__(name: str):
-    if name in _LAZY:
-        value = getattr(_importlib.import_module(_LAZY[name], __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
+__getattr__ = _lazy_attributes(__name__, _LAZY)
 
 __all__ = ["complete", "write_completed", "to_tensor_cloud", "show", "RESERVED_ATTRIBUTES",
            "COMPLETED_COLOR", "OBSERVED_COLOR", "check_color", "result_colors"]

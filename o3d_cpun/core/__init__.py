@@ -16,7 +16,7 @@ package's base modules (config, presets, errors, version) besides NumPy, SciPy a
 the reference engine, torch.
 """
 
-import importlib as _importlib
+from ..optional import lazy_attributes as _lazy_attributes
 
 #: Imported on first use (PEP 562): a module of the core loads only what it needs.
 _LAZY = {"complete_points": ".complete", "CompletionResult": ".result",
@@ -24,14 +24,7 @@ _LAZY = {"complete_points": ".complete", "CompletionResult": ".result",
          "SphericalSamples": ".geometry.spherical", "to_spherical": ".geometry.spherical",
          "from_spherical": ".geometry.spherical", "unit_directions": ".geometry.spherical"}
 
-
-def __getattr__(name: str):
-    if name in _LAZY:
-        value = getattr(_importlib.import_module(_LAZY[name], __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
+__getattr__ = _lazy_attributes(__name__, _LAZY)
 
 __all__ = ["complete_points", "CompletionResult", "CompletionReport", "RadialRegressor",
            "SphericalSamples", "to_spherical", "from_spherical", "unit_directions"]

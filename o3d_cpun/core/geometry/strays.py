@@ -3,7 +3,7 @@
 A point is stray when its distance to its :data:`STRAY_NEIGHBOURS`-th nearest neighbour
 is more than :data:`STRAY_FACTOR` times the cloud's median such distance: the statistic
 of Open3D's ``remove_statistical_outlier`` and PDAL's ``filters.outlier``, with a factor
-far above the density changes of one scan, so that a clean cloud has none. A group of
+far above the density changes of one scan, so that a real scan has none. A group of
 fewer than ``STRAY_NEIGHBOURS + 1`` points far from everything is stray as a whole. The
 completion keeps stray points as observed points but leaves them out of its centre, its
 fit and its detection (one point at 1e5 would otherwise move the centre and the scale,
@@ -18,8 +18,10 @@ __all__ = ["stray_points", "STRAY_NEIGHBOURS", "STRAY_FACTOR", "STRAY_SAMPLE"]
 
 #: The neighbour whose distance measures how far a point is from the rest.
 STRAY_NEIGHBOURS = 8
-#: Stray above this multiple of the median distance to that neighbour.
-STRAY_FACTOR = 20.0
+#: Stray above this multiple of the median distance to that neighbour: a scanner's flyer
+#: lies thousands of times farther out; an isolated point of a real scan's mesh sample
+#: reaches about 30 (the shared bunny's and bottle's), and 20 flagged one.
+STRAY_FACTOR = 100.0
 #: Distances are measured to a seeded sample of at most this many points (a 10-million-
 #: point cloud costs a query against a small tree, not a tree of its own).
 STRAY_SAMPLE = 20_000
