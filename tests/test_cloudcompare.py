@@ -57,3 +57,30 @@ def test_cloudcompare_shows_completed_and_confidence_as_scalar_fields(tmp_path):
     orange = np.round(np.asarray(COMPLETED_COLOR) * 255)
     rgb = np.stack([col["R"], col["G"], col["B"]], 1)
     assert np.array_equal(rgb[res.completed_mask], np.tile(orange, (res.n_completed, 1)))
+
+
+@pytest.mark.skipif(CLOUDCOMPARE is None, reason="CloudCompare is not installed (Debian: "
+                    "apt-get install cloudcompare); the CloudCompare test needs the program")
+def test_the_documented_cloudcompare_lines_keep_the_completed_or_low_confidence_points(
+        tmp_path):
+    # docs/OUTPUTS.md: scalar field 0 is `completed`, 1 `confidence` (CloudCompare 2.11
+    # takes indices, not names, in -SET_ACTIVE_SF)
+    p, _ = shapes.sphere(1500, seed=2)
+    cut = shapes.cut_cap(p, [0.0, 1.0, 0.0], np.radians(35))
+    res = o3d_cpun.complete(o3d.geometry.PointCloud(o3d.utility.Vector3dVector(p[~cut])),
+                            CompletionConfig(epochs=30, restarts=1, max_fit_points=300))
+    ply = o3d_cpun.write_completed(tmp_path / "out.ply", res)
+    env = {**os.environ, "QT_QPA_PLATFORM": "offscreen", "HOME": str(tmp_path)}
+    for sf, lo, hi, want in ((0, 1, 1, res.completed_mask),
+                             (1, 0, 0.5, res.confidence <= 0.5)):
+        run = subprocess.run([CLOUDCOMPARE, "-SILENT", "-NO_TIMESTAMP", "-O", str(ply),
+                              "-SET_ACTIVE_SF", str(sf), "-FILTER_SF", str(lo), str(hi),
+                              "-C_EXPORT_FMT", "ASC", "-ADD_HEADER", "-SAVE_CLOUDS"],
+                             cwd=tmp_path, env=env, capture_output=True, text=True,
+                             timeout=300, stdin=subprocess.DEVNULL)
+        out = tmp_path / f"out_FILTERED_[{lo}_{hi}].asc"
+        assert run.returncode == 0 and out.exists(), run.stdout[-2000:]
+        kept = np.loadtxt(out.read_text().splitlines()[1:], ndmin=2)[:, :3]
+        np.testing.assert_allclose(np.sort(kept, axis=0), np.sort(res.points[want], axis=0),
+                                   atol=1e-5)
+        out.unlink()
