@@ -164,7 +164,10 @@ def _folders_locked(paths: Any):
     fds = []
     try:
         for folder in sorted({os.path.dirname(os.path.abspath(p)) for p in paths}):
-            fd = os.open(folder, os.O_RDONLY)
+            try:
+                fd = os.open(folder, os.O_RDONLY)
+            except OSError:                   # a folder we may write but not read: unlocked
+                continue
             fds.append(fd)
             fcntl.flock(fd, fcntl.LOCK_EX)
         yield
