@@ -82,7 +82,9 @@ def _execute(job: Job, options: JobOptions, progress) -> Outcome:
     t0 = time.perf_counter()
     cfg = options.config
     check_outputs([job.source], job.outputs())
-    for _, p in job.outputs():
+    # a link to a file is written through: the file it points to is replaced
+    dest = {p: os.path.realpath(p) if os.path.islink(p) else p for _, p in job.outputs()}
+    for p in dest.values():
         _remove_stale_temps(Path(p))
     staged: dict[str, str] = {}
     try:
@@ -109,8 +111,6 @@ def _execute(job: Job, options: JobOptions, progress) -> Outcome:
         # every output is written beside its destination under a temporary name and
         # renamed into place only when all of them are written: a run that fails or is
         # interrupted leaves every destination as it found it
-        # a link to a file is written through: the file it points to is replaced
-        dest = {p: os.path.realpath(p) if os.path.islink(p) else p for _, p in job.outputs()}
         staged = {p: _temp_beside(dest[p]) for _, p in job.outputs()}
         out = dataclasses.replace(job, **{what: staged[p] for what, p in job.outputs()})
         t = time.perf_counter()
