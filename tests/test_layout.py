@@ -149,8 +149,10 @@ def test_a_seeded_completion_is_the_one_computed_before_the_modules_moved():
     np.testing.assert_array_equal(res.completed_mask, ref["completed"])
     np.testing.assert_array_equal(res.points[:obs.shape[0]], obs)
     diag = float(np.linalg.norm(obs.max(0) - obs.min(0)))
-    np.testing.assert_allclose(res.points, ref["points"], rtol=0, atol=1e-9 * diag)
-    np.testing.assert_allclose(res.confidence, ref["confidence"], rtol=0, atol=1e-9)
+    # bit-identical on the machine that moved the modules; another CPU's BLAS may sum in
+    # another order, so the bound leaves room for rounding and nothing else
+    np.testing.assert_allclose(res.points, ref["points"], rtol=0, atol=1e-7 * diag)
+    np.testing.assert_allclose(res.confidence, ref["confidence"], rtol=0, atol=1e-7)
 
 
 def test_the_package_and_the_command_line_parser_load_without_the_models():
