@@ -16,7 +16,7 @@ import tempfile
 from pathlib import Path
 from typing import Any, Iterator
 
-__all__ = ["atomic_path", "write_text", "write_json", "to_jsonable"]
+__all__ = ["atomic_path", "write_text", "write_json", "to_jsonable", "temp_beside"]
 
 
 def _umask() -> int:
@@ -31,6 +31,17 @@ def _umask() -> int:
     old = os.umask(0o022)
     os.umask(old)
     return old
+
+
+def temp_beside(path: str | os.PathLike) -> str:
+    """A new empty file beside ``path`` (its folder made if missing) named
+    ``.{stem}.XXXXXXXX{suffix}``: same suffix, so writers that choose the format by
+    extension work, and on the same file system, so renaming it onto ``path`` is atomic."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    return tmp
 
 
 @contextlib.contextmanager
@@ -48,9 +59,7 @@ def atomic_path(path: str | os.PathLike) -> Iterator[str]:
     if path.exists() and not path.is_file():
         raise OSError(errno.EINVAL, f"{path} is not a regular file (a folder, a FIFO or a "
                       "device): an output only replaces a regular file")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
+    tmp = temp_beside(path)
     try:
         yield tmp
         with open(tmp, "rb+") as f:

@@ -249,9 +249,14 @@ def input_colors(result: CompletionResult) -> np.ndarray | None:
         col = cloud.point["colors"].numpy()[:n]
     else:
         return None
+    return _unit_colors(col)
+
+
+def _unit_colors(col: np.ndarray) -> np.ndarray:
+    """A cloud's colours as float64 in [0, 1] (integers scaled from their type's range)."""
     if col.dtype.kind in "iu":
         col = col / float(np.iinfo(col.dtype).max)
-    return np.asarray(col, dtype=np.float64)
+    return np.array(col, dtype=np.float64)
 
 
 def tensor_positions(points: Any) -> np.ndarray:
@@ -391,10 +396,7 @@ def show(result: CompletionResult, confidence: bool = False, *,
     _require_display()
     o3d = import_open3d()
     t = to_tensor_cloud(result, completed_color=completed_color, observed_color=observed_color)
-    cols = t.point["colors"].numpy()
-    if cols.dtype.kind in "iu":
-        cols = cols / float(np.iinfo(cols.dtype).max)
-    cols = np.asarray(cols, dtype=np.float64).copy()
+    cols = _unit_colors(t.point["colors"].numpy())
     if confidence:
         mask = np.asarray(result.completed_mask, dtype=bool)
         c = np.asarray(result.confidence)[mask]

@@ -19,13 +19,12 @@ import contextlib
 import dataclasses
 import os
 import re
-import tempfile
 import time
 import warnings
 from pathlib import Path
 from typing import Any, Callable
 
-from ..atomic import write_json
+from ..atomic import temp_beside, write_json
 from ..errors import CompletionError
 from .paths import OutputPathError, check_outputs
 from .job import Color, Job, JobOptions, Outcome
@@ -177,18 +176,13 @@ def _folders_locked(paths: Any):
 
 
 def _temp_beside(path: str) -> str:
-    """An empty temporary file in ``path``'s folder with its suffix
-    (``.{stem}.XXXXXXXX{suffix}``, the name :func:`_remove_stale_temps` knows), so that
-    renaming it onto ``path`` replaces it at once."""
-    p = Path(path)
+    """:func:`o3d_cpun.atomic.temp_beside` (the name :func:`_remove_stale_temps` knows), a
+    failure as the file's CloudFileError."""
     try:
-        p.parent.mkdir(parents=True, exist_ok=True)     # a batch's mirrored folders
-        fd, tmp = tempfile.mkstemp(prefix=f".{p.stem}.", suffix=p.suffix, dir=p.parent)
+        return temp_beside(path)
     except OSError as e:
         from ..errors import CloudFileError
         raise CloudFileError(f"{path}: cannot be written ({e.strerror or e})") from e
-    os.close(fd)
-    return tmp
 
 
 def _colors(options: JobOptions) -> dict[str, Color]:

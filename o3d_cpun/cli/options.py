@@ -179,6 +179,11 @@ def _color(text: str) -> float:
     return v
 
 
+def _progress_option(p: argparse.ArgumentParser, log: str) -> None:
+    p.add_argument("--progress", choices=("auto", "bar", "log", "none"), default="auto",
+                   help=f"a bar on a terminal, {log} otherwise (default: auto)")
+
+
 def _writer_options(p: argparse.ArgumentParser) -> None:
     from ..adapter.colors import COMPLETED_COLOR, OBSERVED_COLOR
     p.add_argument("--completed-color", nargs=3, type=_color, metavar=("R", "G", "B"),
@@ -233,8 +238,7 @@ def build_parser(show_all: bool = False) -> argparse.ArgumentParser:
                         "corner, in the cloud's units) touches")
     c.add_argument("--mkdir", action="store_true",
                    help="create the output folders that do not exist (default: refuse)")
-    c.add_argument("--progress", choices=("auto", "bar", "log", "none"), default="auto",
-                   help="a bar on a terminal, a line per stage otherwise (default: auto)")
+    _progress_option(c, "a line per stage")
     _writer_options(c)
     add_config_arguments(c, show_all)
 
@@ -263,8 +267,7 @@ def build_parser(show_all: bool = False) -> argparse.ArgumentParser:
                    help="write a review page X.html beside each output and DIR/index.html")
     b.add_argument("--mesh", action="store_true",
                    help="write a surface X.mesh.ply beside each output (screened Poisson)")
-    b.add_argument("--progress", choices=("auto", "bar", "log", "none"), default="auto",
-                   help="a bar on a terminal, log lines otherwise (default: auto)")
+    _progress_option(b, "a line per file")
     _writer_options(b)
     add_config_arguments(b, show_all)
 

@@ -261,7 +261,7 @@ def review_html(result: CompletionResult, path: str | os.PathLike, *,
     rgb: Any = "rgb({:.0f},{:.0f},{:.0f})".format(*(255 * np.asarray(seen)))
     own = _input_colors(result, len(obs_all))
     if own is not None:                 # the scan's own colours, as #rrggbb
-        c = np.clip(np.round(own[obs_i - obs_all[0]] * 255), 0, 255).astype(np.int64)
+        c = np.clip(np.round(own[obs_i] * 255), 0, 255).astype(np.int64)  # rows 0..n-1
         rgb = [f"#{r:02x}{g:02x}{b:02x}" for r, g, b in c]
     dot = 2.0 if len(obs_i) + len(new_i) <= 20_000 else 1.2      # dense clouds: finer dots
     # float32 coordinates (plotly stores arrays in binary) halve the page; float64 where
@@ -289,7 +289,7 @@ def review_html(result: CompletionResult, path: str | os.PathLike, *,
     # plotly scales the scene so that its longest side spans the view: the eye steps back
     # as the object stands taller than it is wide, so that a tall one is not cropped
     ext = np.ptp(pts @ rot.T, axis=0)
-    tall = float(ext[1] / max(ext[0], 1e-300)) if ext[0] > 0 else 1.0
+    tall = float(ext[1] / ext[0]) if ext[0] > 0 else 1.0
     eye = (1.9 * out + 0.35 * up) * max(1.0, min(tall, 8.0)) ** 0.7
     fig = go.Figure([observed, completed])
     fig.update_layout(
