@@ -13,7 +13,8 @@ import argparse
 
 import numpy as np
 
-from o3d_cpun import CompletionConfig, RadialRegressor
+from o3d_cpun import RadialRegressor
+from o3d_cpun.presets import apply_preset
 from o3d_cpun.atomic import atomic_path
 from o3d_cpun.optional import require
 
@@ -55,7 +56,7 @@ def main(argv: list[str] | None = None) -> None:
         for j, net in enumerate(NETWORKS):
             lr = 0.01 if net == "cpun" else NN_LR[shape]
             base = {"network": net, "lr": lr, "epochs": args.epochs, "seed": args.seed}
-            m = RadialRegressor(CompletionConfig(**{**base, **every}))
+            m = RadialRegressor(apply_preset("paper", **{**base, **every}))   # as table1.py
             m.fit(train["theta"], train["phi"], train["r"], frames="same")  # as table1.py
             ax = axes[i, j]
             for idx, d, col, lab in ((it, train, "tab:blue", "interpolation"),

@@ -20,7 +20,8 @@ first preset's on the same box. Prints "skipped" without ../shared/data/scans.
 
     python -m benchmarks.presets [--presets default fast] [--held-out]
         [--boxes bottle:0 bunny:h1] [--seeds 0] [--points 50000] [--poisson-depth 9]
-        [--set FIELD=VALUE ...] [--json out/presets.json]
+        [--set FIELD=VALUE ...] [--json out/presets.json] [--figure out/presets.png]
+    python -m benchmarks.presets --figure docs/presets.png --replot dev.json held.json
 """
 
 from __future__ import annotations
@@ -133,7 +134,7 @@ def _mean(values: list) -> float | None:
 def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(prog="python -m benchmarks.presets",
                                  description=__doc__.splitlines()[0])
-    ap.add_argument("--presets", nargs="+", default=["default", "fast"], choices=list(PRESETS),
+    ap.add_argument("--presets", nargs="+", default=list(PRESETS), choices=list(PRESETS),
                     help="presets to run; the first is the accuracy reference")
     ap.add_argument("--held-out", action="store_true", help="the 4 held-out boxes")
     ap.add_argument("--boxes", nargs="+", default=None, metavar="OBJECT:BOX",
@@ -144,7 +145,17 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
                     help="CompletionConfig overrides on top of every preset")
     ap.add_argument("--json", default=None, help="write the rows and the summary here")
+    ap.add_argument("--figure", default=None, metavar="PNG",
+                    help="draw mean F against the median time ratio to Poisson per preset")
+    ap.add_argument("--replot", nargs="+", default=None, metavar="JSON",
+                    help="with --figure: draw from these --json outputs instead of running")
     args = ap.parse_args(argv)
+    if args.replot:
+        if not args.figure:
+            ap.error("--replot needs --figure")
+        runs = [json.loads(open(f, encoding="utf-8").read()) for f in args.replot]
+        draw_figure(runs, args.figure)
+        return {"figure": args.figure}
     try:
         boxes = ([parse_box(b) for b in args.boxes] if args.boxes
                  else common.box_names(held_out=args.held_out))
@@ -189,7 +200,48 @@ def main(argv: list[str] | None = None) -> dict:
            "overrides": overrides, "rows": rows, "summary": summ}
     if args.json:
         write_text(args.json, json.dumps(out, indent=1))
+    if args.figure:
+        draw_figure([out], args.figure)
     return out
+
+
+def _label(run: dict) -> str:
+    boxes = {str(r["box"]).startswith("h") for r in run["rows"]}
+    seeds = sorted({r["seed"] for r in run["rows"]})
+    kind = "held-out" if boxes == {True} else "development" if boxes == {False} else "boxes"
+    return f"{kind} boxes, seed{'s' if len(seeds) > 1 else ''} " + ", ".join(map(str, seeds))
+
+
+def draw_figure(runs: list[dict], path: str) -> None:
+    """Mean F (y) against the median complete() / Poisson time ratio (x, log scale) of
+    every preset of every run (a marker per run, the presets named), written to ``path``
+    (PNG) atomically."""
+    from o3d_cpun.atomic import atomic_path
+    from o3d_cpun.optional import require
+    mpl = require("matplotlib", "viz", "matplotlib")
+    mpl.use("Agg")
+    plt = require("matplotlib.pyplot", "viz", "matplotlib")
+    fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=100)
+    for run, marker in zip(runs, "os^Dv<>"):
+        summ = run["summary"]
+        xs = [summ[p]["median_over_poisson"] for p in summ]
+        ys = [summ[p]["mean_fscore"] for p in summ]
+        ax.plot(xs, ys, marker, linestyle="", label=_label(run), markersize=7)
+        for p, x, y in zip(summ, xs, ys):
+            ax.annotate(p, (x, y), textcoords="offset points", xytext=(6, 4), fontsize=9)
+    ax.axvline(1.0, color="0.6", linewidth=0.8, linestyle="--")
+    ax.set_xscale("log")
+    ax.set_xlabel(f"median complete() time / Open3D Poisson depth "
+                  f"{runs[0]['poisson_depth']} time")
+    ax.set_ylabel("mean F-score (tau 1 % of the diagonal)")
+    ax.set_title(f"Presets on the real-scan boxes ({runs[0]['points']} points, "
+                 f"{runs[0]['cpu']})", fontsize=10)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png")
+    plt.close(fig)
 
 
 if __name__ == "__main__":

@@ -26,7 +26,8 @@ import time
 import numpy as np
 import torch
 
-from o3d_cpun import CompletionConfig, RadialRegressor
+from o3d_cpun import RadialRegressor
+from o3d_cpun.presets import apply_preset
 from o3d_cpun.atomic import write_text
 
 from benchmarks.common import (NN_LR, PAPER, PROTOCOL_FIELDS, SPLITS, losses, machine,
@@ -57,8 +58,9 @@ def run_one(shape: str, network: str, seed: int, split: str = "azimuth", epochs:
             w = np.pi - np.mod(np.pi - (part["phi"] + phi_offset), 2 * np.pi)
             part["phi"] = np.where(w <= -np.pi, np.pi, w)
     lr = 0.01 if network == "cpun" else NN_LR[shape]
-    cfg = CompletionConfig(**{"network": network, "lr": lr, "epochs": epochs, "seed": seed,
-                              "engine": engine, **(overrides or {})})
+    # the paper's schedule (preset "paper"), the protocol's fields on top
+    cfg = apply_preset("paper", **{"network": network, "lr": lr, "epochs": epochs,
+                                   "seed": seed, "engine": engine, **(overrides or {})})
     t = time.perf_counter()
     m = RadialRegressor(cfg).fit(train["theta"], train["phi"], train["r"],
                                  frames="same" if frames == "same" else None)

@@ -41,7 +41,8 @@ class FilterOptions:
     """The filter's own parameters, which are not completion settings."""
 
     preset: str = _opt("default", "start from a preset ('fast' trades some accuracy for "
-                       "time); the settings given win", choices=tuple(PRESETS))
+                       "time, 'paper' trains as the paper does); the settings given win",
+                       choices=tuple(PRESETS))
     selected: bool = _opt(False, "complete only the holes that meet the current vertex "
                           "selection; the whole cloud still informs the fit")
     completed_color: Color = _opt(COMPLETED_COLOR, "colour of the completed vertices",

@@ -15,11 +15,12 @@ from typing import Any, Iterator, Mapping
 
 from .errors import ConfigError
 
-__all__ = ["CompletionConfig", "NETWORKS", "ENGINES", "GROUPS", "PAPER_LAYERS",
+__all__ = ["CompletionConfig", "NETWORKS", "ENGINES", "SOLVERS", "GROUPS", "PAPER_LAYERS",
            "config_fields"]
 
 NETWORKS = ("cpun", "nn", "nn-l", "sh", "spline", "auto")
 ENGINES = ("fast", "reference")
+SOLVERS = ("varpro", "adam")
 #: The field groups: the settings users have a reason to set, and the engine's knobs.
 GROUPS = ("main", "expert")
 #: Hidden layer sizes of section 2.4: (first layer, second layer).
@@ -54,7 +55,8 @@ class CompletionConfig:
                       "baselines), 'sh' (spherical harmonics), 'spline' (thin-plate spline "
                       "around the holes) or 'auto' (the one that best predicts a pseudo-hole)",
                       choices=NETWORKS)
-    epochs: int = _f(2500, "Adam epochs per restart (the paper's 2500)", lo=1, hi=1_000_000)
+    epochs: int = _f(50, "training steps per restart (the paper's: 2500 Adam epochs)", lo=1,
+                     hi=1_000_000)
     restarts: int = _f(4, "independent initialisations fitted together, each in its own frame; "
                        "their median predicts", lo=1, hi=64)
     seed: int = _f(0, "random seed: the same seed gives the same completion", lo=0,
@@ -101,6 +103,9 @@ class CompletionConfig:
     engine: str = _f("fast", "training engine: 'fast' (real arithmetic, restarts, early "
                      "stopping) or 'reference' (the paper's full-batch complex training)",
                      choices=ENGINES, group="expert")
+    solver: str = _f("varpro", "how the fast engine fits the CPUN: 'varpro' (output layer solved "
+                     "each step, Adam on the rest) or 'adam' (Adam on every weight, the paper's)",
+                     choices=SOLVERS, group="expert")
     precision: str = _f("float32", "floating-point precision of the fast engine",
                         choices=("float32", "float64"), group="expert")
     threads: int = _f(0, "threads for training; 0 = one per core other work leaves free", lo=0,
@@ -124,11 +129,11 @@ class CompletionConfig:
                                  "observed radius is outvoted, and no point is added beyond "
                                  "it; 0 = off", lo=0.0, hi=100.0,
                                  kind="off_or_factor", group="expert")
-    sh_max_degree: int = _f(16, "network='sh': the highest degree tried", lo=0, hi=60,
+    sh_max_degree: int = _f(8, "network='sh': the highest degree tried", lo=0, hi=60,
                             group="expert")
     spline_band: float = _f(8.0, "degrees around the holes whose observed points support the "
                             "spline", lo=0.0, hi=180.0, lo_open=True, group="expert")
-    spline_points: int = _f(4000, "the spline's support is thinned to at most this many points "
+    spline_points: int = _f(2000, "the spline's support is thinned to at most this many points "
                             "(time grows as the cube)", lo=8, hi=20000, group="expert")
     auto_margin: float = _f(2.0, "network='auto': standard errors by which another model must "
                             "beat the CPUN on the pseudo-hole", lo=0.0, hi=100.0,

@@ -7,7 +7,7 @@ import sys
 from types import ModuleType
 from typing import Any, Callable
 
-__all__ = ["require", "import_open3d", "lazy_attributes"]
+__all__ = ["require", "import_open3d", "import_torch", "lazy_attributes"]
 
 
 def require(module: str, extra: str, what: str, note: str = "") -> ModuleType:
@@ -22,6 +22,16 @@ def require(module: str, extra: str, what: str, note: str = "") -> ModuleType:
 def import_open3d() -> ModuleType:
     """``import open3d`` with an error that names the extra to install."""
     return require("open3d", "open3d", "Open3D", " (open3d-cpu on Linux)")
+
+
+def import_torch() -> ModuleType:
+    """``import torch`` with an error that names the extra: the paper's Adam training
+    (``solver="adam"``, ``preset="paper"``), ``engine="reference"`` and the ReLU
+    networks need it; the default completion does not."""
+    return require("torch", "torch", "torch (solver='adam' and preset='paper', "
+                   "engine='reference', network='nn', 'nn-l' or 'auto')",
+                   "; or the CPU wheel: pip install torch --index-url "
+                   "https://download.pytorch.org/whl/cpu")
 
 
 def lazy_attributes(package: str, names: dict[str, str],

@@ -5,13 +5,15 @@ field overrides.
 >>> cfg = apply_preset("fast")                 # the fast preset's values
 >>> cfg = apply_preset("fast", seed=3)         # explicitly given fields win
 
-``"default"`` is the paper's settings (no overrides). ``"fast"`` trains 300 epochs with 2
-restarts and lightens the stages after the fit: on the real-scan boxes (50,000 points,
-2-core AMD EPYC) it took 2.8-6.1 s where the default took 19-33 s (medians 0.6x and 3.7x
-the time of Open3D's Poisson reconstruction at depth 9), with the accuracy 5-7 % worse per
-box on average and a weaker confidence ranking on some boxes. ``python -m benchmarks.presets`` measures it.
-There is no slower "best" preset: nothing slower was measured to be better
-(``network="auto"`` is behind the better fixed choice on both box sets).
+``"default"`` is the configuration's own defaults (no overrides): the separable solver
+(``solver="varpro"``: the output layer solved at every step, Adam on the inner weights)
+for 50 steps x 4 restarts. ``"fast"`` takes 30 steps with 2 restarts and thins the
+residual spline to 1,000 points. ``"paper"`` is the paper's schedule: Adam on every
+weight (``solver="adam"``) for 2,500 epochs x 4 restarts at learning rate 0.01 decayed
+linearly to 1 %, with the residual spline on 4,000 points and harmonics up to degree 16
+(the library's earlier default, which Table 1 and Fig. 4 are run with).
+``python -m benchmarks.presets`` measures them against Open3D's Poisson reconstruction
+(docs/RESULTS.md, "Presets").
 """
 
 from __future__ import annotations
@@ -27,14 +29,12 @@ __all__ = ["PRESETS", "apply_preset", "preset_names", "resolve_config"]
 #: Each preset's CompletionConfig field overrides (read-only).
 PRESETS: Mapping[str, Mapping[str, Any]] = MappingProxyType({
     "default": MappingProxyType({}),
-    # the held-out loss falls until the last of 2500 epochs, but the completed points
-    # barely follow it (the residual spline carries the rim across the hole): 300 epochs;
-    # 2 restarts halve training and prediction; the confidence's second model searches
-    # degrees up to 8 (its ranking was as good or better on the real scans where that
-    # changed its choice) and the residual spline is thinned to 2000 points (its solve
-    # grows as the cube)
-    "fast": MappingProxyType({"epochs": 300, "restarts": 2, "sh_max_degree": 8,
-                              "spline_points": 2000}),
+    # fewer steps and restarts; the residual spline's solve grows as the cube of its points
+    "fast": MappingProxyType({"epochs": 30, "restarts": 2, "spline_points": 1000}),
+    # the paper's training (sec. 2.4: Adam, lr 0.01 decayed linearly to 1 %, 2500 epochs;
+    # four restarts), the spline and harmonics budgets it was measured with
+    "paper": MappingProxyType({"solver": "adam", "epochs": 2500, "restarts": 4, "lr": 0.01,
+                               "sh_max_degree": 16, "spline_points": 4000}),
 })
 
 

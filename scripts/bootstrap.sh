@@ -29,8 +29,9 @@ if [ ! -x "$VENV/bin/python" ]; then
   "$PY" -m venv "$VENV" || { echo "[setup] 'python3 -m venv' failed; on Debian/Ubuntu: apt-get install -y python3-venv" >&2; exit 1; }
 fi
 
-# 3. Packages. torch is pinned to the CPU wheel here (never a multi-gigabyte CUDA build);
-#    the package itself only asks for torch>=2.2. "all" leaves Open3D out (an existing
+# 3. Packages. torch (the [torch] extra: the paper preset, the reference engine and the
+#    baselines, which the tests and benchmarks use) is pinned to the CPU wheel here (never
+#    a multi-gigabyte CUDA build). "all" leaves Open3D out (an existing
 #    open3d would get a second copy); a fresh machine takes the CPU-only build.
 STAMP="$VENV/.o3d_cpun_setup"
 WANT="$(cat "$ROOT/pyproject.toml" "$ROOT/scripts/bootstrap.sh" | sha256sum | cut -c1-16)"

@@ -104,7 +104,7 @@ def test_progress_is_called_with_epochs_up_to_the_budget(sphere_result):
 def test_report_is_json_serialisable_and_names_the_stages(sphere_result):
     res, obs, _, _ = sphere_result
     rep = json.loads(json.dumps(dict(res.report)))
-    for k in ("prepare", "pose", "detect", "fit", "generate", "confidence", "merge", "total"):
+    for k in ("prepare", "pose", "detect", "fit", "generate", "rims", "confidence", "merge", "total"):
         assert k in rep["seconds"]
     assert rep["regions"][0]["cells"] >= 1 and rep["seed"] == 0
     assert rep["versions"]["torch"] and rep["config"]["epochs"] == QUICK["epochs"]

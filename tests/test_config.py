@@ -67,4 +67,4 @@ def test_the_config_is_frozen_and_replace_validates():
         cfg.epochs = 3                                  # type: ignore[misc]
     with pytest.raises(ConfigError, match="epochs"):
         cfg.replace(epochs=0)
-    assert cfg.replace(epochs=3).epochs == 3 and cfg.epochs == 2500
+    assert cfg.replace(epochs=3).epochs == 3 and cfg.epochs == 50

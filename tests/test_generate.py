@@ -147,6 +147,27 @@ def test_generated_points_lie_on_the_completed_surface_and_take_its_normals(elli
     assert new.capped == int(pred.capped.sum()) and new.rim_report["model"] == "spline"
 
 
+def test_the_surface_frame_of_the_completed_surface_equals_the_five_point_one(
+        ellipsoid_stages):
+    # the frame takes the residual spline to first order about each direction; the plain
+    # finite differences (step 1e-3) evaluate it at all five points: the same frame to
+    # 1e-6 at the median direction, to 1e-3 next to a support point of the spline
+    from o3d_cpun.core.geometry.pose import missing_cell_samples
+    from o3d_cpun.core.models.surface import CompletedSurface
+    sph, det, model, cfg = ellipsoid_stages
+    surface = CompletedSurface(model, sph, missing_cell_samples(det))
+    assert surface.fit is not None
+    rng = np.random.default_rng(3)
+    th, ph = rng.uniform(0.2, 2.9, 400), rng.uniform(-np.pi, np.pi, 400)
+    fast = surface_frame(surface, th, ph)
+    plain = surface_frame(lambda t, p: surface(t, p), th, ph)
+    np.testing.assert_array_equal(fast[0], plain[0])           # the radius itself: exact
+    area = np.abs(fast[1] / plain[1] - 1)
+    normal = np.linalg.norm(fast[2] - plain[2], axis=1)
+    for d in (area, normal):
+        assert np.median(d) < 1e-6 and d.max() < 1e-3
+
+
 def test_without_the_rim_the_points_lie_on_the_models_surface(ellipsoid_stages):
     sph, det, model, cfg = ellipsoid_stages
     new = generate_points(model, sph, det, cfg, np.random.default_rng(0), np.zeros(3),
@@ -185,7 +206,8 @@ def test_the_proportional_limit_is_ten_spheres_worth():
 def test_ring_densities_equal_those_of_the_whole_observed_grid(ellipsoid_stages):
     """Only the ring around each hole has its cell areas computed; the densities are
     those of a map over every occupied cell (the slow, obviously-correct reference), to
-    float32 rounding (the network's last bit depends on the batch a direction rides in)."""
+    float32 rounding (the network's last bit depends on the batch a direction rides in,
+    and the finite differences of the areas magnify it)."""
     from o3d_cpun.core.geometry.grid import grow_cells
     sph, det, model, _ = ellipsoid_stages
     occupied = (~det.missing) & (det.counts > 0)
@@ -198,7 +220,7 @@ def test_ring_densities_equal_those_of_the_whole_observed_grid(ellipsoid_stages)
     for reg in det.regions:
         near = full[grow_cells(reg.mask(det.grid), 2) & occupied]
         assert gen.density[reg.label] == pytest.approx(
-            float(np.median(near[np.isfinite(near)])), rel=1e-6)
+            float(np.median(near[np.isfinite(near)])), rel=1e-4)
 
 
 def test_a_hole_without_an_observed_ring_takes_the_whole_surfaces_density(holed_directions):

@@ -144,8 +144,9 @@ def test_a_seeded_completion_is_the_one_computed_before_the_modules_moved():
     p, _ = shapes.ellipsoid(1500, seed=4)
     obs = p[~shapes.cut_box(p, [0.15, -1, -1], [1, 1, 1])]
     np.testing.assert_array_equal(obs, ref["observed"])
-    res = o3d_cpun.complete_points(obs, epochs=80, restarts=2, precision="float64", seed=7,
-                                   max_fit_points=400)
+    # the paper's preset is the configuration the file was written with
+    res = o3d_cpun.complete_points(obs, preset="paper", epochs=80, restarts=2,
+                                   precision="float64", seed=7, max_fit_points=400)
     np.testing.assert_array_equal(res.completed_mask, ref["completed"])
     np.testing.assert_array_equal(res.points[:obs.shape[0]], obs)
     diag = float(np.linalg.norm(obs.max(0) - obs.min(0)))

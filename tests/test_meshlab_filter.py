@@ -504,7 +504,7 @@ def test_printed_parameters_match_pymeshlab_layout(capfd):
     text = capfd.readouterr().out
     assert text.rstrip("\n") == mf.format_filter_parameter_list(FILTER_NAME)
     assert "\tdensity_threshold : PercentageValue = 35%\n" in text
-    assert "\tepochs : int = 2500\n" in text
+    assert "\tepochs : int = 50\n" in text
     # pymeshlab's own filters are answered by pymeshlab (which prints from C++)
     mf.print_filter_parameter_list("generate_surface_reconstruction_screened_poisson")
     assert "depth : int = 8" in capfd.readouterr().out
@@ -590,6 +590,6 @@ def test_the_filter_takes_a_preset_and_given_settings_win():
     cfg, opts = resolve_parameters({"preset": "fast", "epochs": 7}, FILTER_NAME)
     assert opts.preset == "fast" and cfg.epochs == 7
     assert cfg.restarts == PRESETS["fast"]["restarts"]
-    assert resolve_parameters({}, FILTER_NAME)[0].epochs == 2500      # no preset: defaults
+    assert resolve_parameters({}, FILTER_NAME)[0].epochs == 50      # no preset: defaults
     with pytest.raises(mf.FilterParameterError, match="preset"):
         resolve_parameters({"preset": "turbo"}, FILTER_NAME)

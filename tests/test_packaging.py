@@ -36,15 +36,25 @@ def dist(tmp_path_factory) -> Path:
     return out
 
 
-def _clean_venv(where: Path) -> Path:
+def _clean_venv(where: Path, without: tuple[str, ...] = ()) -> Path:
     """A new venv whose only view of this environment is its installed dependencies (a
-    .pth line; the editable install's own finder is not processed from there)."""
+    .pth line; the editable install's own finder is not processed from there). ``without``:
+    distributions left out of that view (their top-level names, as prefixes): a folder of
+    links to every other entry stands in for site-packages."""
     venv.create(where, with_pip=True)
     py = where / "bin" / "python"
     site = subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()"
                            "['purelib'])"], check=True, capture_output=True,
                           text=True).stdout.strip()
-    (Path(site) / "deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+    deps = Path(sysconfig.get_paths()["purelib"])
+    if without:
+        view = where / "deps"
+        view.mkdir()
+        for entry in deps.iterdir():
+            if not entry.name.lower().startswith(without):
+                (view / entry.name).symlink_to(entry)
+        deps = view
+    (Path(site) / "deps.pth").write_text(f"{deps}\n")
     return py
 
 
@@ -75,9 +85,46 @@ def test_wheel_built_from_the_sdist_installs_and_completes_in_a_clean_venv(dist,
     assert cli.returncode == 0 and "o3d-cpun" in cli.stdout + cli.stderr
 
 
+NO_TORCH = """
+import sys, numpy as np, o3d_cpun
+try:
+    import torch
+    raise SystemExit("torch is importable")
+except ImportError:
+    pass
+from o3d_cpun.core.evaluation import shapes
+p, _ = shapes.ellipsoid(2000, seed=4)
+obs = p[~shapes.cut_box(p, [0.15, -1, -1], [1, 1, 1])]
+r = o3d_cpun.complete_points(obs, max_fit_points=400)            # the default solver
+assert r.n_completed > 0 and np.isfinite(r.points).all()
+assert r.report["versions"]["torch"] is None
+try:
+    o3d_cpun.complete_points(obs, preset="paper", epochs=2)
+    raise SystemExit("the paper preset ran without torch")
+except ImportError as e:
+    assert "o3d-cpun[torch]" in str(e), e
+print("ok")
+"""
+
+
+def test_the_wheel_completes_at_the_defaults_in_a_clean_venv_without_torch(dist, tmp_path):
+    (artefact,) = dist.glob("*.whl")
+    py = _clean_venv(tmp_path / "venv", without=("torch", "functorch", "nvidia", "triton"))
+    subprocess.run([str(py), "-m", "pip", "install", "-q", "--no-deps", "--no-index",
+                    "--no-build-isolation", str(artefact)], check=True, capture_output=True,
+                   timeout=600)
+    run = subprocess.run([str(py), "-c", NO_TORCH], capture_output=True, text=True,
+                         timeout=600, cwd=tmp_path)
+    assert run.returncode == 0, run.stdout[-1000:] + run.stderr[-2000:]
+    assert run.stdout.strip().endswith("ok")
+
+
 def test_all_extra_leaves_open3d_choice_to_the_user():
     import tomllib
     meta = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
     extras = meta["optional-dependencies"]
     assert not any("open3d" in dep for dep in extras["all"])
-    assert any(d.startswith("torch") and "==" not in d for d in meta["dependencies"])
+    # the default path needs no torch: it is an extra, unpinned, and not part of "all"
+    assert not any(d.startswith("torch") for d in meta["dependencies"])
+    assert any(d.startswith("torch") and "==" not in d for d in extras["torch"])
+    assert not any("torch" in dep for dep in extras["all"])

@@ -14,6 +14,11 @@ from o3d_cpun.core.models.train import forward_r
 from o3d_cpun.errors import ConfigError, InputError, NotFittedError, TooFewPointsError
 
 
+def _tensors(params):
+    """The fitted weights as torch tensors (the separable solver keeps arrays)."""
+    return {k: torch.as_tensor(v) for k, v in params.items()}
+
+
 def _data(n=400, seed=0):
     rng = np.random.default_rng(seed)
     th = rng.uniform(0.3, 2.8, n)
@@ -59,7 +64,8 @@ def test_predicting_does_not_change_the_estimator(fitted):
     assert set(fitted.__dict__) == set(before)
     for k, v in fitted.__dict__.items():
         if isinstance(v, dict):
-            assert all(torch.equal(v[n], before[k][n]) for n in v), k
+            assert all(np.array_equal(np.asarray(v[n]), np.asarray(before[k][n]))
+                       for n in v), k
         elif isinstance(v, np.ndarray):
             np.testing.assert_array_equal(v, before[k])
         else:
@@ -97,7 +103,7 @@ def test_different_seeds_different_initial_weights():
     th, ph, r = _data()
     a = RadialRegressor(epochs=1, seed=1, lr=1e-9).fit(th, ph, r)
     b = RadialRegressor(epochs=1, seed=2, lr=1e-9).fit(th, ph, r)
-    assert not np.allclose(a.params_["W1r"].numpy(), b.params_["W1r"].numpy())
+    assert not np.allclose(np.asarray(a.params_["W1r"]), np.asarray(b.params_["W1r"]))
 
 
 def test_fast_engine_matches_reference_engine_through_the_regressor():
@@ -107,7 +113,7 @@ def test_fast_engine_matches_reference_engine_through_the_regressor():
     different summation order of real-pair and complex arithmetic.
     """
     th, ph, r = _data(200)
-    common = dict(epochs=40, seed=3, restarts=1)
+    common = dict(epochs=40, seed=3, restarts=1, solver="adam")   # the paper's training
     ref = RadialRegressor(engine="reference", **common).fit(th, ph, r)
     fast = RadialRegressor(engine="fast", precision="float64", validation_fraction=0.0,
                            **common).fit(th, ph, r)
@@ -129,7 +135,7 @@ def test_fast_engine_fits_a_seeded_subsample_of_max_fit_points():
 def test_each_restart_sees_the_directions_in_its_own_fixed_frame(fitted):
     th, ph, _ = _data()
     np.testing.assert_array_equal(fitted.frames_, restart_frames(3))
-    by_hand = forward_r("cpun", fitted.params_,
+    by_hand = forward_r("cpun", _tensors(fitted.params_),
                         torch.as_tensor(frame_inputs(th, ph, fitted.frames_, "angles")))
     np.testing.assert_allclose(fitted.predict_restarts(th, ph),
                                by_hand.double().numpy() * fitted.r_scale_, rtol=1e-12)
@@ -146,10 +152,10 @@ def test_frames_given_to_fit_are_used_and_checked():
     assert not np.array_equal(m.frames_, f)                 # the model keeps its own copy
     same = RadialRegressor(epochs=5, restarts=3).fit(th, ph, r, frames="same")
     assert same.frames_ is None
-    x = torch.as_tensor(frame_inputs(th, ph, None, "angles"), dtype=same.dtype_)
+    x = torch.as_tensor(frame_inputs(th, ph, None, "angles").astype(same.dtype_))
     np.testing.assert_allclose(same.predict_restarts(th, ph),
-                               forward_r("cpun", same.params_, x).double().numpy()
-                               * same.r_scale_, rtol=1e-6)
+                               forward_r("cpun", _tensors(same.params_), x).double().numpy()
+                               * same.r_scale_, rtol=1e-5)          # float32 torch vs NumPy
     with pytest.raises(InputError, match=r"expected \(3, 3, 3\)"):
         RadialRegressor(epochs=5, restarts=3).fit(th, ph, r, frames=restart_frames(4))
     with pytest.raises(InputError, match="the first the identity"):
@@ -173,7 +179,7 @@ def test_direction_inputs_have_no_seam(network):
     assert m.inputs_ == "directions" and m.params_["W1r" if network == "cpun" else
                                                    "W1"].shape[-1] == 3
     xt = torch.as_tensor(frame_inputs(th, ph, m.frames_, "directions"))
-    by_hand = forward_r(network, m.params_, xt).numpy() * m.r_scale_
+    by_hand = forward_r(network, _tensors(m.params_), xt).numpy() * m.r_scale_
     assert np.allclose(m.predict_restarts(th, ph), by_hand)
     # phi = -pi and pi are one direction, so one prediction (the angles are two inputs)
     t = np.linspace(0.4, 2.7, 9)
@@ -342,7 +348,8 @@ def _stencil_penalty(model, th, ph):
 @pytest.mark.parametrize("network", ["cpun", "nn"])
 def test_bending_is_the_same_objective_in_both_engines(network):
     th, ph, r = _data(200)
-    common = dict(network=network, epochs=30, seed=3, restarts=1, bending=1e-2)
+    common = dict(network=network, epochs=30, seed=3, restarts=1, bending=1e-2,
+                  solver="adam")
     ref = RadialRegressor(engine="reference", **common).fit(th, ph, r)
     fast = RadialRegressor(engine="fast", precision="float64", validation_fraction=0.0,
                            **common).fit(th, ph, r)

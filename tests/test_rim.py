@@ -156,10 +156,12 @@ def test_rim_residuals_of_a_spline_are_those_of_its_neighbours_only():
 
 @pytest.fixture(scope="module")
 def cuboid_stages():
-    """A short fit of a box with a cap cut: a model that misses the observed surface."""
+    """A short fit of a box with a cap cut (10 epochs of the paper's Adam training): a
+    model that misses the observed surface."""
     from .conftest import QUICK, capped, fitted_stages
     obs, _, _ = capped("cuboid", 2000, seed=0, direction=(0.7, -0.5, 0.5))
-    cfg = CompletionConfig(**{**QUICK, "epochs": 10, "restarts": 1, "pose": "none"})
+    cfg = CompletionConfig(**{**QUICK, "epochs": 10, "restarts": 1, "pose": "none",
+                              "solver": "adam"})
     return (*fitted_stages(obs, cfg), cfg)
 
 

@@ -128,7 +128,7 @@ def test_a_star_shaped_cloud_reports_a_small_share_and_no_warning(holed_result):
 
 
 def test_divergence_is_retried_with_a_new_seed_and_a_smaller_lr(monkeypatch):
-    real = regressor_mod.train_fast
+    real = regressor_mod.train_varpro
     calls = []
 
     def flaky(*args, **kw):
@@ -139,7 +139,7 @@ def test_divergence_is_retried_with_a_new_seed_and_a_smaller_lr(monkeypatch):
             res.diverged[:] = True
         return res
 
-    monkeypatch.setattr(regressor_mod, "train_fast", flaky)
+    monkeypatch.setattr(regressor_mod, "train_varpro", flaky)
     p, _ = _holed()
     res = complete_points(p, CFG.replace(epochs=10))
     assert res.report["fit"]["retries"] == 1
@@ -148,14 +148,14 @@ def test_divergence_is_retried_with_a_new_seed_and_a_smaller_lr(monkeypatch):
 
 
 def test_divergence_on_every_attempt_is_a_typed_error(monkeypatch):
-    real = regressor_mod.train_fast
+    real = regressor_mod.train_varpro
 
     def always(*args, **kw):
         res = real(*args, **kw)
         res.best_val[:] = np.inf
         return res
 
-    monkeypatch.setattr(regressor_mod, "train_fast", always)
+    monkeypatch.setattr(regressor_mod, "train_varpro", always)
     p, _ = _holed()
     attempts = regressor_mod.MAX_RETRIES + 1
     with pytest.raises(TrainingDivergedError,

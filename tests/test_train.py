@@ -172,13 +172,16 @@ def test_second_differences_vanish_on_a_linear_stencil_and_measure_curvature():
 
 
 def test_training_threads_follow_the_cores_other_work_leaves_free():
-    from o3d_cpun.core.models.train import training_threads
-    top = torch.get_num_threads()
+    from o3d_cpun.core.models.schedule import fit_threads, thread_cap, training_threads
+    top = thread_cap()
     assert training_threads(3, cores=2, load=9.0) == 3                  # asked for
     assert training_threads(0, cores=2, load=1.0) == min(2, top)        # idle: all
     assert training_threads(0, cores=2, load=2.1) == 1                  # one core busy
     assert training_threads(0, cores=2, load=7.5) == 1                  # never below 1
     assert training_threads(0, cores=16, load=0.2) == min(16, top)
+    with fit_threads(1):                                 # a batch worker's share
+        assert thread_cap() == 1 and training_threads(0, cores=16, load=0.2) == 1
+    assert thread_cap() == top
 
 
 def test_the_fit_is_the_same_on_one_and_on_two_threads():
@@ -188,8 +191,8 @@ def test_the_fit_is_the_same_on_one_and_on_two_threads():
     th, ph = np.arccos(rng.uniform(-1, 1, 1500)), rng.uniform(-np.pi, np.pi, 1500)
     r = 1.0 + 0.2 * np.cos(th) ** 2
     before = torch.get_num_threads()
-    one = RadialRegressor(epochs=30, threads=1).fit(th, ph, r)
-    two = RadialRegressor(epochs=30, threads=2).fit(th, ph, r)
+    one = RadialRegressor(epochs=30, threads=1, solver="adam").fit(th, ph, r)
+    two = RadialRegressor(epochs=30, threads=2, solver="adam").fit(th, ph, r)
     assert torch.get_num_threads() == before                           # restored
     assert (one.threads_, two.threads_) == (1, 2)
     for k in one.params_:

@@ -76,7 +76,8 @@ def complete(cloud: Any, config: CompletionConfig | None = None,
         (``complete(pcd, epochs=500)``).
     preset : str, optional
         Start from a preset instead of the defaults (:data:`o3d_cpun.presets.PRESETS`:
-        ``"fast"`` trades some accuracy for time); ``overrides`` still win. Not together
+        ``"fast"`` trades some accuracy for time, ``"paper"`` trains as the paper does);
+        ``overrides`` still win. Not together
         with ``config``.
     progress : True for a tqdm bar over the stages, or a callable (epoch, epochs, loss)
     region : optional, complete only the holes it touches: an axis-aligned box

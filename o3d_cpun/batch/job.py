@@ -56,7 +56,7 @@ class Job:
 class JobOptions:
     """What every job of a run shares (picklable: it travels to the workers).
 
-    ``threads`` is the torch thread count for the whole job (0 = leave torch's setting);
+    ``threads`` is the thread count for the whole job (0 = leave the setting as it is);
     the colours are the writer's (None = :data:`o3d_cpun.adapter.colors.COMPLETED_COLOR` and
     ``OBSERVED_COLOR``); ``viewpoint`` the camera centre of a one-view cloud
     (``complete(..., viewpoint=...)``); ``region`` a box (min, max) whose holes alone are

@@ -29,11 +29,12 @@ from ..errors import CompletionError
 from .paths import OutputPathError, check_outputs
 from .job import Color, Job, JobOptions, Outcome
 from .resume import completion_record, is_complete, sha256
+from ..core.models.schedule import fit_threads
 from ..core.progress import announce
 
 __all__ = ["Job", "JobOptions", "Outcome", "OutputPathError", "execute", "run_job",
            "is_complete", "check_outputs", "completion_record", "nothing_to_complete",
-           "one_line", "sha256", "torch_threads", "Color"]
+           "one_line", "sha256", "fit_threads", "Color"]
 
 # --- one job ----------------------------------------------------------------------------
 
@@ -57,24 +58,8 @@ def execute(job: Job, options: JobOptions,
     that cannot be written, the core's errors for a cloud that cannot be completed. On any
     error, and on KeyboardInterrupt, every destination is left as it was (all or nothing).
     """
-    with torch_threads(options.threads):
+    with fit_threads(options.threads):
         return _execute(job, options, progress)
-
-
-@contextlib.contextmanager
-def torch_threads(threads: int):
-    """Run the block with ``threads`` torch threads (0: torch's setting as it is), then
-    give the caller back its own setting (in-process runs)."""
-    if not threads:
-        yield
-        return
-    import torch
-    before = torch.get_num_threads()
-    torch.set_num_threads(threads)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(before)
 
 
 def _execute(job: Job, options: JobOptions, progress) -> Outcome:

@@ -7,7 +7,7 @@
 Each cloud is completed exactly as :func:`o3d_cpun.complete` completes it (the same
 configuration and seed for every cloud), on ``jobs`` spawned worker processes of the
 pool ``o3d-cpun batch`` uses (:func:`o3d_cpun.batch.runner.run_local`): each worker takes
-``cores // jobs`` torch threads unless the configuration's ``threads`` pins it, a worker
+``cores // jobs`` threads unless the configuration's ``threads`` pins it, a worker
 that dies costs only the clouds in flight with it (retried one at a time), and the
 workers end with the process that started them. ``jobs=0`` completes in this process.
 """
@@ -28,7 +28,7 @@ from ..config import CompletionConfig
 from ..core.result import CompletionResult
 from ..errors import CompletionError, ConfigError, InputError, WorkerDiedError
 from .job import JobOptions
-from .jobs import torch_threads
+from ..core.models.schedule import fit_threads
 from .pool import run_local, threads_per_worker
 
 __all__ = ["complete_many", "Failure", "ON_ERROR"]
@@ -176,7 +176,7 @@ def complete_many(clouds: Iterable[Any], config: CompletionConfig | None = None,
     Returns
     -------
     list of CompletionResult (or Failure), one per cloud, in input order. A result is the
-    one :func:`o3d_cpun.complete` gives for that cloud, bit for bit, when the torch thread
+    one :func:`o3d_cpun.complete` gives for that cloud, bit for bit, when the thread
     count is the same (pin ``threads`` to compare across ``jobs``); warnings raised in a
     worker are issued here.
 
@@ -249,7 +249,7 @@ def complete_many(clouds: Iterable[Any], config: CompletionConfig | None = None,
 
     try:
         if workers == 0:
-            with torch_threads(options.threads):
+            with fit_threads(options.threads):
                 for i, c in enumerate(clouds):
                     try:
                         res = _complete(c, options)

@@ -1,7 +1,7 @@
 """The worker pool of ``o3d-cpun batch`` and :func:`o3d_cpun.batch.many.complete_many`.
 
 :func:`run_local` runs tasks on spawned worker processes: each worker takes a fixed
-number of torch threads (:func:`threads_per_worker`), ignores Ctrl-C and ends when the
+number of threads (:func:`threads_per_worker`), ignores Ctrl-C and ends when the
 process that started it ends, even by SIGKILL; a dead worker costs only the tasks in
 flight with it. :func:`exit_status` ends a process whose torn-down pool left a wedged
 manager thread behind.
@@ -45,7 +45,7 @@ def available_cores() -> int:
 
 
 def threads_per_worker(workers: int, cores: int | None = None) -> int:
-    """Torch threads per worker so that ``workers`` processes do not oversubscribe."""
+    """Threads per worker so that ``workers`` processes do not oversubscribe."""
     cores = available_cores() if cores is None else cores
     return max(1, cores // max(1, workers))
 
@@ -57,8 +57,8 @@ def _init_worker(threads: int, parent: int) -> None:
     signal.signal(signal.SIGTERM, _exit_on_term)
     _die_with(parent)
     if threads:
-        import torch
-        torch.set_num_threads(threads)
+        from ..core.models.schedule import cap_threads
+        cap_threads(threads)
 
 
 def _die_with(parent: int) -> None:
@@ -116,7 +116,7 @@ def run_local(tasks: Sequence[Any], todo: Iterable[int], opts: JobOptions, n: in
 
     The pool of the batch, shared with :func:`o3d_cpun.batch.many.complete_many`: ``call`` is a
     module-level function (it is pickled by name); each worker takes ``opts.threads``
-    torch threads, ignores Ctrl-C (this process decides) and ends when this process ends,
+    threads, ignores Ctrl-C (this process decides) and ends when this process ends,
     even by SIGKILL. At most ``n`` tasks are in flight, so a dead worker (killed, crashed)
     costs only those: they are retried one at a time afterwards, where a second death is
     that task's own and ``finished(i, died(i))`` records it. An exception raised by

@@ -13,6 +13,7 @@ from typing import Any, Sequence
 
 from ..atomic import to_jsonable
 from ..config import CompletionConfig
+from ..core.models.schedule import thread_cap
 from .job import Job, JobOptions
 
 __all__ = ["completion_record", "is_complete", "sha256"]
@@ -28,7 +29,6 @@ def completion_record(job: Job, options: JobOptions, notes: Sequence[str], input
     (mesh, preview, html: the name and SHA-256 of each one written), checked on resume.
     ``written``: the same job with the paths its files were written to (temporary names
     beside the destinations), when they are not yet in place."""
-    import torch
     w = job if written is None else written
     extras: dict[str, Any] = {}
     for (what, p), (_, wp) in zip(job.extras(), w.extras()):
@@ -46,7 +46,7 @@ def completion_record(job: Job, options: JobOptions, notes: Sequence[str], input
         "observed_color": to_jsonable(options.observed_color),
         "warnings": list(notes),
         "note": note,
-        "threads": torch.get_num_threads(),
+        "threads": thread_cap(),
         **extras,
     }
 

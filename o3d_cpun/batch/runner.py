@@ -10,7 +10,7 @@ writes the summary CSV. A file that fails is a failed row, never the end of the 
 Planning lives in :mod:`o3d_cpun.batch.plan`, the summary CSV in :mod:`o3d_cpun.batch.summary` and
 the local worker pool in :mod:`o3d_cpun.batch.pool`; their public names are importable from here.
 
-Every file uses the configuration's seed, and the torch thread count per worker is fixed
+Every file uses the configuration's seed, and the thread count per worker is fixed
 by the number of workers per machine (not by scheduling), so the same inputs give the same
 outputs on ``jobs=1``, ``jobs=2`` or Dask whenever the thread count per worker is the same
 (pass ``threads`` in the configuration to pin it).

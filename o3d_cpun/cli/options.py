@@ -95,8 +95,8 @@ def add_config_arguments(parser: argparse.ArgumentParser, show_all: bool = False
                         help="read settings from a TOML file (keys as below with _ for -); "
                              "options override it")
     parser.add_argument("--preset", choices=preset_names(), default=None,
-                        help="start from a preset: 'fast' trades some accuracy for time; "
-                             "the TOML file and options override it")
+                        help="start from a preset ('fast': less time, 'paper': the paper's "
+                             "training); options win")
     main = parser.add_argument_group("main settings")
     for f in config_fields("main"):
         _add_field(main, f, True)

@@ -375,8 +375,10 @@ def _complete(points: Any, cfg: CompletionConfig, normals: np.ndarray | None,
     cam_f = None if view is None else (view.camera - view.centre) @ rot.T
     passes, c_q = _passes(q_f, cfg, progress, reg, frame_of, camera=cam_f)
     ps = passes[-1]
+    t = time.perf_counter()
     centres, local = ([], []) if cam_f is not None else _local_passes(q_f, ps, c_q, cfg,
                                                                        progress, reg)
+    rims_s = time.perf_counter() - t
     new_q, conf_new, new_n = _with_local(ps, local)
     messages = [m_ for p_ in passes + local for m_ in p_.warnings]
     view_rep = None if view is None else view_report(
@@ -390,6 +392,8 @@ def _complete(points: Any, cfg: CompletionConfig, normals: np.ndarray | None,
         warnings.warn(msg, kind, stacklevel=3)
     for key in ("detect", "fit", "generate", "confidence"):
         seconds[key] = sum(p_.seconds.get(key, 0.0) for p_ in passes + local)
+    # finding the rims and their local centres; the local passes' own stages are above
+    seconds["rims"] = max(0.0, rims_s - sum(v for p_ in local for v in p_.seconds.values()))
     det, model, fit_rep = ps.det, ps.model, ps.fit_report
     if fit_rep:
         fit_rep["train_mse"] = _in_units(fit_rep["train_mse"], scale, 2)
@@ -506,10 +510,17 @@ def _in_units(value: float, scale: float, power: int) -> float | None:
 
 
 def _versions() -> dict:
+    """The versions a report names; torch's from its installed metadata (None where it is
+    not installed: the default path does not need it), without importing it."""
+    from importlib import metadata
+
     import numpy
     import scipy
-    import torch
 
     from .._version import version
+    try:
+        torch_version = metadata.version("torch")
+    except metadata.PackageNotFoundError:
+        torch_version = None
     return {"o3d_cpun": version(), "numpy": numpy.__version__, "scipy": scipy.__version__,
-            "torch": torch.__version__, "python": platform.python_version()}
+            "torch": torch_version, "python": platform.python_version()}

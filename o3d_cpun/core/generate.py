@@ -64,9 +64,13 @@ def _surface_frame(predict: Predict, theta: np.ndarray, phi: np.ndarray):
     h = FD_STEP
     k = theta.shape[0]
     th = np.clip(theta, h, math.pi - h)          # central differences stay inside [0, pi]
-    allt = np.concatenate([th, th + h, th - h, th, th])
-    allp = np.concatenate([phi, phi, phi, phi + h, phi - h])
-    rr = predict(allt, allp)
+    allt = np.stack([th, th + h, th - h, th, th])
+    allp = np.stack([phi, phi, phi, phi + h, phi - h])
+    stencil = getattr(predict, "stencil", None)
+    if stencil is not None:      # the completed surface: its spline once per direction
+        rr = stencil(th, phi, allt, allp).reshape(-1)
+    else:
+        rr = predict(allt.reshape(-1), allp.reshape(-1))
     r, rtp, rtm, rpp, rpm = (rr[m * k:(m + 1) * k] for m in range(5))
     r_t = (rtp - rtm) / (2 * h)
     r_p = (rpp - rpm) / (2 * h)

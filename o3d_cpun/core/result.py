@@ -21,7 +21,7 @@ class CompletionReport(Mapping):
     (:meth:`to_dict`), so ``report["points_added"]`` and ``json.dump(dict(report))`` work.
 
     Counts are of points; ``centre``, ``mean`` and ``scale`` are in input units;
-    ``seconds`` holds the time of each stage (prepare, pose, detect, fit, generate,
+    ``seconds`` holds the time of each stage (prepare, pose, detect, fit, generate, rims,
     confidence, merge, total); ``fit`` what was fitted and how it trained (empty when
     nothing was missing); ``nothing_completed`` says why no point was added (None when
     points were added); ``warnings`` the messages of the warnings the completion gave;

@@ -14,8 +14,10 @@ from .conftest import tiny_set
 def test_presets_times_each_preset_against_poisson_on_the_same_cloud(scans, tmp_path, capsys):
     pytest.importorskip("open3d")
     path = tmp_path / "presets.json"
+    png = tmp_path / "presets.png"
     out = presets.main(["--boxes", "bottle:0", "--points", "2000", "--poisson-depth", "5",
-                        *tiny_set(), "--json", str(path)])
+                        "--presets", "default", "fast", *tiny_set(), "--json", str(path),
+                        "--figure", str(png)])
     assert json.loads(path.read_text()) == json.loads(json.dumps(out))
     (row,) = out["rows"]
     assert (row["object"], row["box"], row["seed"]) == ("bottle", 0, 0)
@@ -31,6 +33,12 @@ def test_presets_times_each_preset_against_poisson_on_the_same_cloud(scans, tmp_
     printed = capsys.readouterr().out
     assert printed.startswith("machine: ") and f"CPU: {out['cpu']}" in printed
     assert "| default | bottle | 0 | 0 |" in printed and "| fast | 1 |" in printed
+    # the time-against-F figure, drawn after the run and again from the saved run
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    again = tmp_path / "again.png"
+    assert presets.main(["--figure", str(again), "--replot", str(path)]) == {
+        "figure": str(again)}
+    assert again.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_presets_says_it_skipped_without_the_scans(tmp_path, monkeypatch, capsys):

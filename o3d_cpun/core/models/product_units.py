@@ -28,10 +28,15 @@ Parameters are a dict of real tensors with a leading restart dimension ``R``:
 
 from __future__ import annotations
 
-import numpy as np
-import torch
+import sys
+from typing import TYPE_CHECKING
 
-__all__ = ["init_params", "forward_pairs", "forward_complex", "cmse", "complex_params",
+import numpy as np
+
+if TYPE_CHECKING:                      # torch is needed by the torch paths only
+    import torch
+
+__all__ = ["init_params", "init_arrays", "forward_pairs", "forward_complex", "cmse", "complex_params",
            "product_unit", "n_parameters", "loss_and_grad_pairs", "PairsWorkspace",
            "predict_radius", "one_blas_thread", "modulus",
            "stencil_differences", "LOG_EPS"]
@@ -42,7 +47,7 @@ LOG_EPS = 1e-30
 
 
 def init_params(generator: torch.Generator, restarts: int, n_in: int, h1: int, h2: int,
-                dtype: torch.dtype = torch.float64) -> dict[str, torch.Tensor]:
+                dtype: "torch.dtype | None" = None) -> dict[str, torch.Tensor]:
     """Random initial weights for ``restarts`` independent networks.
 
     First-layer units start near z = 1 (b1 = 1 + noise, small W1), so log z starts near 0
@@ -51,6 +56,8 @@ def init_params(generator: torch.Generator, restarts: int, n_in: int, h1: int, h
     start at a tenth of the real parts' scale: the target is real and the paper observes
     the imaginary parts converging toward zero.
     """
+    import torch
+    dtype = torch.float64 if dtype is None else dtype
     def n(*shape: int) -> torch.Tensor:
         return torch.randn(*shape, generator=generator, dtype=torch.float64)
 
@@ -65,9 +72,25 @@ def init_params(generator: torch.Generator, restarts: int, n_in: int, h1: int, h
     return {k: v.to(dtype) for k, v in p.items()}
 
 
+def init_arrays(rng: np.random.Generator, restarts: int, n_in: int, h1: int, h2: int,
+                dtype=np.float64) -> dict[str, np.ndarray]:
+    """:func:`init_params`' initialisation (the same scales) drawn with a NumPy generator, as
+    arrays: the separable solver's start, which needs no torch."""
+    R = restarts
+    scales = {"W1r": (0.5, (R, h1, n_in)), "W1i": (0.05, (R, h1, n_in)),
+              "b1r": (0.5, (R, h1)), "b1i": (0.05, (R, h1)),
+              "W2r": (0.1, (R, h2, h1)), "W2i": (0.01, (R, h2, h1)),
+              "W3r": (0.1, (R, h2)), "W3i": (0.01, (R, h2)),
+              "b3r": (0.1, (R,)), "b3i": (0.01, (R,))}
+    p = {k: s * rng.standard_normal(shape) for k, (s, shape) in scales.items()}
+    p["b1r"] += 1.0
+    return {k: v.astype(dtype) for k, v in p.items()}
+
+
 def forward_pairs(p: dict[str, torch.Tensor], x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Real and imaginary part of the output, each (R, N), for real inputs ``x``: (N, n_in),
     the same for every restart, or (R, N, n_in), one set per restart."""
+    import torch
     # layer 1: z = W1 x + b1 with real x
     spec = "rhi,ni->rnh" if x.dim() == 2 else "rhi,rni->rnh"
     zr = torch.einsum(spec, p["W1r"], x) + p["b1r"][:, None, :]
@@ -90,11 +113,13 @@ def forward_pairs(p: dict[str, torch.Tensor], x: torch.Tensor) -> tuple[torch.Te
 
 def complex_params(p: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
     """The pair layout as complex tensors: ``W1, b1, W2, W3, b3`` with the restart dim."""
+    import torch
     return {k: torch.complex(p[k + "r"], p[k + "i"]) for k in ("W1", "b1", "W2", "W3", "b3")}
 
 
 def product_unit(z: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
     """Complex product units, eq. 2: ``exp(log(z) @ w.T)``; z (N, h1), w (h2, h1) complex."""
+    import torch
     return torch.exp(torch.log(z) @ w.transpose(0, 1))
 
 
@@ -104,6 +129,7 @@ def forward_complex(c: dict[str, torch.Tensor], x: torch.Tensor) -> torch.Tensor
     ``c`` holds complex ``W1 (R, h1, n_in)``, ``b1 (R, h1)``, ``W2 (R, h2, h1)``,
     ``W3 (R, h2)``, ``b3 (R,)``; ``x`` is real (N, n_in).
     """
+    import torch
     xc = x.to(c["W1"].dtype)
     outs = []
     for r in range(c["W1"].shape[0]):
@@ -121,6 +147,7 @@ def cmse(target: torch.Tensor, out_r: torch.Tensor, out_i: torch.Tensor) -> torc
 def modulus(o_r: torch.Tensor, o_i: torch.Tensor) -> torch.Tensor:
     """``|o|`` with a floor under the square root, so that its gradient stays finite at 0
     (the bending penalty differentiates the radius itself)."""
+    import torch
     return torch.sqrt(o_r * o_r + o_i * o_i + 1e-12)
 
 
@@ -180,8 +207,11 @@ def one_blas_thread():
 
 
 def _array(t) -> np.ndarray:
-    """A NumPy view of a CPU tensor (or the array itself)."""
-    return t.detach().numpy() if isinstance(t, torch.Tensor) else np.asarray(t)
+    """A NumPy view of a CPU tensor (or the array itself); torch is not imported for it."""
+    torch = sys.modules.get("torch")
+    if torch is not None and isinstance(t, torch.Tensor):
+        return t.detach().numpy()
+    return np.asarray(t)
 
 
 def _forward_arrays(a: dict, x1: np.ndarray, sr: np.ndarray, si: np.ndarray,
@@ -190,7 +220,15 @@ def _forward_arrays(a: dict, x1: np.ndarray, sr: np.ndarray, si: np.ndarray,
     n_in + 1), into the buffers ``sr`` (left holding exp(Re s)), ``si`` (R, N, h2) and ``yy``
     (R, 2 N, h2, [Re y ; Im y]); returns ``zr, zi, |z|^2, [log|z|, arg z], o_r, o_i``.
     Call under ``np.errstate`` that ignores overflow."""
-    W2r, W2i, W3r, W3i = a["W2r"], a["W2i"], a["W3r"], a["W3i"]
+    hidden = hidden_arrays(a, x1, sr, si, yy)
+    return hidden + output_arrays(a, yy)
+
+
+def hidden_arrays(a: dict, x1: np.ndarray, sr: np.ndarray, si: np.ndarray,
+                  yy: np.ndarray) -> tuple:
+    """The two hidden layers of :func:`_forward_arrays`: fills ``yy`` with the product
+    units' values [Re y ; Im y] (R, 2 N, h2) and returns ``zr, zi, |z|^2, [log|z|, arg z]``."""
+    W2r, W2i = a["W2r"], a["W2i"]
     R, h2, h1 = W2r.shape
     N, dt = x1.shape[1], x1.dtype
     # layer 1 for both parts in one product: [x, 1] @ [[W1r^T, W1i^T], [b1r, b1i]]
@@ -215,11 +253,18 @@ def _forward_arrays(a: dict, x1: np.ndarray, sr: np.ndarray, si: np.ndarray,
     yr *= sr
     np.sin(si, out=yi)
     yi *= sr
-    # o = y W3 + b3: the rows of [yr ; yi] @ [W3r, W3i], recombined
-    T = np.matmul(yy, np.stack([W3r, W3i], axis=-1))            # (R, 2 N, 2)
+    return zr, zi, m2, L
+
+
+def output_arrays(a: dict, yy: np.ndarray) -> tuple:
+    """The output unit ``o = W3 y + b3`` (real and imaginary parts, each (R, N)) of the
+    product units' values ``yy`` ([Re y ; Im y], (R, 2 N, h2))."""
+    N = yy.shape[1] // 2
+    # the rows of [yr ; yi] @ [W3r, W3i], recombined
+    T = np.matmul(yy, np.stack([a["W3r"], a["W3i"]], axis=-1).astype(yy.dtype, copy=False))
     o_r = T[:, :N, 0] - T[:, N:, 1] + a["b3r"][:, None]
     o_i = T[:, :N, 1] + T[:, N:, 0] + a["b3i"][:, None]
-    return zr, zi, m2, L, o_r, o_i
+    return o_r, o_i
 
 
 #: Points per block of :func:`predict_radius` (its four buffers of 4 restarts x 8,192
@@ -281,78 +326,99 @@ def loss_and_grad_pairs(p: dict, x, y, bend: tuple | None = None,
     transcendental functions on these small shapes took under half torch's time
     (``python -m benchmarks.kernels``).
     """
+    import torch
     a = {k: _array(v) for k, v in p.items()}
-    W2r, W2i, W3r, W3i = a["W2r"], a["W2i"], a["W3r"], a["W3i"]
-    R, h2, h1 = W2r.shape
+    R, h2 = a["W2r"].shape[:2]
     if work is None:
         work = PairsWorkspace(x, R, h2, None if bend is None else bend[0])
-    dt = work.dtype
-    yt = _array(y).astype(dt, copy=False)
-    N = yt.shape[-1]
-    x1, Nt = work.x1, work.n_points
+    yt = _array(y).astype(work.dtype, copy=False)
+    x1 = work.x1
     with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
         zr, zi, m2, L, o_r, o_i = _forward_arrays(a, x1, work.sr, work.si, work.y)
-        Lr, Li = L[..., :h1], L[..., h1:]
-        yy = work.y
-        yr, yi = yy[:, :Nt], yy[:, Nt:]
-        d_r = o_r[:, :N] - yt
-        loss = (d_r * d_r + o_i[:, :N] * o_i[:, :N]).mean(axis=-1)
-        G = np.empty((R, 2, Nt), dt)                            # [g_or ; g_oi]
-        G[:, 0, :N] = d_r * (2.0 / N)
-        G[:, 1, :N] = o_i[:, :N] * (2.0 / N)
-        if bend is not None and Nt > N:
-            # the penalty mean((r1 + r2 - 2 r0)^2 + (r3 + r4 - 2 r0)^2) over M centres, and
-            # its cotangent on o through r = |o|: dP/dr * o / r
-            weight = float(bend[1])
-            br, bi = o_r[:, N:], o_i[:, N:]
-            rb = np.sqrt(br * br + bi * bi + 1e-12)
-            r5 = rb.reshape(R, 5, -1)
-            d1 = r5[:, 1] + r5[:, 2] - 2.0 * r5[:, 0]
-            d2 = r5[:, 3] + r5[:, 4] - 2.0 * r5[:, 0]
-            c = 2.0 * weight / d1.shape[1]
-            g_r = np.concatenate([-2.0 * c * (d1 + d2), c * d1, c * d1, c * d2, c * d2],
-                                 axis=1) / rb
-            G[:, 0, N:] = g_r * br
-            G[:, 1, N:] = g_r * bi
-        gr, gi = G[:, 0, :, None], G[:, 1, :, None]
-        # output unit: g_W3 = conj(y^T conj(g_o))
-        GYr, GYi = np.matmul(G, yr), np.matmul(G, yi)           # (R, 2, h2) each
-        g_W3r = GYr[:, 0] + GYi[:, 1]
-        g_W3i = GYr[:, 1] - GYi[:, 0]
-        # exponents: P = y^T M with M = conj(g_o) * L, then g_W2 = conj(W3 * P);
-        # [Pr, Pi] = [yr ; yi]^T @ [[Mr, Mi], [-Mi, Mr]]
-        Mb = np.empty((R, 2 * Nt, 2 * h1), dt)
-        Mr, Mi = Mb[:, :Nt, :h1], Mb[:, :Nt, h1:]
-        np.multiply(gr, Lr, out=Mr)
-        Mr += gi * Li
-        np.multiply(gr, Li, out=Mi)
-        Mi -= gi * Lr
-        np.negative(Mi, out=Mb[:, Nt:, :h1])
-        Mb[:, Nt:, h1:] = Mr
-        P = np.matmul(yy.transpose(0, 2, 1), Mb)                # (R, h2, 2 h1)
-        Pr, Pi = P[..., :h1], P[..., h1:]
-        w3r, w3i = W3r[:, :, None], W3i[:, :, None]
-        g_W2r = w3r * Pr - w3i * Pi
-        g_W2i = -(w3r * Pi + w3i * Pr)
-        # logarithms: g_L = g_o * conj(y V) with V = W3 * W2
-        V = np.concatenate([w3r * W2r - w3i * W2i, w3r * W2i + w3i * W2r], axis=2)
-        Q = np.matmul(yy, V)                                    # rows: yr [Vr, Vi]; yi [..]
-        Qr = Q[:, :Nt, :h1] - Q[:, Nt:, h1:]                    # Re(y V)
-        Qi = -(Q[:, :Nt, h1:] + Q[:, Nt:, :h1])                 # Im of conj(y V)
-        g_Lr = gr * Qr - gi * Qi
-        g_Li = gr * Qi + gi * Qr
-        # through log z (derivative 1/z): g_z = g_L z / |z|^2
-        inv = 1.0 / m2
-        g_z = np.empty((R, Nt, 2 * h1), dt)
-        g_z[..., :h1] = (g_Lr * zr - g_Li * zi) * inv
-        g_z[..., h1:] = (g_Lr * zi + g_Li * zr) * inv
-        g_w1 = np.matmul(g_z.transpose(0, 2, 1), x1)            # (R, 2 h1, n_in + 1)
-        g_b3 = G.sum(axis=-1)                                   # (R, 2)
-    n_in = x1.shape[2] - 1
-    grads = {
-        "W1r": g_w1[:, :h1, :n_in], "W1i": g_w1[:, h1:, :n_in],
-        "b1r": g_w1[:, :h1, n_in], "b1i": g_w1[:, h1:, n_in], "W2r": g_W2r, "W2i": g_W2i,
-        "W3r": g_W3r, "W3i": g_W3i, "b3r": g_b3[:, 0], "b3i": g_b3[:, 1],
-    }
+        loss, G = cmse_cotangent(o_r, o_i, yt, None if bend is None else float(bend[1]))
+        grads = backward_arrays(a, x1, work.y, (zr, zi, m2, L), G)
     grads = {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in grads.items()}
     return torch.from_numpy(np.asarray(loss)), grads
+
+
+def cmse_cotangent(o_r: np.ndarray, o_i: np.ndarray, y: np.ndarray,
+                   bend_weight: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """CMSE (R,) of the outputs' first ``N = len(y)`` rows and the cotangent ``G`` (R, 2,
+    Nt) of the objective on the outputs ([d/d Re o ; d/d Im o]); rows past ``N`` are a
+    bending stencil (five blocks of M) whose penalty, times ``bend_weight``, is in the
+    objective (through ``r = |o|``) but not in the returned loss."""
+    R, Nt = o_r.shape
+    N = y.shape[-1]
+    d_r = o_r[:, :N] - y
+    loss = (d_r * d_r + o_i[:, :N] * o_i[:, :N]).mean(axis=-1)
+    G = np.empty((R, 2, Nt), o_r.dtype)                         # [g_or ; g_oi]
+    G[:, 0, :N] = d_r * (2.0 / N)
+    G[:, 1, :N] = o_i[:, :N] * (2.0 / N)
+    if bend_weight is not None and Nt > N:
+        # the penalty mean((r1 + r2 - 2 r0)^2 + (r3 + r4 - 2 r0)^2) over M centres, and
+        # its cotangent on o through r = |o|: dP/dr * o / r
+        br, bi = o_r[:, N:], o_i[:, N:]
+        rb = np.sqrt(br * br + bi * bi + 1e-12)
+        r5 = rb.reshape(R, 5, -1)
+        d1 = r5[:, 1] + r5[:, 2] - 2.0 * r5[:, 0]
+        d2 = r5[:, 3] + r5[:, 4] - 2.0 * r5[:, 0]
+        c = 2.0 * bend_weight / d1.shape[1]
+        g_r = np.concatenate([-2.0 * c * (d1 + d2), c * d1, c * d1, c * d2, c * d2],
+                             axis=1) / rb
+        G[:, 0, N:] = g_r * br
+        G[:, 1, N:] = g_r * bi
+    return loss, G
+
+
+def backward_arrays(a: dict, x1: np.ndarray, yy: np.ndarray, hidden: tuple,
+                    G: np.ndarray) -> dict:
+    """Every parameter's gradient (arrays, the pair layout) from the cotangent ``G`` (R, 2,
+    Nt) on the outputs, given the forward pass's inputs ``x1``, product units ``yy`` and
+    ``hidden = (zr, zi, |z|^2, L)`` (:func:`hidden_arrays`); see :func:`loss_and_grad_pairs`."""
+    W2r, W2i, W3r, W3i = a["W2r"], a["W2i"], a["W3r"], a["W3i"]
+    R, h2, h1 = W2r.shape
+    zr, zi, m2, L = hidden
+    dt = x1.dtype
+    Nt = x1.shape[1]
+    Lr, Li = L[..., :h1], L[..., h1:]
+    yr, yi = yy[:, :Nt], yy[:, Nt:]
+    W3r = W3r.astype(dt, copy=False)
+    W3i = W3i.astype(dt, copy=False)
+    gr, gi = G[:, 0, :, None], G[:, 1, :, None]
+    # output unit: g_W3 = conj(y^T conj(g_o))
+    GYr, GYi = np.matmul(G, yr), np.matmul(G, yi)               # (R, 2, h2) each
+    g_W3r = GYr[:, 0] + GYi[:, 1]
+    g_W3i = GYr[:, 1] - GYi[:, 0]
+    # exponents: P = y^T M with M = conj(g_o) * L, then g_W2 = conj(W3 * P);
+    # [Pr, Pi] = [yr ; yi]^T @ [[Mr, Mi], [-Mi, Mr]]
+    Mb = np.empty((R, 2 * Nt, 2 * h1), dt)
+    Mr, Mi = Mb[:, :Nt, :h1], Mb[:, :Nt, h1:]
+    np.multiply(gr, Lr, out=Mr)
+    Mr += gi * Li
+    np.multiply(gr, Li, out=Mi)
+    Mi -= gi * Lr
+    np.negative(Mi, out=Mb[:, Nt:, :h1])
+    Mb[:, Nt:, h1:] = Mr
+    P = np.matmul(yy.transpose(0, 2, 1), Mb)                    # (R, h2, 2 h1)
+    Pr, Pi = P[..., :h1], P[..., h1:]
+    w3r, w3i = W3r[:, :, None], W3i[:, :, None]
+    g_W2r = w3r * Pr - w3i * Pi
+    g_W2i = -(w3r * Pi + w3i * Pr)
+    # logarithms: g_L = g_o * conj(y V) with V = W3 * W2
+    V = np.concatenate([w3r * W2r - w3i * W2i, w3r * W2i + w3i * W2r], axis=2)
+    Q = np.matmul(yy, V)                                        # rows: yr [Vr, Vi]; yi [..]
+    Qr = Q[:, :Nt, :h1] - Q[:, Nt:, h1:]                        # Re(y V)
+    Qi = -(Q[:, :Nt, h1:] + Q[:, Nt:, :h1])                     # Im of conj(y V)
+    g_Lr = gr * Qr - gi * Qi
+    g_Li = gr * Qi + gi * Qr
+    # through log z (derivative 1/z): g_z = g_L z / |z|^2
+    inv = 1.0 / m2
+    g_z = np.empty((R, Nt, 2 * h1), dt)
+    g_z[..., :h1] = (g_Lr * zr - g_Li * zi) * inv
+    g_z[..., h1:] = (g_Lr * zi + g_Li * zr) * inv
+    g_w1 = np.matmul(g_z.transpose(0, 2, 1), x1)                # (R, 2 h1, n_in + 1)
+    g_b3 = G.sum(axis=-1)                                       # (R, 2)
+    n_in = x1.shape[2] - 1
+    return {"W1r": g_w1[:, :h1, :n_in], "W1i": g_w1[:, h1:, :n_in],
+            "b1r": g_w1[:, :h1, n_in], "b1i": g_w1[:, h1:, n_in], "W2r": g_W2r,
+            "W2i": g_W2i, "W3r": g_W3r, "W3i": g_W3i, "b3r": g_b3[:, 0], "b3i": g_b3[:, 1]}

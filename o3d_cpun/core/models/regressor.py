@@ -7,15 +7,16 @@ import warnings
 from typing import Any, Callable, NamedTuple
 
 import numpy as np
-import torch
 
 from ...config import CompletionConfig
+from ...optional import import_torch
 from ...errors import (ConfigError, InputError, NotFittedError, TooFewPointsError,
                        TrainingDivergedError)
-from . import baselines, harmonics, product_units, spline
+from . import harmonics, product_units, spline
 from .inputs import (BENDING_STEP_DEG, INPUT_DIMS, bending_stencil, frame_inputs,
                      restart_frames, rim_holdout)
-from .train import TrainResult, forward_r, train_fast, train_reference, training_threads
+from .schedule import TrainResult, training_threads
+from .varpro import train_varpro
 
 __all__ = ["RadialRegressor", "Prediction"]
 
@@ -86,7 +87,7 @@ class RadialRegressor:
     restart_scores_ : (R,) float64, held-out loss of each restart (inf: diverged).
     best_restart_ : int
     training_seconds_ : float
-    threads_ : int, torch threads the training ran on (:func:`.train.training_threads`).
+    threads_ : int, threads the training ran on (:func:`.schedule.training_threads`).
     epochs_run_ : int
     retries_ : int, divergence retries needed.
     r_scale_ : float
@@ -113,6 +114,13 @@ class RadialRegressor:
             raise ConfigError("RadialRegressor fits one model: network='auto' chooses among "
                               "them inside a completion (o3d_cpun.complete); name one of "
                               "'cpun', 'nn', 'nn-l', 'sh', 'spline'")
+
+    @property
+    def _separable(self) -> bool:
+        """The fit runs the separable solver (:mod:`.varpro`, NumPy only): the CPUN on the
+        fast engine with ``solver="varpro"``; the other fits train with torch."""
+        c = self.config
+        return c.network == "cpun" and c.engine == "fast" and c.solver == "varpro"
 
     @property
     def validation_mode(self) -> str:
@@ -198,8 +206,8 @@ class RadialRegressor:
         x = frame_inputs(th, ph, self.frames_, self.inputs_)
         y = rr / self.r_scale_
 
-        dtype = torch.float64 if (cfg.engine == "reference" or cfg.precision == "float64") \
-            else torch.float32
+        dtype = np.float64 if (cfg.engine == "reference" or cfg.precision == "float64") \
+            else np.float32
         val_mask = np.zeros(th.shape[0], dtype=bool)
         self.validation_kind_ = "none"
         if (cfg.engine == "fast" or is_sh) and cfg.validation_fraction > 0:
@@ -213,10 +221,10 @@ class RadialRegressor:
                     self.validation_kind_ = "random"
         if is_sh:
             return self._fit_sh(th, ph, rr, y, val_mask)
-        xt = torch.as_tensor(np.compress(~val_mask, x, axis=-2), dtype=dtype)
-        yt = torch.as_tensor(y[~val_mask], dtype=dtype)
-        xv = torch.as_tensor(np.compress(val_mask, x, axis=-2), dtype=dtype)
-        yv = torch.as_tensor(y[val_mask], dtype=dtype)
+        xt = np.compress(~val_mask, x, axis=-2).astype(dtype)
+        yt = y[~val_mask].astype(dtype)
+        xv = np.compress(val_mask, x, axis=-2).astype(dtype)
+        yv = y[val_mask].astype(dtype)
 
         self.bending_points_ = 0
         bend = None
@@ -225,20 +233,27 @@ class RadialRegressor:
             if st is not None:
                 xb = frame_inputs(st[0], st[1], self.frames_, self.inputs_)
                 self.bending_points_ = st[0].shape[0] // 5
-                bend = (torch.as_tensor(xb, dtype=dtype),
+                bend = (xb.astype(dtype),
                         cfg.bending / math.radians(BENDING_STEP_DEG) ** 4)
-        threads_before = torch.get_num_threads()
         self.threads_ = training_threads(cfg.threads)
-        # the CPUN's few torch steps per epoch are tiny: torch's own threads would only
-        # spin beside the restart groups' (train.RestartGroups)
-        torch.set_num_threads(1 if cfg.network == "cpun" else self.threads_)
-        try:
-            # the CPUN's loss and gradient run in NumPy, its restarts in groups on the
-            # threads (train.RestartGroups), each group's matrix products on one thread
+        # the CPUN's loss and gradient run in NumPy, its restarts in groups on the threads,
+        # each group's matrix products on one thread
+        if self._separable:
             with product_units.one_blas_thread():
                 res, retries = self._train_with_retries(xt, yt, xv, yv, dtype, progress, bend)
-        finally:
-            torch.set_num_threads(threads_before)
+        else:
+            torch = import_torch()
+            threads_before = torch.get_num_threads()
+            # the CPUN's few torch steps per epoch are tiny: torch's own threads would only
+            # spin beside the restart groups' (train.RestartGroups)
+            torch.set_num_threads(1 if cfg.network == "cpun" else self.threads_)
+            try:
+                with product_units.one_blas_thread():
+                    res, retries = self._train_with_retries(
+                        *(torch.as_tensor(a) for a in (xt, yt, xv, yv)), dtype, progress,
+                        None if bend is None else (torch.as_tensor(bend[0]), bend[1]))
+            finally:
+                torch.set_num_threads(threads_before)
         self.dtype_ = dtype
         self.params_ = res.params
         self.restart_scores_ = res.best_val
@@ -258,7 +273,7 @@ class RadialRegressor:
         import time
         t = time.perf_counter()
         self.sh_ = harmonics.fit_degree(th, ph, y, val_mask, self.config.sh_max_degree)
-        self.dtype_ = torch.float64
+        self.dtype_ = np.float64
         self.params_ = {}
         s = self.sh_.scores[self.sh_.degree]
         self.restart_scores_ = np.array([s if np.isfinite(s) else self.sh_.train_mse])
@@ -296,7 +311,7 @@ class RadialRegressor:
                 "directions, or all on one great circle; "
                 "widen spline_band or use another network") from exc
         self.n_fit_ = self.spline_.n_support
-        self.dtype_ = torch.float64
+        self.dtype_ = np.float64
         self.params_ = {}
         self.best_restart_ = 0
         self.retries_ = 0
@@ -317,16 +332,30 @@ class RadialRegressor:
         lr = cfg.initial_lr
         R = 1 if cfg.engine == "reference" else cfg.restarts
         for attempt in range(MAX_RETRIES + 1):
-            gen = torch.Generator().manual_seed(cfg.seed + attempt * RETRY_SEED_STEP)
-            init = product_units.init_params if cfg.network == "cpun" else baselines.init_params
-            params = init(gen, R, INPUT_DIMS[cfg.inputs], h1, h2, dtype=dtype)
-            if cfg.engine == "reference":
-                res = train_reference(cfg.network, params, xt, yt, epochs=cfg.epochs, lr0=lr,
-                                      progress=progress, bend=bend)
+            seed = cfg.seed + attempt * RETRY_SEED_STEP
+            if self._separable:
+                params = product_units.init_arrays(np.random.default_rng(seed), R,
+                                                   INPUT_DIMS[cfg.inputs], h1, h2, dtype)
+                res = train_varpro(params, xt, yt, xv, yv, steps=cfg.epochs, lr0=lr,
+                                   patience=cfg.patience, progress=progress, bend=bend,
+                                   threads=self.threads_)
             else:
-                res = train_fast(cfg.network, params, xt, yt, xv, yv, epochs=cfg.epochs,
-                                 lr0=lr, patience=cfg.patience, progress=progress, bend=bend,
-                                 threads=self.threads_)
+                torch = import_torch()
+
+                from . import baselines
+                from .train import train_fast, train_reference
+                gen = torch.Generator().manual_seed(seed)
+                init = (product_units.init_params if cfg.network == "cpun"
+                        else baselines.init_params)
+                params = init(gen, R, INPUT_DIMS[cfg.inputs], h1, h2,
+                              dtype=torch.float64 if dtype == np.float64 else torch.float32)
+                if cfg.engine == "reference":
+                    res = train_reference(cfg.network, params, xt, yt, epochs=cfg.epochs,
+                                          lr0=lr, progress=progress, bend=bend)
+                else:
+                    res = train_fast(cfg.network, params, xt, yt, xv, yv, epochs=cfg.epochs,
+                                     lr0=lr, patience=cfg.patience, progress=progress,
+                                     bend=bend, threads=self.threads_)
             if np.isfinite(res.best_val).any():
                 return res, attempt
             lr *= 0.5
@@ -352,14 +381,17 @@ class RadialRegressor:
                 out[0, s:s + chunk] = fit.predict(theta[s:s + chunk], phi[s:s + chunk])
             return out * self.r_scale_
         out = np.empty((self.params_[next(iter(self.params_))].shape[0], theta.shape[0]))
-        with torch.no_grad():
-            for s in range(0, theta.shape[0], chunk):
-                x = frame_inputs(theta[s:s + chunk], phi[s:s + chunk], self.frames_,
-                                 self.inputs_)
-                if self.config.network == "cpun":     # NumPy's forward pass, as in training
-                    out[:, s:s + chunk] = product_units.predict_radius(self.params_, x)
-                    continue
-                xt = torch.as_tensor(x, dtype=self.dtype_)
+        for s in range(0, theta.shape[0], chunk):
+            x = frame_inputs(theta[s:s + chunk], phi[s:s + chunk], self.frames_, self.inputs_)
+            if self.config.network == "cpun":     # NumPy's forward pass, as in training
+                out[:, s:s + chunk] = product_units.predict_radius(self.params_, x)
+                continue
+            torch = import_torch()
+
+            from .train import forward_r
+            with torch.no_grad():
+                xt = torch.as_tensor(x, dtype=torch.float64 if self.dtype_ == np.float64
+                                     else torch.float32)
                 out[:, s:s + chunk] = forward_r(self.config.network, self.params_,
                                                 xt).double().numpy()
         with np.errstate(invalid="ignore", over="ignore"):

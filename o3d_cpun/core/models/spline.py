@@ -90,6 +90,24 @@ class ThinPlateSpline:
         lg = np.maximum(d2, 1e-300)
         return np.multiply(d2, np.log(lg, out=lg), out=d2)
 
+    def value_and_gradient(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Values (m,) and gradients (m, 3) in R^3 at unit directions ``u`` (m, 3), from one
+        kernel evaluation: with ``t = |u - c|^2 = 2 - 2 u . c`` the kernel term is
+        ``t log t / 2`` and its gradient ``-(log t + 1) c`` (0 where ``u`` is a centre)."""
+        u = np.asarray(u, dtype=np.float64)
+        val = u @ self.linear[1:] + self.linear[0]
+        grad = np.tile(self.linear[1:], (u.shape[0], 1))
+        half = 0.5 * self.weights
+        for s in range(0, u.shape[0], EVAL_CHUNK):
+            t = np.maximum(2.0 - 2.0 * (u[s:s + EVAL_CHUNK] @ self.centres.T), 0.0)
+            pos = t > 0
+            lg = np.log(np.where(pos, t, 1.0))
+            val[s:s + EVAL_CHUNK] += (t * lg) @ half
+            d = np.where(pos, lg + 1.0, 0.0)
+            d *= self.weights
+            grad[s:s + EVAL_CHUNK] -= d @ self.centres
+        return val, grad
+
     def __call__(self, u: np.ndarray) -> np.ndarray:
         """Values (m,) at unit directions ``u`` (m, 3)."""
         u = np.asarray(u, dtype=np.float64)
@@ -116,6 +134,21 @@ class SplineFit:
         if theta.shape[0] == 0:
             return np.zeros(0)
         return np.asarray(self.interpolant(unit_directions(theta, phi)), dtype=np.float64)
+
+    def predict_around(self, theta: np.ndarray, phi: np.ndarray, near_theta: np.ndarray,
+                       near_phi: np.ndarray) -> np.ndarray:
+        """(B, k) radii at the directions ``(near_theta, near_phi)`` (B, k), each a small
+        angle from the direction ``(theta[j], phi[j])`` of its column (a finite-difference
+        stencil): the value there plus its gradient times the offset, one kernel
+        evaluation per column instead of one per direction; the error is second order in
+        the offset (about 1e-6 relative at 1e-3 rad)."""
+        if theta.shape[0] == 0:
+            return np.zeros(near_theta.shape)
+        u0 = unit_directions(theta, phi)
+        val, grad = self.interpolant.value_and_gradient(u0)
+        off = unit_directions(near_theta.reshape(-1), near_phi.reshape(-1)).reshape(
+            near_theta.shape + (3,)) - u0[None]
+        return val[None] + np.einsum("bkj,kj->bk", off, grad)
 
 
 def support_mask(u: np.ndarray, targets: np.ndarray, band_deg: float) -> np.ndarray:

@@ -180,3 +180,19 @@ class CompletedSurface:
     def __call__(self, theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
         r, spread = self.model.predict_with_spread(theta, phi)
         return corrected_radius(r, self.correction(theta, phi), spread, self.cap)
+
+    def stencil(self, theta: np.ndarray, phi: np.ndarray, near_theta: np.ndarray,
+                near_phi: np.ndarray) -> np.ndarray:
+        """The radii (B, k) at a finite-difference stencil: the directions ``(near_theta,
+        near_phi)`` (B, k), each a small angle from the direction ``(theta[j], phi[j])``
+        of its column. The same function as :meth:`__call__` there, the residual spline
+        taken to first order about each column's direction (:meth:`.spline.SplineFit.
+        predict_around`): one spline evaluation per column instead of one per direction."""
+        if self.fit is None or self.n_observed == 0 or theta.shape[0] == 0:
+            return self(near_theta.reshape(-1), near_phi.reshape(-1)).reshape(near_theta.shape)
+        nt, npi = near_theta.reshape(-1), near_phi.reshape(-1)
+        r, spread = self.model.predict_with_spread(nt, npi)
+        near = nearest_angle(self.tree, nt, npi)
+        s = self.fit.predict_around(theta, phi, near_theta, near_phi).reshape(-1)
+        corr = s * self.scale * np.exp(-near / self.decay)
+        return corrected_radius(r, corr, spread, self.cap).reshape(near_theta.shape)

@@ -17,95 +17,18 @@ Two engines:
 from __future__ import annotations
 
 import math
-import os
 import time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
 
 import numpy as np
 import torch
 
 from . import baselines, product_units
+from .schedule import LR_FINAL_FRACTION, TrainResult, linear_lr, training_threads
 
 __all__ = ["FlatAdam", "RestartGroups", "TrainResult", "linear_lr", "train_fast",
            "train_reference", "forward_r", "network_loss", "bending_penalty",
            "training_threads"]
-
-
-@dataclass
-class TrainResult:
-    """What a training run produced.
-
-    Attributes
-    ----------
-    params : dict of (R, ...) tensors
-        Per restart, the weights at its best held-out loss (fast) or the last epoch
-        (reference).
-    train_curve : (epochs_run, R) float64
-        Training loss per epoch (eq. 6 for the CPUN, eq. 7 for the ReLU networks), in the
-        scaled units the network sees.
-    val_curve : (k, R) float64
-        Held-out loss at the evaluated epochs (empty when there is no held-out set).
-    val_epochs : (k,) int64
-    best_val : (R,) float64
-        Best held-out loss per restart (the final training loss without a held-out set);
-        inf for a restart that diverged.
-    diverged : (R,) bool
-        The restart produced NaN or inf.
-    seconds : float
-    """
-
-    params: dict[str, torch.Tensor]
-    train_curve: np.ndarray
-    val_curve: np.ndarray
-    val_epochs: np.ndarray
-    best_val: np.ndarray
-    diverged: np.ndarray
-    seconds: float
-    epochs_run: int = 0
-
-
-def training_threads(requested: int = 0, cores: int | None = None,
-                     load: float | None = None) -> int:
-    """Threads for a fit: ``requested`` where it is positive; otherwise one per core
-    that other work leaves free, at least 1 and at most torch's setting.
-
-    The free cores are the cores this process may use (``os.sched_getaffinity``) less the
-    1-minute load average beyond this process's own one runnable thread. The per-epoch
-    work is small (4 x 1,720 x 120 values): a second thread that has to wait for a busy
-    core stalls every epoch (on a 2-core AMD EPYC at load 3.6, 300 epochs on torch took
-    8.6-10.5 s with 1 thread and 52-81 s with 2). The CPUN's restarts are split into
-    that many groups (:class:`RestartGroups`), the other networks use torch's threads.
-    The fitted numbers do not depend on the thread count (a test checks it), so the
-    choice changes the time only.
-    """
-    if requested > 0:
-        return int(requested)
-    if cores is None:
-        try:
-            cores = len(os.sched_getaffinity(0))
-        except (AttributeError, OSError):
-            cores = os.cpu_count() or 1
-    if load is None:
-        try:
-            load = os.getloadavg()[0]
-        except (AttributeError, OSError):
-            load = 0.0
-    free = int(math.floor(cores - max(load - 1.0, 0.0) + 0.5))
-    return max(1, min(free, torch.get_num_threads()))
-
-
-#: The learning rate at the last epoch, as a fraction of the first (the paper's linear decay
-#: to 1 %).
-LR_FINAL_FRACTION = 0.01
-
-
-def linear_lr(epoch: int, epochs: int, lr0: float, final_fraction: float) -> float:
-    """Learning rate of ``epoch`` (0-based): lr0 at the first epoch, final_fraction*lr0 at
-    the last."""
-    if epochs <= 1:
-        return lr0
-    return lr0 * (1.0 - (1.0 - final_fraction) * epoch / (epochs - 1))
 
 
 def forward_r(network: str, p: dict[str, torch.Tensor], x: torch.Tensor) -> torch.Tensor:
