@@ -4,8 +4,9 @@ The surface r(theta, phi) = c + a theta^p (no phi dependence) is sampled at 3,00
 directions with theta in [0.5, 1.7] and each model, fitted without the bending penalty, is
 asked for theta in [1.7, 2.5] (2,000 directions): the mean squared error there, per seed.
 Models: the CPUN at the library's defaults (``preset="default"``) and with the paper's
-training (``preset="paper"``), and the ReLU network (``network="nn"``) with the paper's
-training and one restart. Development law: r = 0.2 + 0.35 theta^1.7; held-out laws:
+training (``preset="paper"``, also with one restart), and the ReLU network
+(``network="nn"``) with the paper's training and one restart. Per seed it also prints each
+restart's error, its held-out loss and which restarts predict. Development law: r = 0.2 + 0.35 theta^1.7; held-out laws:
 r = 0.3 + 0.25 theta^1.5 and r = 0.5 + 0.1 theta^2.2.
 
     python -m benchmarks.extrapolation [--seeds 0 1 2] [--json out/extrapolation.json]
@@ -33,6 +34,7 @@ LAWS = [("0.2 + 0.35 t^1.7", 0.2, 0.35, 1.7, False),
         ("0.5 + 0.1 t^2.2", 0.5, 0.1, 2.2, True)]
 MODELS = {"cpun default": ("default", {}),
           "cpun paper": ("paper", {}),
+          "cpun paper r1": ("paper", {"restarts": 1}),
           "nn paper": ("paper", {"network": "nn", "restarts": 1})}
 
 
@@ -48,8 +50,13 @@ def run(c: float, a: float, p: float, model: str, seed: int) -> dict:
         warnings.simplefilter("ignore")
         m = RadialRegressor(cfg).fit(th, ph, c + a * th ** p)
     secs = time.perf_counter() - t
-    return {"mse": float(np.mean((m.predict(tt, pp) - (c + a * tt ** p)) ** 2)),
-            "seconds": secs}
+    truth = c + a * tt ** p
+    with np.errstate(invalid="ignore", over="ignore"):
+        per = np.mean((m.predict_restarts(tt, pp) - truth) ** 2, axis=1)
+    return {"mse": float(np.mean((m.predict(tt, pp) - truth) ** 2)), "seconds": secs,
+            "restart_mse": [float(v) for v in per],
+            "restart_scores": [float(v) for v in m.restart_scores_],
+            "selected": [int(i) for i in m.selected_restarts_()]}
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -65,7 +72,7 @@ def main(argv: list[str] | None = None) -> dict:
         for model in args.models:
             res = [run(c, a, p, model, s) for s in args.seeds]
             row = {"law": name, "held_out": held, "model": model,
-                   "mse": [r["mse"] for r in res],
+                   "mse": [r["mse"] for r in res], "fits": res,
                    "median_mse": statistics.median(r["mse"] for r in res),
                    "seconds": statistics.fmean(r["seconds"] for r in res)}
             rows.append(row)
@@ -73,6 +80,11 @@ def main(argv: list[str] | None = None) -> dict:
                   f"median {row['median_mse']:.2e}  per seed "
                   + " ".join(f"{v:.1e}" for v in row["mse"])
                   + f"  {row['seconds']:.1f} s", flush=True)
+            for seed, r in zip(args.seeds, res):
+                print(f"    seed {seed}: per restart MSE "
+                      + " ".join(f"{v:.1e}" for v in r["restart_mse"]) + ", held-out loss "
+                      + " ".join(f"{v:.1e}" for v in r["restart_scores"])
+                      + f", predicting {r['selected']}", flush=True)
     print("\n| law | set | " + " | ".join(args.models) + " |\n| --- | --- | "
           + " | ".join("---" for _ in args.models) + " |")
     for name, _, _, _, held in LAWS:

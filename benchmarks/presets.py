@@ -221,23 +221,31 @@ def draw_figure(runs: list[dict], path: str) -> None:
     mpl = require("matplotlib", "viz", "matplotlib")
     mpl.use("Agg")
     plt = require("matplotlib.pyplot", "viz", "matplotlib")
+    ticker = require("matplotlib.ticker", "viz", "matplotlib")
     fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=100)
     for run, marker in zip(runs, "os^Dv<>"):
         summ = run["summary"]
         xs = [summ[p]["median_over_poisson"] for p in summ]
         ys = [summ[p]["mean_fscore"] for p in summ]
-        ax.plot(xs, ys, marker, linestyle="", label=_label(run), markersize=7)
+        order = sorted(range(len(xs)), key=xs.__getitem__)
+        ax.plot([xs[i] for i in order], [ys[i] for i in order], marker, linestyle="-",
+                linewidth=0.8, label=_label(run), markersize=7)
         for p, x, y in zip(summ, xs, ys):
             ax.annotate(p, (x, y), textcoords="offset points", xytext=(6, 4), fontsize=9)
     ax.axvline(1.0, color="0.6", linewidth=0.8, linestyle="--")
     ax.set_xscale("log")
+    ticks = [0.1, 0.2, 0.3, 0.5, 1, 2, 3, 5, 10]
+    lo, hi = ax.get_xlim()
+    ax.set_xticks([t for t in ticks if lo <= t <= hi])
+    ax.xaxis.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v:g}x"))
+    ax.xaxis.set_minor_locator(ticker.NullLocator())
     ax.set_xlabel(f"median complete() time / Open3D Poisson depth "
                   f"{runs[0]['poisson_depth']} time")
     ax.set_ylabel("mean F-score (tau 1 % of the diagonal)")
     ax.set_title(f"Presets on the real-scan boxes ({runs[0]['points']} points, "
                  f"{runs[0]['cpu']})", fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right")
+    ax.legend(fontsize=8, loc="center")
     fig.tight_layout()
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png")

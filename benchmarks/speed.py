@@ -3,7 +3,8 @@ Open3D's Poisson reconstruction of the same cloud as a yardstick.
 
 The cone of the Table-1 protocol (30,000 points, azimuth split, 13,500 training points):
 the reference engine trains the CPUN as the paper does (complex tensors, full batch, 2500
-epochs); the fast engine with the library defaults. Then Open3D Poisson at depth 9 on the
+epochs); the fast engine the same training (``preset="paper"``: Adam, its restarts in
+one batched NumPy program). Then Open3D Poisson at depth 9 on the
 training points as a cloud (normals estimated and oriented by a consistent tangent plane,
 then the reconstruction; no trimming), the surface reconstruction a user would otherwise
 run. Prints the CPU model, each engine's wall time and interpolation and extrapolation MSE,
@@ -21,7 +22,8 @@ import time
 
 import torch
 
-from o3d_cpun import CompletionConfig, RadialRegressor
+from o3d_cpun import RadialRegressor
+from o3d_cpun.presets import apply_preset
 from o3d_cpun.atomic import write_text
 from o3d_cpun.core.geometry.spherical import from_spherical
 
@@ -48,7 +50,7 @@ def main(argv: list[str] | None = None) -> dict:
                  "torch_threads": torch.get_num_threads(), "cpu": cpu_model(),
                  "machine": machine()}
     for engine in args.engines:
-        cfg = CompletionConfig(engine=engine, epochs=args.epochs, seed=args.seed)
+        cfg = apply_preset("paper", engine=engine, epochs=args.epochs, seed=args.seed)
         t = time.perf_counter()
         m = RadialRegressor(cfg).fit(train["theta"], train["phi"], train["r"])
         wall = time.perf_counter() - t

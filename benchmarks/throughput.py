@@ -6,9 +6,9 @@ start-up and worker spawning count) once per ``--jobs`` value, and prints files 
 over the whole run and over the steady state (the summary's per-file seconds), one row
 per --jobs value between the machine's description before and after.
 
-    python -m benchmarks.throughput --files 8 --points 30000 --jobs 1 2 1:1 --epochs 300
+    python -m benchmarks.throughput --files 8 --points 30000 --jobs 1 2 1:1 --epochs 30
 
-A ``--jobs`` value ``J:T`` runs ``--jobs J --threads T`` (torch threads per worker pinned).
+A ``--jobs`` value ``J:T`` runs ``--jobs J --threads T`` (threads per worker pinned).
 
 Extra arguments after ``--`` go to ``o3d-cpun batch`` unchanged (completion parameters).
 """
@@ -85,8 +85,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
     ap.add_argument("--files", type=int, default=8, help="generated input clouds")
     ap.add_argument("--points", type=int, default=30000, help="points per cloud (before the cut)")
     ap.add_argument("--jobs", nargs="+", default=["1", "2"],
-                    help="worker counts to compare; J:T pins T torch threads per worker")
-    ap.add_argument("--epochs", type=int, default=300)
+                    help="worker counts to compare; J:T pins T threads per worker")
+    ap.add_argument("--epochs", type=int, default=30)
     ap.add_argument("--restarts", type=int, default=2)
     args, extra = ap.parse_known_args(argv)
     extra = [a for a in extra if a != "--"]

@@ -5,7 +5,7 @@ part (as the paper's red boxes), detects it, completes it with the CPUN and writ
 in the style of Fig. 5 (observed blue, completed orange, the removed truth grey), the
 completed PLY and the report. Skips with a message when the scan is absent.
 
-    python samples/bottle_box.py [--box 0] [--epochs 2500] [--out out/bottle] [--scans DIR]
+    python samples/bottle_box.py [--box 0] [--epochs 50] [--out out/bottle] [--scans DIR]
 """
 
 from __future__ import annotations

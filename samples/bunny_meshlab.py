@@ -1,8 +1,8 @@
 """The PyMeshLab filter on a real scan: the Stanford bunny, whose underside has real scanner
 holes, completed in a MeshSet and closed by screened Poisson; every layer is saved.
 
-    python samples/bunny_meshlab.py                     # the paper's 2500 epochs
-    python samples/bunny_meshlab.py --epochs 300 --out out/bunny_meshlab
+    python samples/bunny_meshlab.py                     # the default 50 steps
+    python samples/bunny_meshlab.py --epochs 30 --out out/bunny_meshlab
     python samples/bunny_meshlab.py --below 0.0         # only the holes on the underside
 
 Reads ../shared/data/scans/stanford_bunny.ply (relative to the project root; it is not

@@ -5,7 +5,7 @@ missing region is detected, the CPUN is fitted to the observed points, the hole 
 at the observed density, and the result is written as a coloured PLY and a PNG.
 
     bash scripts/demo.sh            # = python samples/demo.py
-    python samples/demo.py --epochs 500 --out out/
+    python samples/demo.py --epochs 100 --out out/
     python samples/demo.py --preset fast --no-poisson
 
 It also times Open3D Poisson depth 9 (normals, orientation, reconstruction) on the same

@@ -173,7 +173,16 @@ def thin_directions(u: np.ndarray, y: np.ndarray, max_points: int) -> np.ndarray
         return np.zeros(0, dtype=np.int64)
 
     def cells(h: float) -> tuple[np.ndarray, int]:
-        _, c = np.unique(np.floor(u / h).astype(np.int64), axis=0, return_inverse=True)
+        # one integer per cell (the three cell indices in mixed radix): a 1-D unique is
+        # many times faster than np.unique over rows, and groups the points the same way
+        ijk = np.floor(u / h).astype(np.int64)
+        ijk -= ijk.min(axis=0)
+        span = ijk.max(axis=0) + 1
+        if float(np.prod(span.astype(np.float64))) < 2.0 ** 62:
+            key = (ijk[:, 0] * span[1] + ijk[:, 1]) * span[2] + ijk[:, 2]
+            _, c = np.unique(key, return_inverse=True)
+        else:                                   # cells too fine for one integer each
+            _, c = np.unique(ijk, axis=0, return_inverse=True)
         c = c.reshape(-1)
         return c, int(c.max()) + 1
 
