@@ -118,6 +118,11 @@ class _Group:
 
 
 class _Trainer:
+    """The restarts split into one group per thread (:class:`_Group`), stepped at the same
+    time: each group's numbers depend on its own restarts only, and every matrix product
+    runs on one BLAS thread (:func:`train_varpro` sets it for the whole run), so the
+    thread count changes the time and not the result."""
+
     def __init__(self, a: dict, x, y, x_val, y_val, bend, threads: int):
         R, h2 = a["W2r"].shape[:2]
         self.dtype = a["W2r"].dtype
@@ -163,8 +168,7 @@ class _Trainer:
         held-out loss of these weights (inf without a held-out set); then Adam on the
         inner weights. Returns the training and held-out CMSE (R_g,) at the solved layer."""
         w = g.work
-        with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"), \
-                pu.one_blas_thread():
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
             hidden = pu.hidden_arrays(g.a, w.x1, w.sr, w.si, w.y)
             out, bad = solve_output(w.y, self.y.shape[0], self.y, self.bend_weight)
             g.a.update(out)
@@ -209,8 +213,7 @@ class _Trainer:
             return a
         y = np.concatenate([self.y, self.y_val])
         work = g.full
-        with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"), \
-                pu.one_blas_thread():
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
             pu.hidden_arrays(a, work.x1, work.sr, work.si, work.y)
             out, bad = solve_output(work.y, y.shape[0], y, self.bend_weight)
         res = dict(a)
@@ -239,7 +242,21 @@ def train_varpro(params: dict, x, y, x_val=None, y_val=None, *, steps: int, lr0:
     dt = pu._array(params["W2r"]).dtype
     a = {k: np.array(pu._array(v), dtype=dt) for k, v in params.items()}
     R = a["W2r"].shape[0]
-    tr = _Trainer(a, x, y, x_val, y_val, bend, threads)
+    # one BLAS setting for every thread, made before any starts
+    with pu.one_blas_thread():
+        final, step, curve, val_curve, val_epochs, best_val, diverged = _run(
+            _Trainer(a, x, y, x_val, y_val, bend, threads), R, steps, lr0,
+            lr_final_fraction, eval_every, patience, progress)
+    out = {k: np.concatenate([f[k] for f in final]).astype(dt) for k in a}
+    n = step + 1
+    return TrainResult(params=out, train_curve=curve[:n], val_curve=np.array(val_curve),
+                       val_epochs=np.array(val_epochs, dtype=np.int64), best_val=best_val,
+                       diverged=diverged, seconds=time.perf_counter() - t0, epochs_run=n)
+
+
+def _run(tr: _Trainer, R: int, steps: int, lr0: float, lr_final_fraction: float,
+         eval_every: int, patience: int, progress):
+    """:func:`train_varpro`'s loop over the steps; closes ``tr``'s threads."""
     best_val = np.full(R, np.inf)
     last_improve = np.zeros(R, dtype=np.int64)
     diverged = np.zeros(R, dtype=bool)
@@ -269,8 +286,4 @@ def train_varpro(params: dict, x, y, x_val=None, y_val=None, *, steps: int, lr0:
         final = [tr._resolve_full(g, g.best) for g in tr.groups]
     finally:
         tr.close()
-    out = {k: np.concatenate([f[k] for f in final]).astype(dt) for k in a}
-    n = step + 1
-    return TrainResult(params=out, train_curve=curve[:n], val_curve=np.array(val_curve),
-                       val_epochs=np.array(val_epochs, dtype=np.int64), best_val=best_val,
-                       diverged=diverged, seconds=time.perf_counter() - t0, epochs_run=n)
+    return final, step, curve, val_curve, val_epochs, best_val, diverged
