@@ -149,23 +149,31 @@ def test_generated_points_lie_on_the_completed_surface_and_take_its_normals(elli
 
 def test_the_surface_frame_of_the_completed_surface_equals_the_five_point_one(
         ellipsoid_stages):
-    # the frame takes the residual spline to first order about each direction; the plain
-    # finite differences (step 1e-3) evaluate it at all five points: the same frame to
-    # 1e-6 at the median direction, to 1e-3 next to a support point of the spline
+    # the frame takes the residual spline (and the fade's nearest observed point) to
+    # first order about each direction; the plain finite differences (step 1e-3) evaluate
+    # both at all five points. Where the nearest observed point is the same at all five
+    # they agree to 1e-4 (1e-6 at the median); where it changes within the step the
+    # fade's angle has a kink that the plain differences straddle
+    from o3d_cpun.core.generate import FD_STEP
     from o3d_cpun.core.geometry.pose import missing_cell_samples
     from o3d_cpun.core.models.surface import CompletedSurface
     sph, det, model, cfg = ellipsoid_stages
     surface = CompletedSurface(model, sph, missing_cell_samples(det))
     assert surface.fit is not None
     rng = np.random.default_rng(3)
-    th, ph = rng.uniform(0.2, 2.9, 400), rng.uniform(-np.pi, np.pi, 400)
+    th, ph = rng.uniform(0.2, 2.9, 4000), rng.uniform(-np.pi, np.pi, 4000)
     fast = surface_frame(surface, th, ph)
     plain = surface_frame(lambda t, p: surface(t, p), th, ph)
     np.testing.assert_array_equal(fast[0], plain[0])           # the radius itself: exact
+    h = FD_STEP
+    st = [(th, ph), (th + h, ph), (th - h, ph), (th, ph + h), (th, ph - h)]
+    nearest = np.stack([surface.tree.query(unit_directions(t, p))[1] for t, p in st])
+    same = (nearest == nearest[0]).all(axis=0)
+    assert same.mean() > 0.9
     area = np.abs(fast[1] / plain[1] - 1)
     normal = np.linalg.norm(fast[2] - plain[2], axis=1)
     for d in (area, normal):
-        assert np.median(d) < 1e-6 and d.max() < 1e-3
+        assert np.median(d) < 1e-6 and d[same].max() < 1e-4
 
 
 def test_without_the_rim_the_points_lie_on_the_models_surface(ellipsoid_stages):

@@ -40,6 +40,8 @@ def fit_report(model: RadialRegressor, cfg: CompletionConfig, selection: dict | 
     ``new`` and the confidence's ``estimate`` summary) how the predictions fared."""
     out: dict[str, Any] = {
         "network": model.config.network, "engine": cfg.engine,
+        "solver": ("varpro" if model.separable else "adam")
+        if model.config.network not in ("sh", "spline") else None,
         "layers": list(cfg.hidden_layers),
         "epochs_run": model.epochs_run_, "fit_points": model.n_fit_,
         "train_mse": model.train_mse_,

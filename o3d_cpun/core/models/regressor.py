@@ -116,7 +116,7 @@ class RadialRegressor:
                               "'cpun', 'nn', 'nn-l', 'sh', 'spline'")
 
     @property
-    def _separable(self) -> bool:
+    def separable(self) -> bool:
         """The fit runs the separable solver (:mod:`.varpro`, NumPy only): the CPUN on the
         fast engine with ``solver="varpro"``; the other fits train with torch."""
         c = self.config
@@ -238,7 +238,7 @@ class RadialRegressor:
         self.threads_ = training_threads(cfg.threads)
         # the CPUN's loss and gradient run in NumPy, its restarts in groups on the threads,
         # each group's matrix products on one thread
-        if self._separable:
+        if self.separable:
             with product_units.one_blas_thread():
                 res, retries = self._train_with_retries(xt, yt, xv, yv, dtype, progress, bend)
         else:
@@ -333,7 +333,7 @@ class RadialRegressor:
         R = 1 if cfg.engine == "reference" else cfg.restarts
         for attempt in range(MAX_RETRIES + 1):
             seed = cfg.seed + attempt * RETRY_SEED_STEP
-            if self._separable:
+            if self.separable:
                 params = product_units.init_arrays(np.random.default_rng(seed), R,
                                                    INPUT_DIMS[cfg.inputs], h1, h2, dtype)
                 res = train_varpro(params, xt, yt, xv, yv, steps=cfg.epochs, lr0=lr,

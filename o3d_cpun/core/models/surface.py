@@ -187,12 +187,19 @@ class CompletedSurface:
         near_phi)`` (B, k), each a small angle from the direction ``(theta[j], phi[j])``
         of its column. The same function as :meth:`__call__` there, the residual spline
         taken to first order about each column's direction (:meth:`.spline.SplineFit.
-        predict_around`): one spline evaluation per column instead of one per direction."""
+        predict_around`): one spline evaluation and one nearest-point query per column
+        instead of one per direction."""
         if self.fit is None or self.n_observed == 0 or theta.shape[0] == 0:
             return self(near_theta.reshape(-1), near_phi.reshape(-1)).reshape(near_theta.shape)
         nt, npi = near_theta.reshape(-1), near_phi.reshape(-1)
         r, spread = self.model.predict_with_spread(nt, npi)
-        near = nearest_angle(self.tree, nt, npi)
+        # the fade's angle from the observed direction nearest to each column's own: one
+        # tree query per column (deep in a hole of a dense cloud a query visits many
+        # points), exact at the column's direction, first order at its neighbours
+        _, j = self.tree.query(unit_directions(theta, phi), k=1)
+        chord = np.linalg.norm(unit_directions(nt, npi).reshape(near_theta.shape + (3,))
+                               - self.tree.data[j][None], axis=-1).reshape(-1)
+        near = 2.0 * np.arcsin(np.clip(chord / 2.0, 0.0, 1.0))
         s = self.fit.predict_around(theta, phi, near_theta, near_phi).reshape(-1)
         corr = s * self.scale * np.exp(-near / self.decay)
         return corrected_radius(r, corr, spread, self.cap).reshape(near_theta.shape)
