@@ -16,7 +16,7 @@ from typing import Any, Iterator
 
 import numpy as np
 
-__all__ = ["TrainResult", "linear_lr", "LR_FINAL_FRACTION", "training_threads",
+__all__ = ["TrainResult", "BestTracker", "linear_lr", "LR_FINAL_FRACTION", "training_threads",
            "fit_threads", "cap_threads", "thread_cap"]
 
 #: The learning rate at the last epoch, as a fraction of the first (the paper's linear decay
@@ -63,6 +63,49 @@ class TrainResult:
     diverged: np.ndarray
     seconds: float
     epochs_run: int = 0
+
+
+class BestTracker:
+    """The bookkeeping every trainer shares: the training loss per step and restart, which
+    restarts diverged, each restart's best held-out loss and when it last improved."""
+
+    def __init__(self, restarts: int, steps: int) -> None:
+        self.curve = np.empty((steps, restarts))
+        self.best_val = np.full(restarts, np.inf)
+        self.last_improve = np.zeros(restarts, dtype=np.int64)
+        self.diverged = np.zeros(restarts, dtype=bool)
+        self.val_curve: list[np.ndarray] = []
+        self.val_epochs: list[int] = []
+
+    def record(self, step: int, loss: np.ndarray) -> None:
+        """The training loss (R,) of ``step``; a non-finite one marks its restart diverged."""
+        self.curve[step] = loss
+        self.diverged |= ~np.isfinite(self.curve[step])
+
+    def check(self, step: int, val: np.ndarray) -> np.ndarray:
+        """The held-out loss (R,) of ``step`` (inf for a diverged restart); returns the mask
+        of the restarts it improved, whose weights the caller keeps."""
+        v = np.where(np.isfinite(val) & ~self.diverged, val, np.inf)
+        self.val_curve.append(v)
+        self.val_epochs.append(step)
+        better = v < self.best_val
+        self.best_val = np.where(better, v, self.best_val)
+        self.last_improve[better] = step
+        return better
+
+    def should_stop(self, step: int, patience: int, early: bool = True) -> bool:
+        """Every restart diverged, or (with ``early``) none improved for ``patience``."""
+        alive = ~self.diverged & np.isfinite(self.best_val)
+        return bool(not alive.any() or (early and np.all(step - self.last_improve[alive]
+                                                         >= patience)))
+
+    def result(self, params: dict, steps_run: int, seconds: float) -> TrainResult:
+        """The :class:`TrainResult` of ``steps_run`` steps with the kept ``params``."""
+        return TrainResult(params=params, train_curve=self.curve[:steps_run],
+                           val_curve=np.array(self.val_curve),
+                           val_epochs=np.array(self.val_epochs, dtype=np.int64),
+                           best_val=self.best_val, diverged=self.diverged, seconds=seconds,
+                           epochs_run=steps_run)
 
 
 _CAP: list[int] = []

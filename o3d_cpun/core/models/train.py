@@ -1,4 +1,6 @@
-"""Training as the paper trains (section 2.4): Adam, linear learning-rate decay to 1 %.
+"""Training as the paper trains (section 2.4): Adam on every weight, linear learning-rate
+decay to 1 % (``solver="adam"``, ``preset="paper"``; the default CPUN fit is
+:mod:`.varpro`). Needs torch (the ``[torch]`` extra).
 
 Two engines:
 
@@ -24,7 +26,8 @@ import numpy as np
 import torch
 
 from . import baselines, product_units
-from .schedule import LR_FINAL_FRACTION, TrainResult, linear_lr, training_threads
+from .schedule import (LR_FINAL_FRACTION, BestTracker, TrainResult, linear_lr,
+                       training_threads)
 
 __all__ = ["FlatAdam", "RestartGroups", "TrainResult", "linear_lr", "train_fast",
            "train_reference", "forward_r", "network_loss", "bending_penalty",
@@ -150,11 +153,7 @@ def train_fast(network: str, params: dict[str, torch.Tensor], x: torch.Tensor, y
     R = leaves[0].shape[0]
     has_val = x_val is not None and x_val.shape[-2] > 0
     best = {k: v.detach().clone() for k, v in zip(names, leaves)}
-    best_val = np.full(R, np.inf)
-    last_improve = np.zeros(R, dtype=np.int64)
-    diverged = np.zeros(R, dtype=bool)
-    curve = np.empty((epochs, R))
-    val_curve, val_epochs = [], []
+    track = BestTracker(R, epochs)
     epoch = -1
     groups = None
     if network == "cpun":
@@ -179,38 +178,26 @@ def train_fast(network: str, params: dict[str, torch.Tensor], x: torch.Tensor, y
             # a diverged restart must not stop the others: its gradients are zeroed
             grad.nan_to_num_(nan=0.0, posinf=0.0, neginf=0.0)
             opt.step(grad, lr)
-            lv = loss_r.detach().cpu().numpy().astype(np.float64)
-            curve[epoch] = lv
-            diverged |= ~np.isfinite(lv)
+            track.record(epoch, loss_r.detach().cpu().numpy().astype(np.float64))
             if epoch % eval_every == eval_every - 1 or epoch == epochs - 1:
                 with torch.no_grad():
                     pe = dict(zip(names, leaves))
                     v = (network_loss(network, pe, x_val, y_val) if has_val
                          else network_loss(network, pe, x, y)).cpu().numpy().astype(np.float64)
-                v = np.where(np.isfinite(v) & ~diverged, v, np.inf)
-                val_curve.append(v)
-                val_epochs.append(epoch)
-                better = v < best_val
+                better = track.check(epoch, v)
                 if better.any():
                     idx = torch.as_tensor(np.flatnonzero(better))
                     with torch.no_grad():
                         for k, t in zip(names, leaves):
                             best[k][idx] = t.detach()[idx]
-                    best_val = np.where(better, v, best_val)
-                    last_improve[better] = epoch
                 if progress is not None:
-                    progress(epoch + 1, epochs, float(np.min(best_val)))
-                alive = ~diverged & np.isfinite(best_val)
-                if not alive.any() or (has_val
-                                       and np.all(epoch - last_improve[alive] >= patience)):
+                    progress(epoch + 1, epochs, float(np.min(track.best_val)))
+                if track.should_stop(epoch, patience, early=has_val):
                     break
     finally:
         if groups is not None:
             groups.close()
-    n = epoch + 1
-    return TrainResult(params=best, train_curve=curve[:n], val_curve=np.array(val_curve),
-                       val_epochs=np.array(val_epochs, dtype=np.int64), best_val=best_val,
-                       diverged=diverged, seconds=time.perf_counter() - t0, epochs_run=n)
+    return track.result(best, epoch + 1, time.perf_counter() - t0)
 
 
 def bending_penalty(network: str, p: dict[str, torch.Tensor],

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import product_units as pu
-from .schedule import LR_FINAL_FRACTION, TrainResult, linear_lr
+from .schedule import LR_FINAL_FRACTION, BestTracker, linear_lr
 
 __all__ = ["train_varpro", "solve_output", "RIDGE", "INNER"]
 
@@ -242,48 +242,34 @@ def train_varpro(params: dict, x, y, x_val=None, y_val=None, *, steps: int, lr0:
     dt = pu._array(params["W2r"]).dtype
     a = {k: np.array(pu._array(v), dtype=dt) for k, v in params.items()}
     R = a["W2r"].shape[0]
+    track = BestTracker(R, steps)
     # one BLAS setting for every thread, made before any starts
     with pu.one_blas_thread():
-        final, step, curve, val_curve, val_epochs, best_val, diverged = _run(
-            _Trainer(a, x, y, x_val, y_val, bend, threads), R, steps, lr0,
-            lr_final_fraction, eval_every, patience, progress)
+        final, n = _run(_Trainer(a, x, y, x_val, y_val, bend, threads), track, steps, lr0,
+                        lr_final_fraction, eval_every, patience, progress)
     out = {k: np.concatenate([f[k] for f in final]).astype(dt) for k in a}
-    n = step + 1
-    return TrainResult(params=out, train_curve=curve[:n], val_curve=np.array(val_curve),
-                       val_epochs=np.array(val_epochs, dtype=np.int64), best_val=best_val,
-                       diverged=diverged, seconds=time.perf_counter() - t0, epochs_run=n)
+    return track.result(out, n, time.perf_counter() - t0)
 
 
-def _run(tr: _Trainer, R: int, steps: int, lr0: float, lr_final_fraction: float,
-         eval_every: int, patience: int, progress):
-    """:func:`train_varpro`'s loop over the steps; closes ``tr``'s threads."""
-    best_val = np.full(R, np.inf)
-    last_improve = np.zeros(R, dtype=np.int64)
-    diverged = np.zeros(R, dtype=bool)
-    curve = np.empty((steps, R))
-    val_curve, val_epochs = [], []
+def _run(tr: _Trainer, track: BestTracker, steps: int, lr0: float,
+         lr_final_fraction: float, eval_every: int, patience: int, progress):
+    """:func:`train_varpro`'s loop over the steps: the final weights per group and the
+    steps run; closes ``tr``'s threads."""
     step = -1
     try:
         for step in range(steps):
             lr = linear_lr(step, steps, lr0, lr_final_fraction)
             check = step % eval_every == 0 or step == steps - 1
             parts = tr.map(tr._step, lr, check)
-            curve[step] = np.concatenate([q[0] for q in parts])
-            diverged |= ~np.isfinite(curve[step])
+            track.record(step, np.concatenate([q[0] for q in parts]))
             if check:
-                v = np.concatenate([q[1] for q in parts])
-                v = np.where(np.isfinite(v) & ~diverged, v, np.inf)
-                val_curve.append(v)
-                val_epochs.append(step)
-                better = v < best_val
-                best_val = np.where(better, v, best_val)
-                last_improve[better] = step
+                # each group kept its best weights itself (_Trainer._step)
+                track.check(step, np.concatenate([q[1] for q in parts]))
                 if progress is not None:
-                    progress(step + 1, steps, float(np.min(best_val)))
-                alive = ~diverged & np.isfinite(best_val)
-                if not alive.any() or np.all(step - last_improve[alive] >= patience):
+                    progress(step + 1, steps, float(np.min(track.best_val)))
+                if track.should_stop(step, patience):
                     break
         final = [tr._resolve_full(g, g.best) for g in tr.groups]
     finally:
         tr.close()
-    return final, step, curve, val_curve, val_epochs, best_val, diverged
+    return final, step + 1
