@@ -24,7 +24,7 @@ from scipy.spatial import cKDTree
 
 from .geometry.grid import Detection, grow_cells
 from .detect import missing_share
-from .geometry.spherical import nearest_angle, unit_directions
+from .geometry.spherical import unit_directions
 
 __all__ = ["surface_frame", "cell_areas", "generate_directions", "Generated",
            "generate_points", "GeneratedPoints"]
@@ -187,7 +187,7 @@ def generate_directions(predict: Predict, det: Detection, obs_theta: np.ndarray,
     limited = max_expected is not None and expected > max_expected
     if limited:
         planned = [(reg, rho, e * (max_expected / expected)) for reg, rho, e in planned]
-    thetas, phis, labels = [], [], []
+    thetas, phis, labels, chords = [], [], [], []
     budget = max_points
     for reg, rho, expect in planned:
         if budget <= 0:
@@ -208,22 +208,24 @@ def generate_directions(predict: Predict, det: Detection, obs_theta: np.ndarray,
         spacing = 1.0 / (np.maximum(r_c, 1e-12) * math.sqrt(rho * density_scale))
         dist, _ = tree.query(unit_directions(th, ph), k=1)
         keep = dist >= spacing
-        th, ph = th[keep], ph[keep]
+        th, ph, dist = th[keep], ph[keep], dist[keep]
         if th.shape[0] > budget:
             sel = np.sort(rng.choice(th.shape[0], size=budget, replace=False))
-            th, ph = th[sel], ph[sel]
+            th, ph, dist = th[sel], ph[sel], dist[sel]
         budget -= th.shape[0]
         thetas.append(th)
         phis.append(ph)
+        chords.append(dist)
         labels.append(np.full(th.shape[0], reg.label, dtype=np.int64))
     if not thetas:
         return Generated(empty.theta, empty.phi, empty.region, dens, empty.nearest_observed,
                          expected, limited)
     th = np.concatenate(thetas)
     ph = np.concatenate(phis)
+    # the chord to the nearest observed direction, queried once above, as an angle
+    near = 2.0 * np.arcsin(np.clip(np.concatenate(chords) / 2.0, 0.0, 1.0))
     return Generated(theta=th, phi=ph, region=np.concatenate(labels), density=dens,
-                     nearest_observed=nearest_angle(tree, th, ph), expected=expected,
-                     limited=limited)
+                     nearest_observed=near, expected=expected, limited=limited)
 
 
 #: The most points a completion adds, as a multiple of what a sphere with the same holes
