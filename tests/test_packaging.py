@@ -98,11 +98,12 @@ obs = p[~shapes.cut_box(p, [0.15, -1, -1], [1, 1, 1])]
 r = o3d_cpun.complete_points(obs, max_fit_points=400)            # the default solver
 assert r.n_completed > 0 and np.isfinite(r.points).all()
 assert r.report["versions"]["torch"] is None
-try:
-    o3d_cpun.complete_points(obs, preset="paper", epochs=2)
-    raise SystemExit("the paper preset ran without torch")
-except ImportError as e:
-    assert "o3d-cpun[torch]" in str(e), e
+for kw in ({"preset": "paper", "epochs": 2}, {"network": "auto", "epochs": 2}):
+    try:
+        o3d_cpun.complete_points(obs, **kw)
+        raise SystemExit(f"{kw} ran without torch")
+    except ImportError as e:
+        assert "o3d-cpun[torch]" in str(e), e
 print("ok")
 """
 

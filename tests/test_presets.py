@@ -20,7 +20,7 @@ def test_apply_preset_gives_the_presets_values_and_the_defaults_elsewhere(name):
         assert getattr(cfg, f.name) == want, f.name
 
 
-def test_the_default_preset_is_the_papers_configuration():
+def test_the_default_preset_is_the_configurations_own_defaults():
     assert dict(PRESETS["default"]) == {} and apply_preset("default") == CompletionConfig()
 
 

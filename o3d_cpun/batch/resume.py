@@ -83,11 +83,13 @@ def is_complete(job: Job, options: JobOptions) -> bool:
 
 def _same_config(saved: Any, cfg: CompletionConfig) -> bool:
     """Whether a report's ``config`` is ``cfg`` (threads aside). A field the report lacks
-    counts at its default; a field the report has and ``cfg`` lacks makes them differ."""
+    counts at its default (``solver`` at "adam", the only solver before the field was
+    added); a field the report has and ``cfg`` lacks makes them differ."""
     if not isinstance(saved, dict):
         return False
     now = to_jsonable(cfg.to_dict())
     defaults = to_jsonable(CompletionConfig().to_dict())
+    defaults["solver"] = "adam"
     saved = {**{k: v for k, v in defaults.items() if k not in saved}, **saved}
     saved.pop("threads", None)
     now.pop("threads", None)

@@ -354,7 +354,9 @@ def cmse_cotangent(o_r: np.ndarray, o_i: np.ndarray, y: np.ndarray,
     G = np.empty((R, 2, Nt), o_r.dtype)                         # [g_or ; g_oi]
     G[:, 0, :N] = d_r * (2.0 / N)
     G[:, 1, :N] = o_i[:, :N] * (2.0 / N)
-    if bend_weight is not None and Nt > N:
+    if bend_weight is None and Nt > N:
+        G[:, :, N:] = 0.0                      # stencil rows without a penalty
+    elif bend_weight is not None and Nt > N:
         # the penalty mean((r1 + r2 - 2 r0)^2 + (r3 + r4 - 2 r0)^2) over M centres, and
         # its cotangent on o through r = |o|: dP/dr * o / r
         br, bi = o_r[:, N:], o_i[:, N:]

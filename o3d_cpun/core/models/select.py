@@ -23,6 +23,7 @@ from typing import Any, Callable
 import numpy as np
 
 from ...config import CompletionConfig
+from ...optional import import_torch
 from ..geometry.grid import Detection
 from .regressor import RadialRegressor
 from .surface import CompletedSurface
@@ -180,6 +181,9 @@ def select_network(theta: np.ndarray, phi: np.ndarray, r: np.ndarray, det: Detec
     ``errors`` (why a candidate failed). With no usable pseudo-hole, the CPUN is fitted
     and ``scores`` is empty.
     """
+    # the candidates include the ReLU networks: without torch the choice would silently
+    # be among fewer models, so the same seed could choose differently
+    import_torch()
     hidden, how = pseudo_hole(det, theta, phi, cfg.validation_fraction or 0.1)
     scores: dict[str, float | None] = {}
     sq: dict[str, np.ndarray] = {}

@@ -10,8 +10,11 @@ with ``Y`` the product units' values at the N training points (and a column of o
 the bias), ``D`` their second differences at the bending stencil's M centres (the penalty
 of :func:`.train.bending_penalty`, on ``o`` instead of ``|o|``, which is linear in ``c``)
 and a small ridge ``lambda``. Every step solves it and moves only the inner weights by
-Adam; their gradient is the full objective's at the solved ``c`` (the envelope theorem:
-the gradient in ``c`` vanishes there; Kaufman's simplification). Each restart keeps the
+Adam along the gradient of CMSE plus the bending penalty on ``|o|`` at the solved ``c``.
+Without the penalty that is the exact gradient of the loss with ``c`` projected out (the
+envelope theorem: the gradient in ``c`` vanishes at the solution; Kaufman's
+simplification); with it, an approximation: the solve's penalty acts on ``o``, the
+gradient's on ``|o|``, which agree where ``o`` is nearly real. Each restart keeps the
 weights of its best held-out loss; at the end its output layer is solved once more on
 every fitting point, the held-out ones included.
 
@@ -94,12 +97,20 @@ def solve_output(yy: np.ndarray, n_data: int, y: np.ndarray, bend_weight: float 
     G[bad] = np.eye(h2 + 1)
     try:
         c = np.linalg.solve(G, rhs[..., None])[..., 0]
-    except np.linalg.LinAlgError:
-        c = np.stack([np.linalg.lstsq(g, b, rcond=None)[0] for g, b in zip(G, rhs)])
+    except np.linalg.LinAlgError:          # one singular matrix: the others as they were
+        c = np.stack([_solve_one(g, b) for g, b in zip(G, rhs)])
     bad |= ~np.isfinite(c).all(axis=1)
     c[bad] = 0.0
     return {"W3r": c[:, :h2].real.copy(), "W3i": c[:, :h2].imag.copy(),
             "b3r": c[:, h2].real.copy(), "b3i": c[:, h2].imag.copy()}, bad
+
+
+def _solve_one(g: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """One restart's normal equations: solved, or least squares where singular."""
+    try:
+        return np.linalg.solve(g[None], b[None, :, None])[0, :, 0]
+    except np.linalg.LinAlgError:
+        return np.linalg.lstsq(g, b, rcond=None)[0]
 
 
 @dataclass
@@ -114,6 +125,7 @@ class _Group:
     v: dict
     best: dict
     best_val: np.ndarray
+    diverged: np.ndarray
     t: int = 0
 
 
@@ -155,7 +167,7 @@ class _Trainer:
                                       {key: np.zeros_like(ag[key]) for key in INNER},
                                       {key: np.zeros_like(ag[key]) for key in INNER},
                                       {key: v.copy() for key, v in ag.items()},
-                                      np.full(k, np.inf)))
+                                      np.full(k, np.inf), np.zeros(k, dtype=bool)))
         self.pool = ThreadPoolExecutor(n) if n > 1 else None
 
     def map(self, fn, *args):
@@ -176,10 +188,13 @@ class _Trainer:
             loss, G = pu.cmse_cotangent(o_r, o_i, self.y,
                                         self.bend_weight if self.bend_weight > 0 else None)
             loss = np.where(bad, np.inf, np.asarray(loss, np.float64))
+            # a restart that once produced no finite loss is out for good (the tracker's
+            # rule): it keeps the weights of its last finite best
+            g.diverged |= ~np.isfinite(loss)
             val = np.full(loss.shape, np.inf)
             if check:
                 val = self._loss_at(g, g.val, self.y_val) if g.val is not None else loss
-                val = np.where(bad, np.inf, val)
+                val = np.where(bad | g.diverged, np.inf, val)
                 better = val < g.best_val
                 if better.any():
                     for k in g.a:
