@@ -24,7 +24,7 @@ from scipy.spatial import cKDTree
 
 from .geometry.grid import Detection, grow_cells
 from .detect import missing_share
-from .geometry.spherical import unit_directions
+from .geometry.spherical import chord_angle, unit_directions
 
 __all__ = ["surface_frame", "cell_areas", "generate_directions", "Generated",
            "generate_points", "GeneratedPoints"]
@@ -223,7 +223,7 @@ def generate_directions(predict: Predict, det: Detection, obs_theta: np.ndarray,
     th = np.concatenate(thetas)
     ph = np.concatenate(phis)
     # the chord to the nearest observed direction, queried once above, as an angle
-    near = 2.0 * np.arcsin(np.clip(np.concatenate(chords) / 2.0, 0.0, 1.0))
+    near = chord_angle(np.concatenate(chords))
     return Generated(theta=th, phi=ph, region=np.concatenate(labels), density=dens,
                      nearest_observed=near, expected=expected, limited=limited)
 

@@ -11,7 +11,7 @@ if TYPE_CHECKING:
     from scipy.spatial import cKDTree
 
 __all__ = ["SphericalSamples", "to_spherical", "from_spherical", "unit_directions",
-           "random_rotation", "nearest_angle", "nearest_angle_to"]
+           "random_rotation", "nearest_angle", "nearest_angle_to", "chord_angle"]
 
 
 @dataclass(frozen=True)
@@ -104,7 +104,12 @@ def nearest_angle(tree: "cKDTree", theta: np.ndarray, phi: np.ndarray) -> np.nda
     """Angle (radians, (m,)) from each direction ``(theta, phi)`` to the nearest of the unit
     directions in ``tree`` (a k-d tree of unit vectors: the chord turned into an arc)."""
     chord, _ = tree.query(unit_directions(theta, phi), k=1)
-    return 2.0 * np.arcsin(np.clip(chord / 2.0, 0.0, 1.0))
+    return chord_angle(chord)
+
+
+def chord_angle(chord: np.ndarray) -> np.ndarray:
+    """The angle (radians) between unit vectors ``chord`` apart."""
+    return 2.0 * np.arcsin(np.clip(np.asarray(chord) / 2.0, 0.0, 1.0))
 
 
 def nearest_angle_to(ref_theta: np.ndarray, ref_phi: np.ndarray, theta: np.ndarray,

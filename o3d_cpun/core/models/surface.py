@@ -17,7 +17,7 @@ import math
 import numpy as np
 
 from .regressor import R_CAP_FACTOR, RadialRegressor
-from ..geometry.spherical import nearest_angle, unit_directions
+from ..geometry.spherical import chord_angle, nearest_angle, unit_directions
 
 __all__ = ["rim_neighbours", "rim_correction", "spline_residuals", "corrected_radius",
            "fit_residual_spline", "CompletedSurface", "SplineFitError", "NEIGHBOURS",
@@ -48,7 +48,7 @@ def rim_neighbours(model: RadialRegressor, sph, theta: np.ndarray, phi: np.ndarr
     # only the observed points that are someone's neighbour are predicted
     used, inv = np.unique(j, return_inverse=True)
     resid = (sph.r[used] - model.predict(sph.theta[used], sph.phi[used]))[inv]
-    return resid.reshape(m, k), 2.0 * np.arcsin(np.clip(chord / 2.0, 0.0, 1.0))
+    return resid.reshape(m, k), chord_angle(chord)
 
 
 def rim_correction(resid: np.ndarray, angle: np.ndarray, decay: float) -> np.ndarray:
@@ -199,7 +199,7 @@ class CompletedSurface:
         _, j = self.tree.query(unit_directions(theta, phi), k=1)
         chord = np.linalg.norm(unit_directions(nt, npi).reshape(near_theta.shape + (3,))
                                - self.tree.data[j][None], axis=-1).reshape(-1)
-        near = 2.0 * np.arcsin(np.clip(chord / 2.0, 0.0, 1.0))
+        near = chord_angle(chord)
         s = self.fit.predict_around(theta, phi, near_theta, near_phi).reshape(-1)
         corr = s * self.scale * np.exp(-near / self.decay)
         return corrected_radius(r, corr, spread, self.cap).reshape(near_theta.shape)
