@@ -53,10 +53,10 @@ def check_output(out: Path) -> dict:
     assert rep["output"] == out.name
     assert rep["output_sha256"] == sha(out) and rep["output_bytes"] == out.stat().st_size
     assert n == rep["points_out"] == rep["points_valid"] + rep["points_added"]
-    done = t.point.completed.numpy().ravel()
+    done = t.point.scalar_completed.numpy().ravel()
     assert done.sum() == rep["points_added"] > 0
     assert not done[:rep["points_valid"]].any()
-    conf = t.point.confidence.numpy().ravel()
+    conf = t.point.scalar_confidence.numpy().ravel()
     assert np.all((conf >= 0) & (conf <= 1)) and np.all(conf[done == 0] == 1)
     return rep
 

@@ -306,7 +306,7 @@ def test_complete_writes_fields_report_and_preview(tmp_path, capsys):
     r = json.loads(rep.read_text())
     assert r["output"] == "out.ply" and r["output_sha256"] == sha(out)
     assert r["input_sha256"] == sha(tmp_path / "in.ply")
-    assert t.point.completed.numpy().sum() == r["points_added"] > 0
+    assert t.point.scalar_completed.numpy().sum() == r["points_added"] > 0
     assert r["points_in"] == len(pts) and r["config"]["epochs"] == 30 and r["note"] == ""
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert f"{len(pts)} points + {r['points_added']} completed" in capsys.readouterr().err
@@ -381,7 +381,7 @@ def test_colours_are_options_of_the_writer(tmp_path):
     assert main(["complete", str(tmp_path / "in.ply"), "-o", str(out), *FAST, "-q",
                  "--completed-color", "0", "1", "0", "--observed-color", "0", "0", "1"]) == 0
     t = o3d.t.io.read_point_cloud(str(out))
-    done = t.point.completed.numpy().ravel().astype(bool)
+    done = t.point.scalar_completed.numpy().ravel().astype(bool)
     colors = t.point.colors.numpy()
     if np.issubdtype(colors.dtype, np.integer):             # uchar in the file
         colors = colors / np.iinfo(colors.dtype).max

@@ -109,8 +109,12 @@ def test_open3d_tensor_reader_finds_completed_and_confidence_by_name(written, ke
     pos = t.point.positions.numpy()
     assert pos.dtype == res.points.dtype
     assert pos.tobytes() == np.ascontiguousarray(res.points).tobytes()   # bit-identical
-    assert np.array_equal(t.point["completed"].numpy()[:, 0].astype(bool), res.completed_mask)
-    assert np.array_equal(t.point["confidence"].numpy()[:, 0],
+    # a PLY stores them under CloudCompare's scalar-field names, a PCD under the plain ones
+    pre = "scalar_" if key[1] == "ply" else ""
+    assert ("completed" if pre else "scalar_completed") not in set(t.point)
+    assert np.array_equal(t.point[pre + "completed"].numpy()[:, 0].astype(bool),
+                          res.completed_mask)
+    assert np.array_equal(t.point[pre + "confidence"].numpy()[:, 0],
                           res.confidence.astype(np.float32))
     assert t.point["colors"].numpy().dtype == np.uint8
     if "attributes" in key[0]:
@@ -161,7 +165,8 @@ def test_the_command_line_writes_uchar_colours_for_a_colourless_input(cloud, tmp
     head = out.read_bytes().split(b"end_header")[0].decode()
     assert "property uchar red" in head and "property float red" not in head
     pc = o3d.io.read_point_cloud(str(out))
-    comp = o3d.t.io.read_point_cloud(str(out)).point["completed"].numpy()[:, 0].astype(bool)
+    comp = o3d.t.io.read_point_cloud(str(out)).point["scalar_completed"].numpy()[:, 0] \
+        .astype(bool)
     assert comp.any()
     col = np.asarray(pc.colors)
     np.testing.assert_allclose(col[comp], np.tile(_u8(COMPLETED_COLOR) / 255, (comp.sum(), 1)))

@@ -209,21 +209,37 @@ def test_duplicate_property_or_element_names_are_refused(tmp_path):
     _refused(r, "declares the field 'x' twice")
 
 
-def test_the_copies_this_library_writes_are_read_once(tmp_path):
+def test_each_field_is_written_once_and_read_back_under_its_plain_name(tmp_path):
     conf = np.array([1.0, 0.25, 0.5], dtype=np.float32)
     p = write_cloud(tmp_path / "c.ply", ROWS[:3], attributes={
         "completed": np.array([0, 1, 1], np.uint8), "confidence": conf},
         cloudcompare=("completed", "confidence"), quality="confidence")
     head = p.read_bytes().split(b"end_header")[0].decode()
-    for name in ("completed", "confidence", "scalar_completed", "scalar_confidence", "quality"):
-        assert f" {name}\n" in head
+    names = [line.split()[-1] for line in head.splitlines() if line.startswith("property")]
+    assert names == ["x", "y", "z", "scalar_completed", "scalar_confidence", "quality"]
     got = read_arrays(p)
     assert sorted(got.attributes) == ["completed", "confidence"]
-    # a scalar_ property that differs from its namesake is the file's own: kept
-    arr = np.zeros(2, [("x", "f4"), ("y", "f4"), ("z", "f4"), ("a", "f4"), ("scalar_a", "f4")])
+    assert np.array_equal(got.attributes["confidence"][:, 0], conf)
+    # a PCD has no CloudCompare names: the fields under their own
+    q = write_cloud(tmp_path / "c.pcd", ROWS[:3], attributes={
+        "completed": np.array([0, 1, 1], np.uint8), "confidence": conf},
+        cloudcompare=("completed", "confidence"), quality="confidence")
+    assert sorted(read_arrays(q).attributes) == ["completed", "confidence"]
+    # older files held both names: read once
+    arr = np.zeros(2, [("x", "f4"), ("y", "f4"), ("z", "f4"), ("confidence", "f4"),
+                       ("scalar_confidence", "f4"), ("quality", "f4")])
+    arr["confidence"] = arr["scalar_confidence"] = arr["quality"] = 0.5
+    assert sorted(read_arrays(_ply_binary(tmp_path / "old.ply", arr)).attributes) == \
+        ["confidence"]
+    # a scalar_ property that differs from its namesake, or is not one of this library's
+    # fields, is the file's own: kept under its name
+    arr = np.zeros(2, [("x", "f4"), ("y", "f4"), ("z", "f4"), ("a", "f4"), ("scalar_a", "f4"),
+                       ("scalar_b", "f4")])
     arr["scalar_a"] = 1
     assert sorted(read_arrays(_ply_binary(tmp_path / "s.ply", arr)).attributes) == \
-        ["a", "scalar_a"]
+        ["a", "scalar_a", "scalar_b"]
+    with pytest.raises(InputError, match="not an attribute"):
+        write_cloud(tmp_path / "x.ply", ROWS[:3], cloudcompare=("completed",))
 
 
 def test_a_ply_mesh_with_polygons_is_split_into_triangles(tmp_path):

@@ -196,22 +196,21 @@ def test_the_ply_holds_the_flags_as_scalar_fields_for_cloudcompare_and_meshlab(c
     path = write_mesh(tmp_path / "surface.ply", mesh)
     hdr = read_ply_header(path)
     vertex = [p.name for p in hdr.element("vertex").properties]
-    assert vertex == ["x", "y", "z", "nx", "ny", "nz", "red", "green", "blue", "completed",
-                      "confidence", "scalar_completed", "scalar_confidence", "quality"]
+    # each flag once: under CloudCompare's scalar-field names, the confidence again as
+    # MeshLab's quality
+    assert vertex == ["x", "y", "z", "nx", "ny", "nz", "red", "green", "blue",
+                      "scalar_completed", "scalar_confidence", "quality"]
     assert hdr.n_faces == mesh.n_triangles
     head = path.read_bytes().split(b"end_header\n", 1)[0].decode()
-    assert "property uchar red" in head and "property uchar completed" in head
+    assert "property uchar red" in head and "property uchar scalar_completed" in head
     # the vertex records, read with NumPy from the header's layout
-    dt = np.dtype([("p", "<f8", (6,)), ("rgb", "u1", (3,)), ("completed", "u1"),
-                   ("confidence", "<f4"), ("scalar_completed", "u1"),
+    dt = np.dtype([("p", "<f8", (6,)), ("rgb", "u1", (3,)), ("scalar_completed", "u1"),
                    ("scalar_confidence", "<f4"), ("quality", "<f4")])
     body = path.read_bytes().split(b"end_header\n", 1)[1]
     rec = np.frombuffer(body, dt, count=mesh.n_vertices)
-    assert np.array_equal(rec["completed"], mesh.completed.astype(np.uint8))
-    assert np.array_equal(rec["scalar_completed"], rec["completed"])
-    assert np.allclose(rec["confidence"], mesh.confidence, atol=1e-7)
-    assert np.array_equal(rec["scalar_confidence"], rec["confidence"])
-    assert np.array_equal(rec["quality"], rec["confidence"])
+    assert np.array_equal(rec["scalar_completed"], mesh.completed.astype(np.uint8))
+    assert np.allclose(rec["scalar_confidence"], mesh.confidence, atol=1e-7)
+    assert np.array_equal(rec["quality"], rec["scalar_confidence"])
     face = np.frombuffer(body[dt.itemsize * mesh.n_vertices:],
                          np.dtype([("n", "u1"), ("i", "<i4", (3,)), ("completed", "u1")]))
     assert (face["n"] == 3).all() and np.array_equal(face["i"], mesh.triangles)

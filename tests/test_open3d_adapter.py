@@ -218,8 +218,8 @@ def test_write_completed_ply_is_read_back_with_scalar_fields(tmp_path, incomplet
     path = o3d_cpun.write_completed(tmp_path / "out.ply", res)
     back = o3d.t.io.read_point_cloud(str(path))
     assert back.point.positions.shape[0] == res.points.shape[0]
-    comp = back.point["completed"].numpy().ravel()
-    conf = back.point["confidence"].numpy().ravel()
+    comp = back.point["scalar_completed"].numpy().ravel()      # CloudCompare's names
+    conf = back.point["scalar_confidence"].numpy().ravel()
     assert np.array_equal(comp.astype(bool), res.completed_mask)
     assert np.allclose(conf, res.confidence, atol=1e-6)
     assert [f.name for f in tmp_path.iterdir()] == ["out.ply"]       # no temporary left

@@ -31,7 +31,7 @@ __all__ = ["complete", "write_completed", "to_tensor_cloud", "show", "import_ope
            "DisplayError", "AttributeRenamedWarning", "RESERVED_ATTRIBUTES"]
 
 #: Attributes every augmented tensor cloud carries (``completed`` uint8, ``confidence``
-#: float32) and the copies of them a PLY file holds for CloudCompare.
+#: float32) and the names a PLY file stores them under for CloudCompare.
 RESERVED_ATTRIBUTES = ("completed", "confidence", "scalar_completed", "scalar_confidence")
 #: Columns of the written files that an attribute must not take.
 _FILE_COLUMNS = {"x", "y", "z", "nx", "ny", "nz", "red", "green", "blue", "normal_x",
@@ -343,11 +343,12 @@ def write_completed(path: str | os.PathLike, result: CompletionResult, *,
     The file holds positions (in the result's type), normals, colours as ``uchar``
     red/green/blue (the convention Open3D, PyMeshLab and CloudCompare read), every
     attribute of the result's cloud, and ``completed`` (uchar, 1 for a completed point)
-    and ``confidence`` (float, in [0, 1]) per point. A PLY also holds
-    ``scalar_completed`` and ``scalar_confidence``, the copies CloudCompare opens as the
-    scalar fields "completed" and "confidence", and ``quality`` = confidence, MeshLab's
-    per-vertex scalar (unless the cloud has a ``quality`` of its own);
-    :func:`o3d_cpun.io.read_cloud` reads the copies back once, under the first names.
+    and ``confidence`` (float, in [0, 1]) per point. A PLY names these two
+    ``scalar_completed`` and ``scalar_confidence`` (the names CloudCompare opens as the
+    scalar fields "completed" and "confidence"; Open3D reads them under these names) and
+    adds ``quality`` = confidence, MeshLab's per-vertex scalar (unless the cloud has a
+    ``quality`` of its own); :func:`o3d_cpun.io.read_cloud` returns them as ``completed``
+    and ``confidence``. A PCD holds ``completed`` and ``confidence``.
 
     ``completed_color`` / ``observed_color`` recolour as in :func:`to_tensor_cloud`
     (None: the colours :func:`complete` gave).

@@ -303,15 +303,31 @@ def _ply_cloud(path: Path, hdr: PlyHeader, parsed: dict) -> CloudArrays:
     return CloudArrays(pos, out.get("normals"), out.get("colors"), _fold_copies(attrs))
 
 
+#: The fields this library writes under ``scalar_<name>`` in a PLY.
+_OWN_FIELDS = ("completed", "confidence")
+
+
 def _fold_copies(attrs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """Drop the copies this library writes: ``scalar_<name>`` (CloudCompare) and
-    ``quality`` (MeshLab) where they repeat ``<name>`` / ``confidence`` bit for bit."""
+    """This library's fields under their plain names: ``scalar_completed`` and
+    ``scalar_confidence`` (the names a PLY stores them under, for CloudCompare) become
+    ``completed`` and ``confidence``; a ``quality`` (MeshLab's copy) that repeats
+    ``confidence`` bit for bit, and a ``scalar_<name>`` that repeats ``<name>`` (older
+    files held both), are dropped. Other attributes keep their names."""
     def same(a: np.ndarray, b: np.ndarray | None) -> bool:
         return b is not None and a.dtype == b.dtype and a.tobytes() == b.tobytes()
 
-    return {k: v for k, v in attrs.items()
-            if not ((k.startswith(_COPY_PREFIX) and same(v, attrs.get(k[len(_COPY_PREFIX):])))
-                    or (k == "quality" and same(v, attrs.get("confidence"))))}
+    out: dict[str, np.ndarray] = {}
+    for k, v in attrs.items():
+        plain = k[len(_COPY_PREFIX):] if k.startswith(_COPY_PREFIX) else None
+        if plain is not None and same(v, attrs.get(plain)):
+            continue
+        if plain in _OWN_FIELDS and plain not in attrs:
+            k = plain
+        out[k] = v
+    conf = out.get("confidence")
+    if "quality" in out and same(out["quality"], conf):
+        del out["quality"]
+    return out
 
 
 def _ply_faces(path: Path, hdr: PlyHeader, parsed: dict) -> np.ndarray:

@@ -100,8 +100,9 @@ def write_cloud(path: str | os.PathLike, positions: np.ndarray, *,
     attributes : name -> (n,) or (n, k); each in a type the format stores and Open3D
         reads (:func:`storable_attribute`); an (n, k) attribute is k properties or fields
         ``name_0 ...`` (Open3D reads no PCD field of COUNT above 1).
-    cloudcompare : names of attributes also written (PLY only) as ``scalar_<name>``, the
-        properties CloudCompare opens as scalar fields.
+    cloudcompare : names of attributes written (PLY only) as ``scalar_<name>`` instead of
+        ``<name>``: the properties CloudCompare opens as scalar fields, read by Open3D as
+        attributes of that name.
     quality : the name of an attribute also written (PLY only) as ``quality``, MeshLab's
         per-vertex scalar; skipped where an attribute is named ``quality`` already.
 
@@ -150,16 +151,18 @@ def write_cloud(path: str | os.PathLike, positions: np.ndarray, *,
     attrs = dict(attributes or {})
     taken = {c[0] for c in cols}
     extra: list[tuple[str, np.ndarray]] = []
+    for name in cloudcompare:
+        if name not in attrs:
+            raise InputError(f"cloudcompare names {name!r}, which is not an attribute")
     for name, values in attrs.items():
         if suffix == ".pcd" and name == "_":
             raise InputError("the attribute '_' cannot be written to PCD (the name of padding)")
         a = storable_attribute(name, values, suffix)
         if a.shape[0] != n:
             raise InputError(f"the attribute {name!r} has {a.shape[0]} rows, the cloud {n}")
-        extra.append((name, a))
+        ply_name = _COPY_PREFIX + name if suffix == ".ply" and name in cloudcompare else name
+        extra.append((ply_name, a))
     if suffix == ".ply":
-        for name in cloudcompare:
-            extra.append((_COPY_PREFIX + name, storable_attribute(name, attrs[name], suffix)))
         if quality is not None and "quality" not in attrs:
             extra.append(("quality", storable_attribute(quality, attrs[quality], suffix)))
     for name, a in extra:

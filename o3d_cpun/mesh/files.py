@@ -57,10 +57,10 @@ def write_mesh(path: str | os.PathLike, mesh_result: MeshResult, *,
 
     Per vertex: ``x y z`` and ``nx ny nz`` (double), ``red green blue`` (uchar;
     ``completed_color`` for completed vertices, ``observed_color`` for the others),
-    ``completed`` (uchar, 1 for a completed vertex) and ``confidence`` (float, in [0, 1]),
-    their copies ``scalar_completed`` and ``scalar_confidence`` (the properties CloudCompare
-    opens as scalar fields) and ``quality`` = confidence (MeshLab's per-vertex scalar),
-    as :func:`o3d_cpun.write_completed` writes them for clouds. Per face: ``vertex_indices``
+    ``scalar_completed`` (uchar, 1 for a completed vertex) and ``scalar_confidence``
+    (float, in [0, 1]), the names CloudCompare opens as the scalar fields "completed" and
+    "confidence", and ``quality`` = confidence (MeshLab's per-vertex scalar), as
+    :func:`o3d_cpun.write_completed` writes them for clouds. Per face: ``vertex_indices``
     (a list of three ints) and ``completed`` (uchar, ``triangle_completed``). Open3D,
     PyMeshLab, CloudCompare and Blender read it.
 
@@ -82,7 +82,6 @@ def write_mesh(path: str | os.PathLike, mesh_result: MeshResult, *,
             ("nx", mesh.vertex_normals[:, 0]), ("ny", mesh.vertex_normals[:, 1]),
             ("nz", mesh.vertex_normals[:, 2]),
             ("red", rgb[:, 0]), ("green", rgb[:, 1]), ("blue", rgb[:, 2]),
-            ("completed", flag), ("confidence", conf),
             ("scalar_completed", flag), ("scalar_confidence", conf), ("quality", conf)]
     names = {"f8": "double", "f4": "float", "u1": "uchar"}
     vertex = np.empty(k, np.dtype([(name, "<" + a.dtype.str[1:]) for name, a in cols]))
