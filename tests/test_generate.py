@@ -253,3 +253,26 @@ def test_the_surface_frame_in_chunks_equals_it_in_one_piece(monkeypatch):
     chunked = generate.surface_frame(predict, th, ph)
     for a, b in zip(whole, chunked):
         assert np.array_equal(a, b)
+
+
+def test_a_region_whose_cells_the_observed_points_cover_gets_no_points(holed_directions):
+    import dataclasses
+    from o3d_cpun.core.geometry.grid import Detection
+    th, ph, det = holed_directions
+    g = det.grid
+    hole = det.regions[0]
+    # a "region" of six fully observed cells on the far side: a density dip the grid
+    # flags but no hole, as a scan's grazing or concave spots give
+    i0, j0 = g.n_theta // 2, 2                 # about -x, the hole about +x
+    cells = np.array([[i0 + a, (j0 + b) % g.n_phi] for a in (0, 1) for b in (0, 1, 2)])
+    dip = dataclasses.replace(hole, label=2, cells=cells,
+                              solid_angle=cells.shape[0] * g.cell_solid_angle)
+    missing = det.missing.copy()
+    missing[cells[:, 0], cells[:, 1]] = True
+    both = Detection(grid=g, counts=det.counts, reference=det.reference, missing=missing,
+                     regions=[hole, dip], iterations=det.iterations)
+    gen = generate_directions(_radius(1.0), both, th, ph, np.random.default_rng(1))
+    assert gen.below_scale == (2,)
+    assert np.all(gen.region == 1) and gen.theta.shape[0] > 100
+    alone = generate_directions(_radius(1.0), det, th, ph, np.random.default_rng(1))
+    assert alone.below_scale == ()

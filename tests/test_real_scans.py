@@ -49,3 +49,12 @@ def test_bottle_originals_bit_identical_and_completion_near_the_truth(bottle):
     assert res.n_completed > 0.4 * case["removed"].shape[0]
     assert m["accuracy_rel"] <= 0.01 and m["coverage_2pct"] >= 0.90, m
     assert np.isfinite(res.points).all()
+
+
+def test_a_one_box_cut_is_reported_as_one_region_without_specks(bottle):
+    # density dips finer than a grid cell elsewhere on the scan are no holes: not filled,
+    # not reported (they were regions of a few points each)
+    _, res = bottle
+    assert len(res.report["regions"]) == 1, res.report["regions"]
+    assert res.report["regions_below_scale"] >= 0
+    assert np.all(res.completed_mask[res.points.shape[0] - res.n_completed:])

@@ -20,7 +20,7 @@ from ..errors import (CompletionError, CompletionWarning, NotStarShapedError,
                       NotStarShapedWarning, SeparatePiecesError, TooFewPointsError)
 from .confidence import completed_confidence
 from .geometry.grid import Detection
-from .detect import detect_holes, missing_share, restrict_regions
+from .detect import detect_holes, keep_regions, missing_share, restrict_regions
 from .fit import fit_model, fit_report
 from .frame import Frame, auto_pose, unit_frame
 from .generate import GeneratedPoints, generate_points
@@ -144,6 +144,12 @@ def _complete_about(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig,
     t = time.perf_counter()
     announce(progress, "generate")
     new = generate_points(model, sph, det, cfg, rng, c_q, rim=rim)
+    below = set(new.directions.below_scale)
+    if below:
+        # density dips finer than a grid cell are no holes: not reported as regions
+        det = keep_regions(det, [r.label for r in det.regions if r.label not in below])
+        ps.det = det
+        ps.extra["regions_below_scale"] = len(below)
     if new.directions.limited:
         msg = (f"the holes asked for {new.directions.expected:.0f} new points for "
                f"{len(sph)} observed ones, out of all proportion to their "
@@ -255,6 +261,9 @@ def _nothing_completed(ps: _Pass) -> str | None:
     if info is not None and not det.regions:
         return (f"no missing region touches the given region ({info['regions_found']} "
                 f"found elsewhere; {info['selected_points']} observed point(s) selected)")
+    if not det.regions and ps.extra.get("regions_below_scale"):
+        return (f"{ps.extra['regions_below_scale']} region(s) below the density threshold, "
+                "each with less empty surface than one grid cell: no hole the grid resolves")
     if not det.regions:
         return (f"no missing region found: no grid cell of {cells} is below the density "
                 "threshold (the cloud looks complete at this grid and threshold)")
@@ -434,7 +443,7 @@ def _complete(points: Any, cfg: CompletionConfig, normals: np.ndarray | None,
         warnings=list(dict.fromkeys(m_ for m_, _ in messages)),
         region=ps.extra.get("region"),
         centres=[_centre_in_units(e, rot, origin, scale) for e in centres],
-        view=view_rep)
+        view=view_rep, regions_below_scale=ps.extra.get("regions_below_scale", 0))
     res = CompletionResult(points=all_pts, completed_mask=mask, confidence=conf,
                            normals=out_normals, source_index=chk.source_index,
                            missing_regions=regions, model=model, report=report, frame=frame,

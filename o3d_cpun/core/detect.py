@@ -23,7 +23,7 @@ from scipy import ndimage
 from ..errors import InputError
 from .geometry.grid import Detection, Grid, MissingRegion, grow_cells, make_grid
 
-__all__ = ["detect_missing", "detect_holes", "missing_share", "restrict_regions",
+__all__ = ["detect_missing", "detect_holes", "missing_share", "restrict_regions", "keep_regions",
            # the grid's types, defined in .grid, as the detection returns them
            "Grid", "MissingRegion", "Detection", "make_grid", "grow_cells"]
 
@@ -238,13 +238,18 @@ def restrict_regions(det: Detection, theta: np.ndarray, phi: np.ndarray,
     if extra_dirs is not None and extra_dirs.shape[0]:
         ei, ej = g.cell_of(extra_dirs[:, 0], extra_dirs[:, 1])
         inside[ei, ej] = True
-    kept, missing = [], np.zeros(g.shape, dtype=bool)
-    for reg in det.regions:
-        mask = reg.mask(g)
-        grown = grow_cells(mask, REGION_RING)
-        if (grown & hit).any() or (mask & inside).any():
-            kept.append(reg)
-            missing |= mask
-    out = Detection(grid=g, counts=det.counts, reference=det.reference, missing=missing,
-                    regions=kept, iterations=det.iterations)
-    return out, [r.label for r in kept]
+    kept = [reg.label for reg in det.regions
+            if (grow_cells(reg.mask(g), REGION_RING) & hit).any() or (reg.mask(g) & inside).any()]
+    return keep_regions(det, kept), kept
+
+
+def keep_regions(det: Detection, labels) -> Detection:
+    """``det`` with only the regions of ``labels`` (their labels unchanged) and their
+    cells missing."""
+    wanted = set(labels)
+    kept = [reg for reg in det.regions if reg.label in wanted]
+    missing = np.zeros(det.grid.shape, dtype=bool)
+    for reg in kept:
+        missing |= reg.mask(det.grid)
+    return Detection(grid=det.grid, counts=det.counts, reference=det.reference,
+                     missing=missing, regions=kept, iterations=det.iterations)

@@ -127,6 +127,9 @@ class Generated:
     expected : float, the count the densities and areas asked for (before any limit and
         before the candidates next to observed directions were dropped).
     limited : bool, the expected count was scaled down to ``max_expected``.
+    below_scale : tuple of int, labels of the regions whose empty part holds less surface
+        than one of their grid cells: a dip in the density below the grid's resolution,
+        not a hole; they get no points.
     """
 
     theta: np.ndarray
@@ -136,6 +139,7 @@ class Generated:
     nearest_observed: np.ndarray
     expected: float = 0.0
     limited: bool = False
+    below_scale: tuple = ()
 
 
 def generate_directions(predict: Predict, det: Detection, obs_theta: np.ndarray,
@@ -187,7 +191,7 @@ def generate_directions(predict: Predict, det: Detection, obs_theta: np.ndarray,
     limited = max_expected is not None and expected > max_expected
     if limited:
         planned = [(reg, rho, e * (max_expected / expected)) for reg, rho, e in planned]
-    thetas, phis, labels, chords = [], [], [], []
+    thetas, phis, labels, chords, below = [], [], [], [], []
     budget = max_points
     for reg, rho, expect in planned:
         if budget <= 0:
@@ -208,6 +212,11 @@ def generate_directions(predict: Predict, det: Detection, obs_theta: np.ndarray,
         spacing = 1.0 / (np.maximum(r_c, 1e-12) * math.sqrt(rho * density_scale))
         dist, _ = tree.query(unit_directions(th, ph), k=1)
         keep = dist >= spacing
+        if keep.sum() < expect.mean():
+            # the candidates away from observed directions cover less than one cell's
+            # share of surface: nothing the grid resolves is missing there
+            below.append(reg.label)
+            continue
         th, ph, dist = th[keep], ph[keep], dist[keep]
         if th.shape[0] > budget:
             sel = np.sort(rng.choice(th.shape[0], size=budget, replace=False))
@@ -219,13 +228,14 @@ def generate_directions(predict: Predict, det: Detection, obs_theta: np.ndarray,
         labels.append(np.full(th.shape[0], reg.label, dtype=np.int64))
     if not thetas:
         return Generated(empty.theta, empty.phi, empty.region, dens, empty.nearest_observed,
-                         expected, limited)
+                         expected, limited, tuple(below))
     th = np.concatenate(thetas)
     ph = np.concatenate(phis)
     # the chord to the nearest observed direction, queried once above, as an angle
     near = chord_angle(np.concatenate(chords))
     return Generated(theta=th, phi=ph, region=np.concatenate(labels), density=dens,
-                     nearest_observed=near, expected=expected, limited=limited)
+                     nearest_observed=near, expected=expected, limited=limited,
+                     below_scale=tuple(below))
 
 
 #: The most points a completion adds, as a multiple of what a sphere with the same holes

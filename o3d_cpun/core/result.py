@@ -32,7 +32,10 @@ class CompletionReport(Mapping):
     a ``viewpoint=`` completion, the centre estimate and the low-confidence flag
     (:mod:`.view`; None without a viewpoint); ``stray_points`` and ``stray_rows`` the
     points far from the rest of the cloud (input rows), kept in the output as observed
-    but left out of the centre, the fit and the detection (:mod:`.geometry.strays`).
+    but left out of the centre, the fit and the detection (:mod:`.geometry.strays`);
+    ``regions_below_scale`` the regions below the density threshold whose empty part held
+    less surface than one grid cell (a density dip, not a hole: neither filled nor in
+    ``regions``).
     """
 
     points_in: int
@@ -72,6 +75,7 @@ class CompletionReport(Mapping):
     view: dict | None = None
     stray_points: int = 0
     stray_rows: list = field(default_factory=list)
+    regions_below_scale: int = 0
     _json: dict = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
