@@ -209,6 +209,13 @@ def open3d_poisson(points: np.ndarray, depth: int, trim: bool = True
     search, radius 2 % of the diagonal, 30 neighbours), oriented by a consistent tangent
     plane (k = 15), reconstruction at ``depth``, and with ``trim`` the vertices below the
     :data:`TRIM_QUANTILE` of the density removed. Returns (vertices (k, 3), triangles (t, 3))."""
+    trimmed, untrimmed = open3d_poisson_both(points, depth)
+    return trimmed if trim else untrimmed
+
+
+def open3d_poisson_both(points: np.ndarray, depth: int) -> tuple[tuple, tuple]:
+    """:func:`open3d_poisson` trimmed and untrimmed from one reconstruction: ((vertices,
+    triangles), (vertices, triangles))."""
     o3d = require("open3d", "open3d", "open3d-cpu")
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, np.float64)))
     diag = float(np.linalg.norm(points.max(0) - points.min(0)))
@@ -216,9 +223,9 @@ def open3d_poisson(points: np.ndarray, depth: int, trim: bool = True
     pcd.orient_normals_consistent_tangent_plane(15)
     mesh, dens = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(pcd, depth=depth)
     dens = np.asarray(dens)
-    if trim:
-        mesh.remove_vertices_by_mask(dens < np.quantile(dens, TRIM_QUANTILE))
-    return np.asarray(mesh.vertices), np.asarray(mesh.triangles)
+    whole = (np.asarray(mesh.vertices).copy(), np.asarray(mesh.triangles).copy())
+    mesh.remove_vertices_by_mask(dens < np.quantile(dens, TRIM_QUANTILE))
+    return (np.asarray(mesh.vertices), np.asarray(mesh.triangles)), whole
 
 
 # ---------------------------------------------------------------------------- machine

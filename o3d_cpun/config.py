@@ -55,6 +55,9 @@ class CompletionConfig:
                       "baselines), 'sh' (spherical harmonics), 'spline' (thin-plate spline "
                       "around the holes) or 'auto' (the one that best predicts a pseudo-hole)",
                       choices=NETWORKS)
+    hole_surfaces: str = _f("select", "what fills each hole: 'radial' (the network's) or "
+                            "'select' (radial, planar or quadric: what predicts its rim best)",
+                            choices=("radial", "select"))
     epochs: int = _f(50, "training steps per restart (the paper's: 2500 Adam epochs)", lo=1,
                      hi=1_000_000)
     restarts: int = _f(4, "independent initialisations fitted together, each in its own frame; "
@@ -71,7 +74,7 @@ class CompletionConfig:
     min_region_cells: int = _f(2, "missing regions smaller than this many grid cells are "
                                "ignored as noise", lo=1, hi=1_000_000)
     grid_theta: int = _f(0, "rows of the equal-area (theta, phi) grid; 0 = from the point count",
-                         lo=0, hi=2000)
+                         lo=0, hi=2000, group="expert")
     points_per_cell: float = _f(30.0, "automatic grid: mean observed points per cell",
                                 lo=2.0, hi=1e6)
     pose: str = _f("auto", "orientation before the spherical transform: 'auto' (principal axes, "
@@ -84,7 +87,7 @@ class CompletionConfig:
     density_scale: float = _f(1.0, "completed points per unit area, relative to the observed "
                               "density", lo=0.0, hi=100.0, lo_open=True)
     max_new_points: int = _f(2_000_000, "upper bound on the number of completed points",
-                             lo=0, hi=1_000_000_000)
+                             lo=0, hi=1_000_000_000, group="expert")
 
     # --- main: input handling ---
     min_points: int = _f(50, "fewer usable points than this is an error", lo=4,

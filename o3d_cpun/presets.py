@@ -33,7 +33,7 @@ PRESETS: Mapping[str, Mapping[str, Any]] = MappingProxyType({
     "fast": MappingProxyType({"epochs": 30, "restarts": 2, "spline_points": 1000}),
     # the paper's training (sec. 2.4: Adam, lr 0.01 decayed linearly to 1 %, 2500 epochs;
     # four restarts), the spline and harmonics budgets it was measured with
-    "paper": MappingProxyType({"solver": "adam", "epochs": 2500, "restarts": 4, "lr": 0.01,
+    "paper": MappingProxyType({"hole_surfaces": "radial", "solver": "adam", "epochs": 2500, "restarts": 4, "lr": 0.01,
                                "sh_max_degree": 16, "spline_points": 4000}),
 })
 

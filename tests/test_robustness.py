@@ -141,7 +141,8 @@ def test_divergence_is_retried_with_a_new_seed_and_a_smaller_lr(monkeypatch):
 
     monkeypatch.setattr(regressor_mod, "train_varpro", flaky)
     p, _ = _holed()
-    res = complete_points(p, CFG.replace(epochs=10))
+    # the radial surface only: the hole-surface selection fits a validation copy too
+    res = complete_points(p, CFG.replace(epochs=10, hole_surfaces="radial"))
     assert res.report["fit"]["retries"] == 1
     assert calls == [0.01, 0.005]
     assert np.isfinite(res.points).all()

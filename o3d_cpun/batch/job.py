@@ -77,7 +77,7 @@ class JobOptions:
 class Outcome:
     """The result of one job: ``status`` is "done", "skipped", "failed" or "interrupted"
     (and "pending" in the summary a running batch rewrites). ``note`` says why nothing was
-    added when nothing was."""
+    added when nothing was; ``surfaces`` what filled the holes (:func:`.jobs.hole_surfaces`)."""
 
     input: str
     output: str
@@ -88,6 +88,7 @@ class Outcome:
     error: str = ""
     warnings: str = ""
     note: str = ""
+    surfaces: str = ""
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)

@@ -132,7 +132,7 @@ def _execute(job: Job, options: JobOptions, progress) -> Outcome:
         raise
     return Outcome(job.input, job.output, "done", int(report["points_in"]),
                    int(report["points_added"]), time.perf_counter() - t0,
-                   warnings=" | ".join(notes), note=note)
+                   warnings=" | ".join(notes), note=note, surfaces=hole_surfaces(report))
 
 
 @contextlib.contextmanager
@@ -210,6 +210,14 @@ def _retitled(e: CompletionError, message: str) -> CompletionError:
         return type(e)(message)
     except Exception:
         return e
+
+
+def hole_surfaces(report: Any) -> str:
+    """What filled the holes, from ``report["holes"]``: "plane 1, radial 2" (each surface
+    with its count of holes, the most used first); "" without a selection."""
+    kinds = [h.get("surface") for h in report.get("holes") or [] if isinstance(h, dict)]
+    counts = {k: kinds.count(k) for k in dict.fromkeys(kinds) if isinstance(k, str)}
+    return ", ".join(f"{k} {n}" for k, n in sorted(counts.items(), key=lambda kv: -kv[1]))
 
 
 def nothing_to_complete(report: Any) -> str:

@@ -163,8 +163,9 @@ def _cmd_complete(args: argparse.Namespace, cfg: CompletionConfig) -> int:
                    + (" (the input points only)" if out is not None else "")
                    + f" ({o.seconds:.1f} s)")
     else:
-        _say(args, f"{args.input}: {o.points_in} points + {o.points_added} completed -> "
-                   f"{wrote} ({o.seconds:.1f} s)")
+        holes = f"; holes: {o.surfaces}" if o.surfaces else ""
+        _say(args, f"{args.input}: {o.points_in} points + {o.points_added} completed{holes}"
+                   f" -> {wrote} ({o.seconds:.1f} s)")
     return EXIT_OK
 
 

@@ -23,7 +23,8 @@ from .geometry.grid import Detection
 from .detect import detect_holes, keep_regions, missing_share, restrict_regions
 from .fit import fit_model, fit_report
 from .frame import Frame, auto_pose, unit_frame
-from .generate import GeneratedPoints, generate_points
+from .generate import SHARE_LIMIT, GeneratedPoints, generate_points
+from .surfaces import choose_surfaces
 from .merge import check_result, merge
 from .progress import announce, as_progress
 from .models.regressor import RadialRegressor
@@ -141,9 +142,23 @@ def _complete_about(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig,
     announce(progress, "fit")
     model, selection = fit_model(sph, det, cfg, progress)
     seconds["fit"] = time.perf_counter() - t
+    surfaces = None
+    if rim and cfg.hole_surfaces == "select":
+        t = time.perf_counter()
+        surfaces = choose_surfaces(model, sph, det, cfg, np.random.default_rng(cfg.seed + 1))
+        seconds["surfaces"] = time.perf_counter() - t
+        ps.extra["holes"] = surfaces
     t = time.perf_counter()
     announce(progress, "generate")
-    new = generate_points(model, sph, det, cfg, rng, c_q, rim=rim)
+    new = generate_points(model, sph, det, cfg, rng, c_q, rim=rim, surfaces=surfaces)
+    if new.directions.left_open:
+        ps.extra["left_open"] = list(new.directions.left_open)
+        ps.warnings.append((
+            f"{len(new.directions.left_open)} hole(s) left open (regions "
+            f"{', '.join(map(str, new.directions.left_open))}): their surface asked for over "
+            f"{SHARE_LIMIT:g} times the points their rim's density gives over them, so no "
+            "surface predicts them (the shape is no radial function there)",
+            CompletionWarning))
     below = set(new.directions.below_scale)
     if below:
         # density dips finer than a grid cell are no holes: not reported as regions
@@ -248,6 +263,21 @@ def _centre_in_units(entry: dict, rot: np.ndarray, origin: np.ndarray, scale: fl
         if key in out:
             out[key] = (np.asarray(out[key]) @ rot * scale + origin).tolist()
     out["rim_radius"] = out["rim_radius"] * scale
+    return out
+
+
+def _holes(ps: _Pass, det: Detection, scale: float) -> list[dict]:
+    """``report["holes"]``: the surface of each reported region (``"open"`` where it was
+    left open) and its candidates' rim-band errors, in input units."""
+    regions = {r.label for r in det.regions}
+    left = set(ps.extra.get("left_open", []))
+    out = []
+    for h in ps.extra.get("holes") or []:
+        if h.label in regions:
+            d = h.to_dict(scale)
+            if h.label in left:
+                d["surface"] = "open"
+            out.append(d)
     return out
 
 
@@ -399,7 +429,7 @@ def _complete(points: Any, cfg: CompletionConfig, normals: np.ndarray | None,
                          f"{view_rep['low_confidence_reason']}", CompletionWarning))
     for msg, kind in dict.fromkeys(messages):
         warnings.warn(msg, kind, stacklevel=3)
-    for key in ("detect", "fit", "generate", "confidence"):
+    for key in ("detect", "fit", "surfaces", "generate", "confidence"):
         seconds[key] = sum(p_.seconds.get(key, 0.0) for p_ in passes + local)
     # finding the rims and their local centres; the local passes' own stages are above
     seconds["rims"] = max(0.0, rims_s - sum(v for p_ in local for v in p_.seconds.values()))
@@ -443,7 +473,9 @@ def _complete(points: Any, cfg: CompletionConfig, normals: np.ndarray | None,
         warnings=list(dict.fromkeys(m_ for m_, _ in messages)),
         region=ps.extra.get("region"),
         centres=[_centre_in_units(e, rot, origin, scale) for e in centres],
-        view=view_rep, regions_below_scale=ps.extra.get("regions_below_scale", 0))
+        view=view_rep, regions_below_scale=ps.extra.get("regions_below_scale", 0),
+        regions_left_open=ps.extra.get("left_open", []),
+        holes=_holes(ps, det, scale))
     res = CompletionResult(points=all_pts, completed_mask=mask, confidence=conf,
                            normals=out_normals, source_index=chk.source_index,
                            missing_regions=regions, model=model, report=report, frame=frame,

@@ -130,6 +130,9 @@ class Generated:
     below_scale : tuple of int, labels of the regions whose empty part holds less surface
         than one of their grid cells: a dip in the density below the grid's resolution,
         not a hole; they get no points.
+    left_open : tuple of int, labels of the regions whose surface asked for more than
+        ``SHARE_LIMIT`` times their share of points (their rim's points per cell times
+        their cells): no surface predicts them; they get no points.
     """
 
     theta: np.ndarray
@@ -140,6 +143,7 @@ class Generated:
     expected: float = 0.0
     limited: bool = False
     below_scale: tuple = ()
+    left_open: tuple = ()
 
 
 def generate_directions(predict: Predict, det: Detection, obs_theta: np.ndarray,
@@ -175,7 +179,7 @@ def generate_directions(predict: Predict, det: Detection, obs_theta: np.ndarray,
     # first the expected count of every region, then the sampling: a count out of all
     # proportion (a surface that is no radial function) is scaled down before any
     # candidate is drawn, so generation stays bounded
-    planned, dens = [], {}
+    planned, dens, left_open = [], {}, []
     for reg, near_cells in zip(det.regions, rings):
         near = dens_map[near_cells]
         near = near[np.isfinite(near)]
@@ -186,7 +190,13 @@ def generate_directions(predict: Predict, det: Detection, obs_theta: np.ndarray,
         dens[reg.label] = rho
         if rho <= 0:
             continue
-        planned.append((reg, rho, rho * density_scale * cell_areas(fill, det, reg.cells)))
+        expect = rho * density_scale * cell_areas(fill, det, reg.cells)
+        per_cell = det.counts[near_cells].mean() if near_cells.any() else \
+            det.counts[occupied].mean() if occupied.any() else 0.0
+        if expect.sum() > SHARE_LIMIT * density_scale * per_cell * reg.n_cells:
+            left_open.append(reg.label)
+            continue
+        planned.append((reg, rho, expect))
     expected = float(sum(np.sum(e) for _, _, e in planned))
     limited = max_expected is not None and expected > max_expected
     if limited:
@@ -228,15 +238,21 @@ def generate_directions(predict: Predict, det: Detection, obs_theta: np.ndarray,
         labels.append(np.full(th.shape[0], reg.label, dtype=np.int64))
     if not thetas:
         return Generated(empty.theta, empty.phi, empty.region, dens, empty.nearest_observed,
-                         expected, limited, tuple(below))
+                         expected, limited, tuple(below), tuple(left_open))
     th = np.concatenate(thetas)
     ph = np.concatenate(phis)
     # the chord to the nearest observed direction, queried once above, as an angle
     near = chord_angle(np.concatenate(chords))
     return Generated(theta=th, phi=ph, region=np.concatenate(labels), density=dens,
                      nearest_observed=near, expected=expected, limited=limited,
-                     below_scale=tuple(below))
+                     below_scale=tuple(below), left_open=tuple(left_open))
 
+
+#: The most points one hole takes, as a multiple of its share: the observed points per
+#: cell of its rim times its cells (a hole that looked from the centre like its
+#: surroundings). Beyond it the surface bulges or runs along the rays (a shape no radial
+#: function fits); the hole is left open and reported.
+SHARE_LIMIT = 4.0
 
 #: The most points a completion adds, as a multiple of what a sphere with the same holes
 #: would get (``n_observed * share / (1 - share)``, share: the holes' solid angle): the
@@ -286,12 +302,15 @@ class GeneratedPoints:
 
 
 def generate_points(model, sph, det: Detection, cfg, rng: np.random.Generator,
-                    centre: np.ndarray, rim: bool = True) -> GeneratedPoints:
+                    centre: np.ndarray, rim: bool = True,
+                    surfaces: list | None = None) -> GeneratedPoints:
     """The generation stage: new points in the missing regions of ``det`` on the completed
     surface (the fitted ``model`` plus the rim correction, :class:`.rim.CompletedSurface`),
     at the observed density (``cfg.density_scale``, ``cfg.max_new_points``), with normals.
     ``sph``: the observed samples about ``centre`` (3,); ``rim=False``: the model's own
-    surface (the pose's quick fill)."""
+    surface (the pose's quick fill). ``surfaces``: the :class:`.surfaces.HoleSurface` of
+    each region; a hole given a local surface gets its points where the rays meet that
+    surface (the completed radial surface where a ray misses it)."""
     from .geometry.pose import missing_cell_samples
     from .models.surface import CompletedSurface, corrected_radius, rim_neighbours
 
@@ -321,6 +340,8 @@ def generate_points(model, sph, det: Detection, cfg, rng: np.random.Generator,
                       "model": surface.used, "spline_error": surface.failed,
                       "units": "relative to the median observed radius"}
     capped, implausible = pred.capped, pred.implausible
+    if surfaces:
+        r_new, normals = _on_local_surfaces(surfaces, gen, r_new, normals)
     # nothing is added farther out than the observed surface allows: the rule that
     # outvotes a restart (plausible_radius) applies to the points themselves
     far = (r_new > cfg.plausible_radius * float(sph.r.max()) if cfg.plausible_radius > 0
@@ -338,3 +359,25 @@ def generate_points(model, sph, det: Detection, cfg, rng: np.random.Generator,
     return GeneratedPoints(gen, points, normals, r_model, r_new, spread,
                            int(capped.sum()), int(implausible.sum()), neighbours,
                            rim_report, beyond_plausible=int(far.sum()))
+
+
+def _on_local_surfaces(surfaces: list, gen: Generated, r: np.ndarray, normals: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """The radii and normals of the directions ``gen`` where their hole chose a local
+    surface: where the ray meets it, within a factor of 2 of the completed radial
+    surface's radius ``r``; elsewhere ``r`` and ``normals`` as they are."""
+    r, normals = r.copy(), normals.copy()
+    u = None
+    for hs in surfaces:
+        if hs.surface is None:
+            continue
+        sel = np.flatnonzero(gen.region == hs.label)
+        if not sel.size:
+            continue
+        if u is None:
+            u = unit_directions(gen.theta, gen.phi)
+        r_p, n_p = hs.surface.radius(u[sel], r_ref=r[sel])
+        ok = np.isfinite(r_p) & (r_p > 0.5 * r[sel]) & (r_p < 2.0 * r[sel])
+        r[sel[ok]] = r_p[ok]
+        normals[sel[ok]] = n_p[ok]
+    return r, normals

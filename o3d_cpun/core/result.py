@@ -35,7 +35,11 @@ class CompletionReport(Mapping):
     but left out of the centre, the fit and the detection (:mod:`.geometry.strays`);
     ``regions_below_scale`` the regions below the density threshold whose empty part held
     less surface than one grid cell (a density dip, not a hole: neither filled nor in
-    ``regions``).
+    ``regions``); ``holes`` per region the surface that filled it (``radial``, ``plane``
+    or ``quadric``, :mod:`.surfaces`) and each candidate's error on the hole's rim band
+    (input units; empty with ``hole_surfaces="radial"``); ``regions_left_open`` the
+    labels of the regions left without points because their surface asked for over
+    ``generate.SHARE_LIMIT`` times their share (a warning says so).
     """
 
     points_in: int
@@ -76,6 +80,8 @@ class CompletionReport(Mapping):
     stray_points: int = 0
     stray_rows: list = field(default_factory=list)
     regions_below_scale: int = 0
+    holes: list = field(default_factory=list)
+    regions_left_open: list = field(default_factory=list)
     _json: dict = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:

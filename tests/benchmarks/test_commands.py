@@ -10,7 +10,7 @@ import benchmarks
 
 MAINTAINED = ("table1", "figures", "real_scans", "bottle_completion", "speed", "kernels",
               "scale", "rotation", "confidence", "throughput", "mesh_surface", "presets",
-              "single_view", "startup", "extrapolation", "install_size")
+              "single_view", "startup", "extrapolation", "install_size", "hole_surfaces")
 #: Modules beside the scripts: the shared helpers, and the file readers' fuzzing harness.
 OTHERS = {"__init__", "common", "fuzz_readers"}
 

@@ -8,7 +8,8 @@ weight, the paper's training; these two need torch), :mod:`.inputs` (what a netw
 :mod:`.harmonics` (spherical-harmonics least squares), :mod:`.spline` (the thin-plate
 spline on the sphere), :mod:`.regressor` (:class:`RadialRegressor`, all of them behind
 one estimator), :mod:`.surface` (the model corrected at a hole's rim by a residual
-spline) and :mod:`.select` (``network="auto"``: the model that extrapolates best). It
+spline), :mod:`.select` (``network="auto"``: the model that extrapolates best) and
+:mod:`.patches` (the planes and quadric patches a hole may choose instead). It
 imports :mod:`o3d_cpun.core.geometry` and the package's config, errors and optional
 imports; no stage.
 """
