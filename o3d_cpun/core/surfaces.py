@@ -41,8 +41,12 @@ MIN_BAND = 20
 MIN_RING = 40
 #: Ring points used per hole (a seeded subsample beyond this).
 MAX_RING = 3000
-#: Restarts of the radial model fitted without the bands (a validation copy).
+#: Band points a candidate is scored on (a seeded subsample beyond this: a median).
+MAX_BAND = 1500
+#: Restarts and steps of the radial model fitted without the bands (a validation copy,
+#: as the fast preset trains).
 VALIDATION_RESTARTS = 2
+VALIDATION_EPOCHS = 30
 #: ... and its residual spline's points (the solve grows as their cube).
 VALIDATION_SPLINE_POINTS = 1000
 
@@ -127,6 +131,7 @@ def choose_surfaces(model: RadialRegressor, sph, det: Detection, cfg: Completion
     # the radial model once more, without any hole's band: its extrapolation into them
     vcfg = cfg.replace(network=model.config.network,
                        restarts=min(cfg.restarts, VALIDATION_RESTARTS),
+                       epochs=min(cfg.epochs, VALIDATION_EPOCHS),
                        spline_points=min(cfg.spline_points, VALIDATION_SPLINE_POINTS))
     keep = ~held
     support = missing_cell_samples(det) if vcfg.network == "spline" else None
@@ -140,9 +145,12 @@ def choose_surfaces(model: RadialRegressor, sph, det: Detection, cfg: Completion
     for k, (reg, band, ring) in enumerate(plans):
         if not (band.sum() >= MIN_BAND and ring.sum() >= MIN_RING):
             continue
-        ub, rb = u_obs[band], sph.r[band]
-        r_rad = check(sph.theta[band], sph.phi[band])
-        _, _, n_rad = surface_frame(check, sph.theta[band], sph.phi[band])
+        scored = np.flatnonzero(band)
+        if scored.size > MAX_BAND:
+            scored = np.sort(rng.choice(scored, MAX_BAND, replace=False))
+        ub, rb = u_obs[scored], sph.r[scored]
+        r_rad = check(sph.theta[scored], sph.phi[scored])
+        _, _, n_rad = surface_frame(check, sph.theta[scored], sph.phi[scored])
         errors: dict = {RADIAL: _band_error(r_rad, n_rad, ub, rb)}
         ring_idx = np.flatnonzero(ring)
         if ring_idx.size > MAX_RING:
