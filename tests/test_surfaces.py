@@ -132,3 +132,23 @@ def test_a_hole_whose_surface_runs_away_is_left_open_and_said(monkeypatch):
     assert res.n_completed == 0 and res.report["regions_left_open"] == [1]
     assert [h["surface"] for h in res.report["holes"]] == ["open"]
     assert res.points.tobytes() == obs.tobytes()
+
+
+def test_a_validation_fit_that_fails_leaves_every_hole_radial(monkeypatch):
+    from o3d_cpun.core import surfaces
+    from o3d_cpun.errors import TooFewPointsError
+
+    class Failing:
+        def __init__(self, cfg):
+            pass
+
+        def fit(self, *a, **k):
+            raise TooFewPointsError("too few points beyond the bands")
+
+    monkeypatch.setattr(surfaces, "RadialRegressor", Failing)
+    box, _ = shapes.cuboid(6000, seed=0, size=(1.0, 0.6, 0.4))
+    obs = box[~_corner_cut(box)]
+    res = o3d_cpun.complete(obs, **QUICK)
+    assert res.n_completed > 0
+    assert [h["surface"] for h in res.report["holes"]] == ["radial"]
+    assert all(h["band_error"] == {} for h in res.report["holes"])

@@ -24,6 +24,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..config import CompletionConfig
+from ..errors import CompletionError
 from .geometry.grid import Detection, grow_cells
 from .geometry.pose import missing_cell_samples
 from .geometry.spherical import unit_directions
@@ -137,7 +138,12 @@ def choose_surfaces(model: RadialRegressor, sph, det: Detection, cfg: Completion
     support = missing_cell_samples(det) if vcfg.network == "spline" else None
     rest = dataclasses.replace(sph, theta=sph.theta[keep], phi=sph.phi[keep],
                                r=sph.r[keep], index=sph.index[keep])
-    model_v = RadialRegressor(vcfg).fit(rest.theta, rest.phi, rest.r, support=support)
+    try:
+        model_v = RadialRegressor(vcfg).fit(rest.theta, rest.phi, rest.r, support=support)
+    except (CompletionError, ValueError, np.linalg.LinAlgError):
+        # too few points beyond the bands, or a fit that fails there: nothing to score
+        # the candidates against, every hole keeps the radial surface
+        return out
     # the completed radial surface as generation builds it (network plus rim correction),
     # from the points beyond the bands
     check = CompletedSurface(model_v, rest, missing_cell_samples(det))
