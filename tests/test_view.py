@@ -187,3 +187,11 @@ def test_a_view_completed_with_low_confidence_says_so_as_a_warning(half_view):
     assert bool(said) == view["low_confidence"]
     if said:
         assert view["low_confidence_reason"] in said[0]
+
+
+def test_one_cameras_view_keeps_the_radial_surface_on_its_unseen_side():
+    # the hole-surface selection lost on the development views: a view does not run it
+    vis, _ = sphere_view(3000, seed=4)
+    with pytest.warns(o3d_cpun.CompletionWarning):
+        res = complete_points(vis, CompletionConfig(**FAST), viewpoint=CAMERA)
+    assert res.n_completed > 0 and res.report["holes"] == []

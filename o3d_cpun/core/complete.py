@@ -143,7 +143,8 @@ def _complete_about(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig,
     model, selection = fit_model(sph, det, cfg, progress)
     seconds["fit"] = time.perf_counter() - t
     surfaces = None
-    if rim and cfg.hole_surfaces == "select":
+    # not on a camera's unseen side: there the selection lost on the development views
+    if rim and camera is None and cfg.hole_surfaces == "select":
         t = time.perf_counter()
         surfaces = choose_surfaces(model, sph, det, cfg, np.random.default_rng(cfg.seed + 1))
         seconds["surfaces"] = time.perf_counter() - t

@@ -22,10 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["PiecewisePlanes", "QuadricPatch", "fit_planes", "fit_quadric", "PATCH_KINDS"]
-
-#: The local surfaces a hole may choose besides the radial model.
-PATCH_KINDS = ("plane", "quadric")
+__all__ = ["PiecewisePlanes", "QuadricPatch", "fit_planes", "fit_quadric"]
 
 #: A plane takes at least this share of the points around the hole (and at least
 #: ``MIN_PLANE_POINTS``) to count as a face.
@@ -41,10 +38,6 @@ PLANE_COVER = 0.9
 RANSAC_TRIALS = 200
 
 
-def _no_hit(n: int) -> tuple[np.ndarray, np.ndarray]:
-    return np.full(n, np.nan), np.full((n, 3), np.nan)
-
-
 @dataclass(frozen=True)
 class PiecewisePlanes:
     """Planes ``normals[k] . x = offsets[k]`` (unit normals pointing away from the
@@ -53,8 +46,6 @@ class PiecewisePlanes:
     normals: np.ndarray
     offsets: np.ndarray
     support: np.ndarray
-
-    kind = "plane"
 
     def radius(self, u: np.ndarray, r_ref: np.ndarray | None = None
                ) -> tuple[np.ndarray, np.ndarray]:
@@ -80,8 +71,6 @@ class QuadricPatch:
     origin: np.ndarray
     axes: np.ndarray
     coef: np.ndarray
-
-    kind = "quadric"
 
     def radius(self, u: np.ndarray, r_ref: np.ndarray | None = None
                ) -> tuple[np.ndarray, np.ndarray]:
