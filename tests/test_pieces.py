@@ -64,6 +64,9 @@ def test_the_report_lists_each_piece(two_pieces):
     assert all(s["points_added"] > 0 and s["regions"] for s in pieces)
     assert len(res.pieces) == 2 and res.model is None
     assert {r["piece"] for r in rep["regions"]} == {0, 1}
+    # each piece's hole surfaces, as its regions
+    assert {h["piece"] for h in rep["holes"]} == {0, 1}
+    assert len(rep["holes"]) == len(rep["regions"])
     import json
     json.dumps(rep.to_dict())
 

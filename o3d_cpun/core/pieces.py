@@ -118,6 +118,10 @@ def complete_pieces(chk: CheckedPoints, labels: np.ndarray, cfg: CompletionConfi
         region=None if region is None else {"kind": region.kind, "pieces": [
             rep["region"] for _, _, rep in reports]},
         centres=[{**e, "piece": k} for k, _, rep in reports for e in rep["centres"]],
+        holes=[{**h, "piece": k} for k, _, rep in reports for h in rep["holes"]],
+        regions_left_open=[f"{k}:{lab}" for k, _, rep in reports
+                           for lab in rep["regions_left_open"]],
+        regions_below_scale=sum(rep["regions_below_scale"] for _, _, rep in reports),
         pieces=summaries + ([{"piece": -1, "points": specks, "points_added": 0,
                               "nothing_completed": "specks below the pieces' minimum share:"
                               " kept as observed points, uncompleted"}] if specks else []))

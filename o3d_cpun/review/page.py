@@ -125,8 +125,8 @@ def _report_rows(rep: Mapping) -> list[tuple[str, str]]:
     rows.append(("Points added", _fmt_count(rep.get("points_added"))))
     rows.append(("Points out", _fmt_count(rep.get("points_out"))))
     regions = rep.get("regions") or []
-    surface = {h.get("region"): h.get("surface") for h in rep.get("holes") or []
-               if isinstance(h, dict)}
+    surface = {(h.get("piece"), h.get("region")): h.get("surface")
+               for h in rep.get("holes") or [] if isinstance(h, dict)}
     parts = []
     for r in regions:
         d = r.get("direction")
@@ -134,7 +134,7 @@ def _report_rows(rep: Mapping) -> list[tuple[str, str]]:
         txt = "toward (" + ", ".join(f"{float(c):+.2f}" for c in d) + ")" if d else "a hole"
         if share is not None:
             txt += f", {100 * share:.1f} % of the directions"
-        kind = surface.get(r.get("label"))
+        kind = surface.get((r.get("piece"), r.get("label")))
         if kind == "open":
             txt += ", left open (no surface predicts it)"
         elif kind:
