@@ -56,5 +56,4 @@ def test_a_one_box_cut_is_reported_as_one_region_without_specks(bottle):
     # not reported (they were regions of a few points each)
     _, res = bottle
     assert len(res.report["regions"]) == 1, res.report["regions"]
-    assert res.report["regions_below_scale"] >= 0
     assert np.all(res.completed_mask[res.points.shape[0] - res.n_completed:])

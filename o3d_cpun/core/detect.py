@@ -238,8 +238,11 @@ def restrict_regions(det: Detection, theta: np.ndarray, phi: np.ndarray,
     if extra_dirs is not None and extra_dirs.shape[0]:
         ei, ej = g.cell_of(extra_dirs[:, 0], extra_dirs[:, 1])
         inside[ei, ej] = True
-    kept = [reg.label for reg in det.regions
-            if (grow_cells(reg.mask(g), REGION_RING) & hit).any() or (reg.mask(g) & inside).any()]
+    kept = []
+    for reg in det.regions:
+        mask = reg.mask(g)
+        if (grow_cells(mask, REGION_RING) & hit).any() or (mask & inside).any():
+            kept.append(reg.label)
     return keep_regions(det, kept), kept
 
 

@@ -25,6 +25,7 @@ from scipy.spatial import cKDTree
 
 from ..config import CompletionConfig
 from ..errors import CompletionError
+from .generate import surface_frame
 from .geometry.grid import Detection, grow_cells
 from .geometry.pose import missing_cell_samples
 from .geometry.spherical import unit_directions
@@ -122,11 +123,12 @@ def choose_surfaces(model: RadialRegressor, sph, det: Detection, cfg: Completion
         lv = _levels(reg.mask(g), 2 * w + 2)[ci, cj]
         band = (lv >= 1) & (lv <= w)
         ring = (lv > w) & (lv <= 2 * w + 2)
-        plans.append((reg, band, ring))
-        if band.sum() >= MIN_BAND and ring.sum() >= MIN_RING:
+        tried = band.sum() >= MIN_BAND and ring.sum() >= MIN_RING
+        plans.append((reg, band, ring, tried))
+        if tried:
             held |= band
     out = [HoleSurface(reg.label, RADIAL, int(b.sum()), int(r.sum()))
-           for reg, b, r in plans]
+           for reg, b, r, _ in plans]
     if not held.any():
         return out
     # the radial model once more, without any hole's band: its extrapolation into them
@@ -147,9 +149,8 @@ def choose_surfaces(model: RadialRegressor, sph, det: Detection, cfg: Completion
     # the completed radial surface as generation builds it (network plus rim correction),
     # from the points beyond the bands
     check = CompletedSurface(model_v, rest, missing_cell_samples(det))
-    from .generate import surface_frame
-    for k, (reg, band, ring) in enumerate(plans):
-        if not (band.sum() >= MIN_BAND and ring.sum() >= MIN_RING):
+    for k, (reg, band, ring, tried) in enumerate(plans):
+        if not tried:
             continue
         scored = np.flatnonzero(band)
         if scored.size > MAX_BAND:
@@ -171,17 +172,15 @@ def choose_surfaces(model: RadialRegressor, sph, det: Detection, cfg: Completion
                 continue
             r_p, n_p = surf.radius(ub, r_ref=r_rad)
             errors[kind] = _band_error(r_p, n_p, ub, rb)
+        out[k] = dataclasses.replace(out[k], errors=errors)
         local = {k_: v for k_, v in errors.items() if k_ != RADIAL and v is not None}
         best = min(local, key=local.get) if local else None
         if best is None or not local[best] < MARGIN * errors[RADIAL]:
-            out[k] = HoleSurface(reg.label, RADIAL, int(band.sum()), int(ring.sum()), errors)
             continue
         both = np.flatnonzero(band | ring)
         if both.size > MAX_RING:
             both = np.sort(rng.choice(both, MAX_RING, replace=False))
         surf = fits[best](p_obs[both])
-        if surf is None:
-            out[k] = HoleSurface(reg.label, RADIAL, int(band.sum()), int(ring.sum()), errors)
-            continue
-        out[k] = HoleSurface(reg.label, best, int(band.sum()), int(ring.sum()), errors, surf)
+        if surf is not None:
+            out[k] = dataclasses.replace(out[k], choice=best, surface=surf)
     return out

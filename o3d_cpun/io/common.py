@@ -32,8 +32,8 @@ _MAX_PADDING = 4096
 _MAX_HEADER = 1 << 20
 
 
-#: Names under which this library writes copies of its own fields, for CloudCompare
-#: (``scalar_<name>``) and MeshLab (``quality``, the confidence).
+#: The prefix under which a PLY stores this library's fields for CloudCompare
+#: (``scalar_<name>``; MeshLab gets the confidence again as ``quality``).
 _COPY_PREFIX = "scalar_"
 
 
