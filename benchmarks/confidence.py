@@ -1,29 +1,32 @@
-"""Does the confidence mean something? Spearman correlation between the confidence of the
-completed points and their true error (distance to the removed ground-truth surface).
+"""Does the estimated error say how wrong a completion is? Per hole: the completed points'
+median estimated error (``CompletionResult.estimated_error``) against their measured
+median error (the distance to the removed ground-truth surface), and the Spearman rho of
+the confidence against the error within the hole.
 
 Cases: ``bottle:K`` / ``bunny:K``, a real scan with box K of benchmarks/common.py removed
-(skipped without ../shared/data/scans), and generated shapes (cone, cylinder, ellipsoid,
-cuboid, sphere) with a cap removed. The default six are the cases the confidence was
-developed on; ``--cases bottle:3 bunny:0 bunny:1 cuboid`` were held out from that;
-``bottle:h0`` / ``bunny:h1`` ... use the boxes of ``common.HELD_OUT_BOXES``, which nothing
-was tuned on. Target: rho <= -0.5.
+(``bottle:hK`` ... for ``common.HELD_OUT_BOXES``; skipped without ../shared/data/scans);
+generated shapes (cone, cylinder, ellipsoid, cuboid, sphere) with a 40-degree cap
+removed; ``OBJECT/CUT``, an object of benchmarks/hole_surfaces.py with its box removed
+(robosuite's meshes, skipped where pip cannot fetch them, and the generated solids). One
+removed part per case: the case is the hole. Development cases (the default) and
+held-out ones (``--held-out``; nothing was tuned on them) as in those benchmarks.
+Targets: the estimated median within 2x of the measured one (both counted as at least
+``RESOLUTION`` of the diagonal, the truth sample's own spacing); rho <= -0.5.
 
-    python -m benchmarks.confidence [--cases bottle:0 bunny:1 cone ellipsoid] [--epochs N]
-        [--seeds 0 1] [--figure out/confidence.png] [--json out/confidence.json]
-        [--terms] [--points out/confidence_points.npz]
-        [--set network=spline]      # CompletionConfig overrides for every completion
+    python -m benchmarks.confidence [--held-out] [--cases bottle:0 cone cereal/side]
+        [--seeds 0 1] [--json out/confidence.json] [--set FIELD=VALUE]
         [--error-to surface]        # the true error measured to the whole true surface
+        [--growth 1.5]              # the estimate's growth exponent for this run
+    python -m benchmarks.confidence --plot out/conf_dev.json out/conf_ho.json \\
+        --figure docs/calibration.png
 
-Each case and seed is completed once. Prints, per case and completion seed, a JSON line and
-then a table row: rho within the case, the mean confidence, the share of points within 1 %
-of the diagonal and the mean error of the more and the less confident half; per seed the
-rho of all cases' points pooled (does the confidence mean the same in every cloud?), and
-the rho between each run's mean confidence and its mean error (does it rank clouds?).
-``--terms`` also scores each term of the estimate alone (``confidence.error_terms``:
-disagreement with the second model, restart spread, local fit residual, arc; rho of minus
-the term against the error, so that -0.5 reads as for a confidence) and their sum.
-``--figure`` draws, for the first seed, each case's error and confidence over the
-(theta, phi) of the completion's frame.
+Each case and seed is completed once. Prints a JSON line per case and seed, then a table
+row: points, estimated and measured median error [% of the diagonal], their ratio, rho,
+the share of points within 1 % of the diagonal against the mean confidence (the chance
+the confidence claims); then per seed the holes within 2x and the runs at rho <= -0.5.
+``--plot`` draws the estimated against the measured median of every hole of the given
+runs, and the share of points within 1 % of the diagonal per confidence bin (the
+confidence's reliability), from their ``--json`` files.
 """
 
 from __future__ import annotations
@@ -39,10 +42,10 @@ from o3d_cpun.atomic import atomic_path, write_text
 from o3d_cpun.config import CompletionConfig
 from o3d_cpun.core.evaluation import shapes
 from o3d_cpun.core.complete import complete_points
-from o3d_cpun.core.confidence import ESTIMATE_TERMS, error_terms
 from o3d_cpun.optional import require
 
 from benchmarks.common import incomplete_scan, mesh_scene, parse_set
+from benchmarks import hole_surfaces
 
 
 def generated_case(name: str, seed: int = 0, n: int = 30000) -> dict:
@@ -59,16 +62,21 @@ def generated_case(name: str, seed: int = 0, n: int = 30000) -> dict:
     return {"observed": pts[~cut], "truth": dense[keep], "surface": dense}
 
 
-#: The cases the confidence was developed on, and those held out from that (the docs'
-#: "held-out command").
-DEVELOPMENT_CASES = ["bottle:0", "bottle:1", "bottle:2", "cone", "ellipsoid", "cylinder"]
+#: The cases the estimate was developed on, and those held out from that.
+DEVELOPMENT_CASES = ["bottle:0", "bottle:1", "bottle:2", "cone", "ellipsoid", "cylinder",
+                     *(f"{o}/{c}" for o in hole_surfaces.DEVELOPMENT
+                       for c in hole_surfaces.CUTS)]
 HELD_OUT_CASES = ["bottle:3", "bunny:0", "bunny:1", "cuboid", "bottle:h0", "bottle:h1",
-                  "bunny:h0", "bunny:h1"]
+                  "bunny:h0", "bunny:h1",
+                  *(f"{o}/{c}" for o in hole_surfaces.HELD_OUT for c in hole_surfaces.CUTS)]
+#: Errors below this share of the diagonal are counted as this (the truth sample's
+#: spacing: a point on the true surface lies about this far from the nearest sample).
+RESOLUTION = 0.001
 
 
 def loaded_cases(specs):
     """``(spec, case)`` for each of ``specs`` (:func:`load_case`), printing and skipping
-    those whose scan is absent."""
+    those whose data is absent."""
     for spec in specs:
         try:
             yield spec, load_case(spec)
@@ -78,7 +86,15 @@ def loaded_cases(specs):
 
 def load_case(spec: str) -> dict:
     """``"bottle:0"``, ``"bunny:h1"`` (a real scan with a box removed, benchmarks/common.py;
-    FileNotFoundError without ../shared) or a generated shape's name (:func:`generated_case`)."""
+    FileNotFoundError without ../shared), ``"cereal/side"`` (an object of
+    benchmarks/hole_surfaces.py; FileNotFoundError where its mesh is unavailable) or a
+    generated shape's name (:func:`generated_case`)."""
+    if "/" in spec:
+        name, cut = spec.split("/")
+        case = hole_surfaces.object_case(name, cut)
+        if case is None:
+            raise FileNotFoundError(f"the mesh of {name} is unavailable")
+        return case
     if ":" not in spec:
         return generated_case(spec)
     name, box = spec.split(":")
@@ -92,7 +108,7 @@ ERROR_TO = ("removed", "surface")
 def true_error(case: dict, points: np.ndarray, error_to: str = "removed") -> np.ndarray:
     """Each point's (n,) distance to the removed part of the true surface (``"removed"``,
     a dense sample of it: the accuracy metric's truth) or to the whole true surface
-    (``"surface"``: the scan's mesh, exactly, or the generated shape's dense sample). They
+    (``"surface"``: the mesh, exactly, or the generated shape's dense sample). They
     differ for a completed point that lies on the observed surface, outside the removed
     part (a flagged cell that was not missing, or a direction that also sees another
     sheet of the surface): "removed" counts its distance to the hole, "surface" counts it
@@ -109,138 +125,95 @@ def true_error(case: dict, points: np.ndarray, error_to: str = "removed") -> np.
         np.float64)
 
 
-def incidence(res) -> np.ndarray:
-    """|cos| of the angle between each completed point's ray from the completion's centre
-    and its normal (the fitted surface's), (m,): a radial error ``dr`` moves a point by
-    about ``|cos| * dr`` from a locally flat true surface, so where the ray grazes the
-    surface a radial doubt costs little distance. 1 without normals (a completion
-    without input normals returns none)."""
-    mask = res.completed_mask
-    if res.normals is None:
-        return np.ones(int(mask.sum()))
-    ray = res.points[mask].astype(np.float64) - res.frame.centre
-    ray /= np.maximum(np.linalg.norm(ray, axis=1, keepdims=True), 1e-300)
-    n = res.normals[mask]
-    n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
-    return np.abs(np.sum(ray * n, axis=1))
+#: Confidence bins of the reliability figure.
+BINS = np.linspace(0.0, 1.0, 6)
 
 
-def observed_gap(res) -> np.ndarray:
-    """Each completed point's distance in space to the nearest observed point, (m,),
-    relative to the observed points' bounding-box diagonal in the completion's working
-    frame, the units of :func:`~o3d_cpun.core.confidence.error_terms`. Near the rim it is
-    the arc ``r * angle`` where the completion meets the observed surface, larger where it
-    stands off it (a step at the rim), smaller where another sheet of observed surface
-    lies beside it."""
-    mask = res.completed_mask
-    q = res.frame.to_frame(res.points[~mask])
-    diagonal = float(np.linalg.norm(q.max(axis=0) - q.min(axis=0)))
-    gap = cKDTree(q).query(res.frame.to_frame(res.points[mask]))[0]
-    return gap / max(diagonal, 1e-300)
-
-
-def term_spearman(terms: dict[str, np.ndarray], err: np.ndarray) -> dict[str, float]:
-    """rho of minus each :func:`~o3d_cpun.core.confidence.error_terms` term (``terms``, of a
-    completion) and of minus their sum against the completed points' true error ``err``;
-    nan where a term is constant (a single restart has no spread)."""
-    out = {}
-    for name, t in [*((k, terms[k]) for k in ESTIMATE_TERMS), ("sum", sum(terms.values()))]:
-        t = np.nan_to_num(t, posinf=1e300)
-        out[name] = float(spearmanr(-t, err).statistic) if np.ptp(t) > 0 else float("nan")
-    return out
-
-
-def measure(case: dict, arrays: dict | None = None, terms: dict | None = None,
-            points: dict | None = None, error_to: str = "removed", **overrides) -> dict:
-    """Complete ``case`` once (``overrides``: CompletionConfig fields) and score the
-    confidence of its completed points against their :func:`true_error` to ``error_to``:
-    ``points``, ``spearman`` (None with fewer than 3 points), the mean error (absolute and
-    relative to the diagonal), the mean confidence, the share within 1 % of the diagonal,
-    the mean error of the upper and lower half of the confidence and the confidence
-    stage's seconds. With ``arrays`` (a dict), also store the per-point error, confidence
-    and angles there (for pooling and the figure). With ``terms`` (a dict), fill it with
-    :func:`term_spearman` of the completion. With ``points`` (a dict), fill it with the
-    completed points' true error and confidence, each
-    :func:`~o3d_cpun.core.confidence.error_terms` term, the :func:`incidence` of the ray
-    and the :func:`observed_gap`, per point (``--points``)."""
-    # placeholder input normals make the completion return the completed points' normals
-    # (the fitted surface's), which :func:`incidence` needs; nothing else depends on them
-    normals = (np.tile([0.0, 0.0, 1.0], (case["observed"].shape[0], 1))
-               if points is not None else None)
+def measure(case: dict, error_to: str = "removed", **overrides) -> dict:
+    """Complete ``case`` once (``overrides``: CompletionConfig fields) and score its
+    completed points' estimated error and confidence against their :func:`true_error`:
+    ``points``, the estimated and measured median error relative to the diagonal (each at
+    least :data:`RESOLUTION`) and their ratio, ``spearman`` of the confidence against the
+    error (None with fewer than 3 points), the mean confidence, the share within 1 % of
+    the diagonal, the mean error of the more and the less confident half, per confidence
+    bin (:data:`BINS`) the points and how many lie within 1 %, and the confidence
+    stage's seconds."""
     cfg = CompletionConfig(**overrides)
-    # o3d_cpun.complete of an array is complete_points of it, which also takes normals
-    res = complete_points(np.asarray(case["observed"]), cfg, normals=normals)
+    # o3d_cpun.complete of an array is complete_points of it
+    res = complete_points(np.asarray(case["observed"]), cfg)
     new = res.completed_points
     if new.shape[0] < 3:
         return {"points": int(new.shape[0]), "spearman": None}
     err = true_error(case, new, error_to)
-    # beside another reference, the default's rho of the same points, for comparison
-    err_removed = true_error(case, new) if error_to != "removed" else None
     obs = case["observed"]
     diag = float(np.linalg.norm(obs.max(0) - obs.min(0)))
-    s_new, s_obs = res.frame.angles(new), res.frame.angles(obs)
-    per_point = error_terms(res) if terms is not None or points is not None else None
     conf = res.confidence[res.completed_mask]
-    if terms is not None:
-        terms.update(term_spearman(per_point, err))
-    if points is not None:
-        points.update(err_rel=err / diag, confidence=conf, incidence=incidence(res),
-                      gap=observed_gap(res), **{f"term_{k}": v for k, v in per_point.items()})
-    if arrays is not None:
-        arrays.update(err_rel=err / diag, confidence=conf, theta=s_new.theta, phi=s_new.phi,
-                      obs_theta=s_obs.theta, obs_phi=s_obs.phi)
+    est = res.estimated_error[res.completed_mask]
+    est_med = max(float(np.median(est)) / diag, RESOLUTION)
+    err_med = max(float(np.median(err)) / diag, RESOLUTION)
+    within = err < 0.01 * diag
     upper = conf >= np.median(conf)
-    out = {"points": int(new.shape[0]), "spearman": float(spearmanr(conf, err).statistic),
-           "mean_error": float(err.mean()), "mean_error_rel": float(err.mean() / diag),
-           "mean_confidence": float(conf.mean()),
-           # calibration: what share of the points is in fact within 1 % of the diagonal
-           "share_within_1pct": float(np.mean(err < 0.01 * diag)),
-           "error_upper_half_rel": float(err[upper].mean() / diag),
-           "error_lower_half_rel": float(err[~upper].mean() / diag),
-           "seconds_confidence": float(res.report["seconds"].get("confidence", 0.0))}
-    if err_removed is not None:
-        out.update(spearman_removed=float(spearmanr(conf, err_removed).statistic),
-                   mean_error_removed_rel=float(err_removed.mean() / diag))
-    return out
+    b = np.clip(np.digitize(conf, BINS[1:-1]), 0, len(BINS) - 2)
+    rho = spearmanr(conf, err).statistic if np.ptp(conf) > 0 else np.nan
+    return {"points": int(new.shape[0]),
+            "estimated_median_rel": est_med, "measured_median_rel": err_med,
+            "ratio": est_med / err_med,
+            "spearman": None if not np.isfinite(rho) else float(rho),
+            "mean_error_rel": float(err.mean() / diag),
+            "mean_confidence": float(conf.mean()),
+            "share_within_1pct": float(within.mean()),
+            "error_upper_half_rel": float(err[upper].mean() / diag),
+            # None where every point has the same confidence
+            "error_lower_half_rel": (float(err[~upper].mean() / diag) if (~upper).any()
+                                     else None),
+            "bin_points": np.bincount(b, minlength=len(BINS) - 1).tolist(),
+            "bin_within": np.bincount(b, weights=within, minlength=len(BINS) - 1).tolist(),
+            "surfaces": [h["surface"] for h in res.report["holes"]],
+            "seconds_confidence": float(res.report["seconds"].get("confidence", 0.0))}
 
 
-def pooled_spearman(per_case: list[dict]) -> float | None:
-    """rho of every case's completed points together, each case weighted equally (a
-    seeded subsample of the same size from each)."""
-    per_case = [a for a in per_case if a]
-    if not per_case:
-        return None
-    n = min(a["err_rel"].shape[0] for a in per_case)
-    rng = np.random.default_rng(0)
-    idx = [rng.choice(a["err_rel"].shape[0], size=n, replace=False) for a in per_case]
-    conf = np.concatenate([a["confidence"][i] for a, i in zip(per_case, idx)])
-    err = np.concatenate([a["err_rel"][i] for a, i in zip(per_case, idx)])
-    return float(spearmanr(conf, err).statistic)
+def within_2x(m: dict) -> bool:
+    """The hole's estimated median error is within a factor of 2 of its measured one."""
+    return 0.5 <= m["ratio"] <= 2.0
 
 
-def figure(arrays: dict[str, dict], path: str) -> None:
-    """Error and confidence of the completed points over (phi, theta), one row per case
-    (``arrays``: case -> :func:`measure`'s arrays)."""
+def figure(runs: list[tuple[str, dict]], path: str) -> None:
+    """The calibration figure: per hole of each run (``runs``: (label, the JSON of a run))
+    the estimated against the measured median error, and the share of points within 1 %
+    of the diagonal per confidence bin against the bin's confidence."""
     mpl = require("matplotlib", "viz", "matplotlib")
     mpl.use("Agg")
     plt = require("matplotlib.pyplot", "viz", "matplotlib")
-
-    cases = [c for c, a in arrays.items() if a]
-    fig, axes = plt.subplots(len(cases), 2, figsize=(11, 3.2 * len(cases)), squeeze=False)
-    for row, c in zip(axes, cases):
-        a = arrays[c]
-        step = max(1, a["obs_theta"].shape[0] // 4000)
-        for ax, v, label, cmap in ((row[0], 100 * a["err_rel"], "error [% diag]", "magma"),
-                                   (row[1], a["confidence"], "confidence", "viridis")):
-            ax.scatter(a["obs_phi"][::step], a["obs_theta"][::step], s=0.5, c="0.8")
-            vmax = np.quantile(v, 0.98) if label.startswith("error") else 1.0
-            sc = ax.scatter(a["phi"], a["theta"], s=2, c=v, cmap=cmap, vmin=0, vmax=vmax)
-            fig.colorbar(sc, ax=ax)
-            ax.set_xlim(-np.pi, np.pi)
-            ax.set_ylim(np.pi, 0)
-            ax.set_title(f"{c}: {label}")
-            ax.set_xlabel("phi")
-            ax.set_ylabel("theta")
+    fig, (ax, rel) = plt.subplots(1, 2, figsize=(10, 4.4))
+    lo, hi = 100 * RESOLUTION / 1.5, 10.0
+    line = np.array([lo, hi])
+    ax.fill_between(line, line / 2, line * 2, color="0.9", label="within 2x")
+    ax.plot(line, line, color="0.5", lw=0.8)
+    centres = 0.5 * (BINS[1:] + BINS[:-1])
+    rel.plot([0, 1], [0, 1], color="0.5", lw=0.8)
+    for (label, run), marker in zip(runs, "os^D"):
+        ms = [m for seeds in run["cases"].values() for m in seeds.values()
+              if m.get("ratio") is not None]
+        x = [100 * m["measured_median_rel"] for m in ms]
+        y = [100 * m["estimated_median_rel"] for m in ms]
+        inside = sum(within_2x(m) for m in ms)
+        ax.scatter(x, y, marker=marker, s=22, label=f"{label}: {inside} of {len(ms)}")
+        pts = np.sum([m["bin_points"] for m in ms], axis=0)
+        ok = np.sum([m["bin_within"] for m in ms], axis=0)
+        has = pts > 0
+        rel.plot(centres[has], ok[has] / pts[has], marker=marker, label=label)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlim(lo, hi)
+    ax.set_ylim(lo, hi)
+    ax.set_xlabel("measured median error of the hole [% of diagonal]")
+    ax.set_ylabel("estimated median error [% of diagonal]")
+    ax.legend(fontsize=8, loc="upper left")
+    rel.set_xlabel("confidence (bin centre)")
+    rel.set_ylabel("share of points within 1 % of the diagonal")
+    rel.set_xlim(0, 1)
+    rel.set_ylim(0, 1)
+    rel.legend(fontsize=8, loc="upper left")
     fig.tight_layout()
     try:
         with atomic_path(path) as tmp:
@@ -249,107 +222,81 @@ def figure(arrays: dict[str, dict], path: str) -> None:
         plt.close(fig)
 
 
-def print_terms(terms: dict) -> None:
-    """The ``--terms`` table: per case and seed, rho of each term alone and of the sum,
-    then per term the runs it meets -0.5 on and its mean rho."""
-    names = (*ESTIMATE_TERMS, "sum")
-    print("\n| case | seed | " + " | ".join(names) + " |\n|" + " --- |" * (len(names) + 2))
-    runs = [(c, seed, t) for c, seeds in terms.items() for seed, t in seeds.items()]
-    for c, seed, t in runs:
-        print(f"| {c} | {seed} | " + " | ".join(f"{t[k]:+.2f}" for k in names) + " |")
-    cells = []
-    for k in names:
-        v = np.array([t[k] for _, _, t in runs], dtype=float)
-        ok = v[np.isfinite(v)]
-        cells.append(f"{int((ok <= -0.5).sum())} of {ok.size}, {ok.mean():+.2f}"
-                     if ok.size else "-")
-    print("| runs with rho <= -0.5, mean rho | | " + " | ".join(cells) + " |")
-
-
 def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(prog="python -m benchmarks.confidence",
                                  description=__doc__.splitlines()[0])
-    ap.add_argument("--cases", nargs="+", default=DEVELOPMENT_CASES,
-                    help="bottle:K, bunny:K, bottle:hK or a generated shape's name")
+    ap.add_argument("--cases", nargs="+", default=None,
+                    help="bottle:K, bunny:K, bottle:hK, OBJECT/CUT or a generated shape's name")
+    ap.add_argument("--held-out", action="store_true", help="the held-out cases")
     ap.add_argument("--seeds", nargs="+", type=int, default=[0],
                     help="completion seeds (the clouds stay the same)")
-    ap.add_argument("--epochs", type=int, default=None)
-    ap.add_argument("--figure", default=None, help="PNG of error and confidence maps")
     ap.add_argument("--json", default=None, help="write the measures here")
-    ap.add_argument("--terms", action="store_true",
-                    help="also score each term of the estimate alone")
-    ap.add_argument("--points", default=None, metavar="NPZ",
-                    help="save each run's per-point true error, confidence, terms, "
-                         "incidence and gap")
     ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
                     help="CompletionConfig overrides (not seed: see --seeds)")
     ap.add_argument("--error-to", default="removed", choices=ERROR_TO,
                     help="the true error's reference: the removed part or the whole surface")
+    ap.add_argument("--growth", type=float, default=None,
+                    help="the estimate's growth exponent (confidence.GROWTH) for this run")
+    ap.add_argument("--plot", nargs="+", default=None, metavar="JSON",
+                    help="draw --figure from these runs' --json files instead of running")
+    ap.add_argument("--figure", default=None, help="PNG of the calibration (with --plot)")
     args = ap.parse_args(argv)
-    kw = {"epochs": args.epochs} if args.epochs else {}
-    kw.update(parse_set(args.set))
+    if args.plot:
+        if not args.figure:
+            ap.error("--plot needs --figure")
+        runs = []
+        for p in args.plot:
+            with open(p, encoding="utf-8") as f:
+                run = json.load(f)
+            runs.append((run.get("label", p), run))
+        figure(runs, args.figure)
+        print(f"figure: {args.figure}")
+        return {}
+    kw = parse_set(args.set)
+    if args.growth is not None:
+        from o3d_cpun.core import confidence
+        confidence.GROWTH = args.growth
     if "seed" in kw:
         ap.error("--set may not change seed (use --seeds)")
-    out: dict = {"cases": {}, "pooled": {}, "overrides": kw, "error_to": args.error_to}
-    arrays: dict = {}
-    saved: dict = {}
-    for c, case in loaded_cases(args.cases):
+    cases = args.cases or (HELD_OUT_CASES if args.held_out else DEVELOPMENT_CASES)
+    from o3d_cpun.core.confidence import GROWTH
+    out: dict = {"label": "held out" if args.held_out else "development", "cases": {},
+                 "summary": {}, "overrides": kw, "error_to": args.error_to,
+                 "growth": GROWTH}
+    for c, case in loaded_cases(cases):
         for seed in args.seeds:
-            a = arrays.setdefault(seed, {}).setdefault(c, {})
-            terms = {} if args.terms else None
-            pts = {} if args.points else None
-            m = measure(case, arrays=a, terms=terms, points=pts, error_to=args.error_to,
-                        seed=seed, **kw)
+            m = measure(case, error_to=args.error_to, seed=seed, **kw)
             out["cases"].setdefault(c, {})[str(seed)] = m
             print(c, seed, json.dumps(m), flush=True)
-            if pts:
-                saved.update({f"{c}/{seed}/{k}": v for k, v in pts.items()})
-            if terms:           # empty where fewer than 3 points were completed
-                out.setdefault("terms", {}).setdefault(c, {})[str(seed)] = terms
-                print(c, "terms", seed, json.dumps(terms), flush=True)
-    print("\n| case | seed | points | Spearman rho | mean confidence | share within 1 % | "
-          "mean error, upper / lower half of confidence [% diag] |\n"
-          "| --- | --- | --- | --- | --- | --- | --- |")
+    print("\n| case | seed | points | surfaces | estimated / measured median [% diag] | ratio |"
+          " rho | within 1 % / mean confidence |\n"
+          "| --- | --- | --- | --- | --- | --- | --- | --- |")
     for c, seeds in out["cases"].items():
         for seed, m in seeds.items():
-            if m.get("spearman") is None:
+            if m.get("ratio") is None:
                 continue
-            rho = f"{m['spearman']:+.2f}"
-            if "spearman_removed" in m:     # --error-to surface: beside the default's
-                rho += f" (removed part: {m['spearman_removed']:+.2f})"
-            print(f"| {c} | {seed} | {m['points']} | {rho} | {m['mean_confidence']:.2f} | "
-                  f"{m['share_within_1pct']:.2f} | {100 * m['error_upper_half_rel']:.2f} / "
-                  f"{100 * m['error_lower_half_rel']:.2f} |")
-    print("\n| seed | cases with rho <= -0.5 | mean rho | pooled rho |\n"
-          "| --- | --- | --- | --- |")
-    for seed, per_case in arrays.items():
-        rhos = [out["cases"][c][str(seed)]["spearman"] for c in per_case]
-        rhos = [r for r in rhos if r is not None]
-        pooled = pooled_spearman(list(per_case.values()))
-        out["pooled"][str(seed)] = {
-            "met": int(sum(r <= -0.5 for r in rhos)), "cases": len(rhos),
-            "mean_rho": float(np.mean(rhos)) if rhos else None, "pooled_rho": pooled}
-        if rhos:
-            print(f"| {seed} | {sum(r <= -0.5 for r in rhos)} of {len(rhos)} | "
-                  f"{np.mean(rhos):+.2f} | {pooled:+.2f} |")
-    # across clouds: does a cloud's mean confidence tell how wrong its completion is?
-    runs = [(m["mean_confidence"], m["mean_error_rel"]) for c in out["cases"].values()
-            for m in c.values() if m.get("spearman") is not None]
-    if len(runs) >= 3:
-        rho = float(spearmanr(*zip(*runs)).statistic)
-        out["across_clouds"] = {"runs": len(runs), "rho": rho}
-        print(f"rho(mean confidence, mean error) over {len(runs)} runs = {rho:+.2f}")
-    if "terms" in out:
-        print_terms(out["terms"])
-    if args.figure and arrays:
-        figure(arrays[args.seeds[0]], args.figure)
-        print(f"figure: {args.figure}")
+            rho = "-" if m["spearman"] is None else f"{m['spearman']:+.2f}"
+            print(f"| {c} | {seed} | {m['points']} | {','.join(m['surfaces'])} | "
+                  f"{100 * m['estimated_median_rel']:.2f} / "
+                  f"{100 * m['measured_median_rel']:.2f} | {m['ratio']:.2f} | {rho} | "
+                  f"{m['share_within_1pct']:.2f} / {m['mean_confidence']:.2f} |")
+    print("\n| seed | holes within 2x | median ratio | runs with rho <= -0.5 | mean rho |\n"
+          "| --- | --- | --- | --- | --- |")
+    for seed in map(str, args.seeds):
+        ms = [s[seed] for s in out["cases"].values() if s[seed].get("ratio") is not None]
+        rhos = [m["spearman"] for m in ms if m["spearman"] is not None]
+        inside = sum(within_2x(m) for m in ms)
+        summ = {"holes": len(ms), "within_2x": inside,
+                "median_ratio": float(np.median([m["ratio"] for m in ms])) if ms else None,
+                "rho_met": int(sum(r <= -0.5 for r in rhos)), "rho_runs": len(rhos),
+                "mean_rho": float(np.mean(rhos)) if rhos else None}
+        out["summary"][seed] = summ
+        if ms:
+            mean_rho = "-" if summ["mean_rho"] is None else f"{summ['mean_rho']:+.2f}"
+            print(f"| {seed} | {inside} of {len(ms)} | {summ['median_ratio']:.2f} | "
+                  f"{summ['rho_met']} of {len(rhos)} | {mean_rho} |")
     if args.json:
         write_text(args.json, json.dumps(out, indent=1))
-    if args.points:
-        with atomic_path(args.points) as tmp:
-            np.savez_compressed(tmp, **saved)
-        print(f"per-point arrays: {args.points} ({len(saved)} keys, case/seed/name)")
     return out
 
 

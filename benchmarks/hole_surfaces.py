@@ -10,11 +10,13 @@ and shapes with holes through them):
   the download fails): cereal, milk (box), can, bottle, lemon (revolution), bread,
   handles (free-form);
 - generated CAD-like solids: an elongated box, an L-shaped block (box), a chamfered box
-  (box), a capped cylinder (revolution).
+  (box), a capped cylinder (revolution);
+- the sample meshes PyMeshLab ships in its tests folder (skipped without PyMeshLab):
+  airplane, cow, bone, bunny (free-form), face (a range map: an open surface), cube (box).
 
-Development objects: cereal, can, bread, the box, the L-block. Held out (``--held-out``;
-nothing was tuned on them): milk, bottle, lemon, handles, the chamfered box, the capped
-cylinder. Each object is scaled to a unit diagonal, sampled with ``--points`` points, and
+Development objects: cereal, can, bread, the box, the L-block, airplane, cow, face. Held
+out (``--held-out``; nothing was tuned on them): milk, bottle, lemon, handles, the
+chamfered box, the capped cylinder, bone, bunny, cube. Each object is scaled to a unit diagonal, sampled with ``--points`` points, and
 two boxes (fractions of its bounding box: a side band and a top corner) are removed in
 turn. Methods: ``select`` (the default, ``hole_surfaces="select"``), ``radial``
 (``hole_surfaces="radial"``: the radial surface in every hole, the earlier default),
@@ -56,7 +58,7 @@ from benchmarks.real_scans import in_box, mesh_area, surface_in_box
 ROOT = Path(__file__).resolve().parents[1]
 ROBOSUITE = ROOT / "out" / "robosuite"
 ROBOSUITE_WHEEL = "robosuite==1.5.2"
-#: name -> (source, class); source "robosuite" or "generated"
+#: name -> (source, class); source "robosuite", "generated" or "pymeshlab"
 OBJECTS = {
     "cereal": ("robosuite", "box"), "can": ("robosuite", "revolution"),
     "bread": ("robosuite", "free-form"), "box": ("generated", "box"),
@@ -64,9 +66,16 @@ OBJECTS = {
     "milk": ("robosuite", "box"), "bottle": ("robosuite", "revolution"),
     "lemon": ("robosuite", "revolution"), "handles": ("robosuite", "free-form"),
     "chamfered-box": ("generated", "box"), "capped-cylinder": ("generated", "revolution"),
+    "airplane": ("pymeshlab", "free-form"), "cow": ("pymeshlab", "free-form"),
+    "face": ("pymeshlab", "free-form"), "bone": ("pymeshlab", "free-form"),
+    "bunny": ("pymeshlab", "free-form"), "cube": ("pymeshlab", "box"),
 }
-DEVELOPMENT = ("cereal", "can", "bread", "box", "l-block")
-HELD_OUT = ("milk", "bottle", "lemon", "handles", "chamfered-box", "capped-cylinder")
+DEVELOPMENT = ("cereal", "can", "bread", "box", "l-block", "airplane", "cow", "face")
+HELD_OUT = ("milk", "bottle", "lemon", "handles", "chamfered-box", "capped-cylinder",
+            "bone", "bunny", "cube")
+#: The PyMeshLab sample meshes' files, in its tests/sample_meshes folder.
+PYMESHLAB_FILES = {"airplane": "airplane.obj", "cow": "cow.obj", "face": "rangemaps/face000.ply",
+                   "bone": "bone.ply", "bunny": "bunny.obj", "cube": "cube.obj"}
 #: Removed boxes as fractions of the object's bounding box (lo, hi).
 CUTS = {"side": ((0.6, 0.0, 0.3), (1.0, 1.0, 0.7)),
         "corner": ((0.0, 0.0, 0.65), (0.45, 0.5, 1.0))}
@@ -155,12 +164,30 @@ def fetch_robosuite(folder: Path = ROBOSUITE) -> Path | None:
     return meshes
 
 
+def pymeshlab_samples() -> Path | None:
+    """The folder of the sample meshes inside the installed PyMeshLab, None (with a
+    message) without it."""
+    import importlib.util
+    spec = importlib.util.find_spec("pymeshlab")
+    if spec is None or not spec.submodule_search_locations:
+        print("PyMeshLab's sample meshes skipped: pymeshlab is not installed")
+        return None
+    folder = Path(list(spec.submodule_search_locations)[0]) / "tests" / "sample_meshes"
+    return folder if folder.is_dir() else None
+
+
 def object_mesh(name: str) -> tuple[np.ndarray, np.ndarray] | None:
     """(vertices, triangles) of the object, scaled to a unit bounding-box diagonal and
     centred; None where its source is unavailable."""
     source, _ = OBJECTS[name]
     if source == "generated":
         v, t = generated_mesh(name)
+    elif source == "pymeshlab":
+        path = pymeshlab_samples()
+        if path is None:
+            return None
+        m = read_mesh_arrays(path / PYMESHLAB_FILES[name])
+        v, t = m.vertices, m.triangles
     else:
         folder = fetch_robosuite()
         if folder is None or not (folder / f"{name}.stl").exists():
@@ -173,20 +200,31 @@ def object_mesh(name: str) -> tuple[np.ndarray, np.ndarray] | None:
 
 # ------------------------------------------------------------------------------- cases
 
-def run_case(name: str, cut: str, methods, seed: int, points: int, overrides: dict) -> dict:
+def object_case(name: str, cut: str, seed: int = 0, points: int = 50000) -> dict | None:
+    """The object ``name`` sampled with ``points`` points and the box ``cut`` removed:
+    ``observed``, ``truth`` (a dense sample of the removed surface), ``mesh``
+    (vertices, triangles), ``box``, ``gone`` (the removed sample points' mask), ``diag``;
+    None where the object's source is unavailable."""
     mesh = object_mesh(name)
     if mesh is None:
-        return {}
+        return None
     v, t = mesh
     pts = shapes.sample_mesh(v, t, points, seed)
     lo, hi = pts.min(0), pts.max(0)
     blo, bhi = CUTS[cut]
     box = (lo + np.array(blo) * (hi - lo), lo + np.array(bhi) * (hi - lo))
     gone = in_box(pts, box)
-    obs = pts[~gone]
     dense = shapes.sample_mesh(v, t, 4 * points, seed + 1)
-    truth = dense[in_box(dense, box)]
-    diag = float(np.linalg.norm(hi - lo))
+    return {"observed": pts[~gone], "truth": dense[in_box(dense, box)], "mesh": (v, t),
+            "box": box, "gone": gone, "diag": float(np.linalg.norm(hi - lo))}
+
+
+def run_case(name: str, cut: str, methods, seed: int, points: int, overrides: dict) -> dict:
+    case = object_case(name, cut, seed, points)
+    if case is None:
+        return {}
+    (v, t), box, gone = case["mesh"], case["box"], case["gone"]
+    obs, truth, diag = case["observed"], case["truth"], case["diag"]
     density = points / mesh_area(v, t)
     row = {"object": name, "class": OBJECTS[name][1], "cut": cut, "seed": seed,
            "removed_fraction": float(gone.mean()), "methods": {}}

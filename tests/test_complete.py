@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from o3d_cpun import CompletionConfig, CompletionError, complete_points
+from o3d_cpun import CompletionConfig, CompletionError, CompletionWarning, complete_points
 from o3d_cpun.core.evaluation import shapes
 from o3d_cpun.core.evaluation.metrics import detection_metrics
 
@@ -210,7 +210,8 @@ def test_recentring_runs_only_when_enough_is_missing(hemisphere):
 
 def test_two_runaway_restarts_do_not_carry_the_completion(monkeypatch):
     """Two of four restarts far out everywhere: the median of four would follow them
-    half-way; plausible_radius leaves them out, and their spread keeps the confidence low."""
+    half-way; plausible_radius leaves them out, and the confidence is the one the hole's
+    rim band measures (the outvoted restarts do not lower it)."""
     from o3d_cpun.core.models.regressor import RadialRegressor
 
     real = RadialRegressor.predict_restarts
@@ -236,8 +237,10 @@ def test_two_runaway_restarts_do_not_carry_the_completion(monkeypatch):
     assert off.report["fit"]["implausible_predictions"] == 0
     assert radii(on).max() <= cfg.plausible_radius * r_obs
     assert np.median(radii(off)) > 2.0 * np.median(radii(on))
-    # the runaways still count in the spread, so these points get a low confidence
-    assert np.median(on.confidence[on.completed_mask]) < 0.05
+    # the band is measured on a copy without the runaways: the same estimate as a fit
+    # that never had them
+    assert np.isfinite(on.estimated_error).all()
+    assert np.median(on.confidence[on.completed_mask]) > 0.5
 
 
 @pytest.fixture(scope="module")
@@ -269,3 +272,17 @@ def test_a_region_away_from_every_hole_completes_nothing_and_says_why(two_holes)
     assert res.n_completed == 0 and res.points.tobytes() == obs.tobytes()
     assert "no missing region touches the given region (2 found elsewhere" in \
         res.report["nothing_completed"]
+
+
+def test_the_unseen_side_of_an_open_surface_is_left_open_and_said():
+    """A range map (a quarter of a sphere's surface, seen from outside) is no object with a
+    hole: the region behind it would take three times the observed points. It is left
+    open with a warning that names viewpoint=; nothing is invented."""
+    d = np.random.default_rng(3).normal(size=(20000, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    sheet = d[d[:, 2] > 0.5][:2500]            # a 60-degree cap: 25 % of the sphere
+    with pytest.warns(CompletionWarning, match="unseen side of an open surface"):
+        res = complete_points(sheet, CompletionConfig(**QUICK))
+    assert res.n_completed < 0.05 * len(sheet)
+    assert res.report["regions_left_open"]
+    assert res.points[:len(sheet)].tobytes() == sheet.tobytes()

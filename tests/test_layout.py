@@ -138,8 +138,9 @@ def test_the_core_never_imports_open3d_or_pymeshlab():
 
 
 def test_a_seeded_completion_is_the_one_computed_before_the_modules_moved():
-    # tests/data/seeded_ellipsoid.npz was written by the layout before the move (float64,
-    # so another CPU's last bits do not grow into other points)
+    # tests/data/seeded_ellipsoid.npz: the points written by the layout before the move
+    # (float64, so another CPU's last bits do not grow into other points), the confidences
+    # of the rim-band estimate
     ref = np.load(Path(__file__).parent / "data" / "seeded_ellipsoid.npz")
     p, _ = shapes.ellipsoid(1500, seed=4)
     obs = p[~shapes.cut_box(p, [0.15, -1, -1], [1, 1, 1])]

@@ -255,9 +255,10 @@ def test_select_and_colour_by_quality_work_on_the_confidence(capped):
     ms.compute_selection_by_condition_per_vertex(condselect=f"q < {cut!r}")
     sel = ms.current_mesh().vertex_selection_array()
     assert np.array_equal(sel, q < cut) and 0 < sel.sum() < out["points_added"]
-    ms.compute_selection_by_scalar_per_vertex(minq=0.0, maxq=0.999)
-    assert ms.current_mesh().selected_vertex_number() >= out["points_added"] - 1
-    assert not ms.current_mesh().vertex_selection_array()[:n].any()
+    top = float(np.quantile(q[n:], 0.75))
+    ms.compute_selection_by_scalar_per_vertex(minq=0.0, maxq=top)
+    assert ms.current_mesh().selected_vertex_number() == int(np.sum(q <= top))
+    assert top < 1.0 and not ms.current_mesh().vertex_selection_array()[:n].any()
     ms.compute_color_from_scalar_per_vertex(minval=0.0, maxval=1.0)
     col = ms.current_mesh().vertex_color_matrix()
     assert np.all(col[:n] == col[0])            # every original at the top of the ramp

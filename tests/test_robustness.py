@@ -141,10 +141,11 @@ def test_divergence_is_retried_with_a_new_seed_and_a_smaller_lr(monkeypatch):
 
     monkeypatch.setattr(regressor_mod, "train_varpro", flaky)
     p, _ = _holed()
-    # the radial surface only: the hole-surface selection fits a validation copy too
     res = complete_points(p, CFG.replace(epochs=10, hole_surfaces="radial"))
     assert res.report["fit"]["retries"] == 1
-    assert calls == [0.01, 0.005]
+    # the model, retried at half the rate; then the copy without the rim bands that the
+    # confidence is measured on, at the configured rate
+    assert calls == [0.01, 0.005, 0.01]
     assert np.isfinite(res.points).all()
 
 

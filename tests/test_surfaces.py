@@ -89,7 +89,7 @@ def test_the_planes_fill_the_box_corner_closer_than_the_radial_surface(box_and_e
     obs, gone, res = box_and_ellipsoid["box"]
     assert res.points[:obs.shape[0]].tobytes() == obs.tobytes()      # originals untouched
     radial = o3d_cpun.complete(obs, **QUICK, hole_surfaces="radial")
-    assert radial.report["holes"] == []
+    assert {h["surface"] for h in radial.report["holes"]} == {"radial"}
 
     def on_box(q):   # distance to the box surface, for points near it
         h = np.array([0.5, 0.3, 0.2])

@@ -194,4 +194,6 @@ def test_one_cameras_view_keeps_the_radial_surface_on_its_unseen_side():
     vis, _ = sphere_view(3000, seed=4)
     with pytest.warns(o3d_cpun.CompletionWarning):
         res = complete_points(vis, CompletionConfig(**FAST), viewpoint=CAMERA)
-    assert res.n_completed > 0 and res.report["holes"] == []
+    assert res.n_completed > 0 and res.report["holes"]
+    assert all(h["surface"] == "radial" and set(h["band_error"]) <= {"radial"}
+               for h in res.report["holes"])

@@ -23,7 +23,7 @@ from .geometry.grid import Detection
 from .detect import detect_holes, keep_regions, missing_share, restrict_regions
 from .fit import fit_model, fit_report
 from .frame import Frame, auto_pose, unit_frame
-from .generate import SHARE_LIMIT, GeneratedPoints, generate_points
+from .generate import OPEN_SIDE_LIMIT, SHARE_LIMIT, GeneratedPoints, generate_points
 from .surfaces import choose_surfaces
 from .merge import check_result, merge
 from .progress import announce, as_progress
@@ -55,6 +55,7 @@ class _Pass:
     new_q: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     new_n: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     conf_new: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    err_new: np.ndarray = field(default_factory=lambda: np.zeros(0))
     fit_report: dict = field(default_factory=dict)
     seconds: dict = field(default_factory=dict)
     extra: dict = field(default_factory=dict)
@@ -143,17 +144,31 @@ def _complete_about(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig,
     model, selection = fit_model(sph, det, cfg, progress)
     seconds["fit"] = time.perf_counter() - t
     surfaces = None
-    # not on a camera's unseen side: there the selection lost on the development views
-    if rim and camera is None and cfg.hole_surfaces == "select":
+    # not on a camera's unseen side: there the selection lost on the development views;
+    # where the holes keep the radial surface its band error is still measured (the
+    # confidence's calibration)
+    select = camera is None and cfg.hole_surfaces == "select"
+    if rim and (select or with_confidence):
         t = time.perf_counter()
-        surfaces = choose_surfaces(model, sph, det, cfg, np.random.default_rng(cfg.seed + 1))
+        surfaces = choose_surfaces(model, sph, det, cfg, np.random.default_rng(cfg.seed + 1),
+                                   local=select)
         seconds["surfaces"] = time.perf_counter() - t
         ps.extra["holes"] = surfaces
     t = time.perf_counter()
     announce(progress, "generate")
-    new = generate_points(model, sph, det, cfg, rng, c_q, rim=rim, surfaces=surfaces)
+    new = generate_points(model, sph, det, cfg, rng, c_q, rim=rim, surfaces=surfaces,
+                          open_side=camera is None)
+    if new.directions.open_side:
+        sides = new.directions.open_side
+        ps.extra["left_open"] = list(sides)
+        ps.warnings.append((
+            f"{len(sides)} region(s) left open (regions {', '.join(map(str, sides))}): each "
+            f"asked for more than {OPEN_SIDE_LIMIT:g} times the {len(sph)} observed points, "
+            "so it is the unseen side of an open surface (a range map, one side of an "
+            "object), not a hole; viewpoint= (the camera) completes a single view's "
+            "unseen side", CompletionWarning))
     if new.directions.left_open:
-        ps.extra["left_open"] = list(new.directions.left_open)
+        ps.extra["left_open"] = ps.extra.get("left_open", []) + list(new.directions.left_open)
         ps.warnings.append((
             f"{len(new.directions.left_open)} hole(s) left open (regions "
             f"{', '.join(map(str, new.directions.left_open))}): their surface asked for over "
@@ -184,17 +199,18 @@ def _complete_about(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig,
             CompletionWarning))
     estimate = None
     conf_new = np.zeros(new.points.shape[0])
+    err_new = np.full(new.points.shape[0], np.inf)
     if new.points.shape[0] and with_confidence:
         t2 = time.perf_counter()
         announce(progress, "confidence")
         # the working frame's box: the principal axes with pose="auto" (the same for a
         # rotated copy), the input's axes with pose="none"
         diagonal = float(np.linalg.norm(q.max(axis=0) - q.min(axis=0)))
-        conf_new, estimate = completed_confidence(model, sph, new, cfg, diagonal)
+        conf_new, err_new, estimate = completed_confidence(sph, new, diagonal, surfaces)
         seconds["confidence"] = time.perf_counter() - t2
     seconds["generate"] = time.perf_counter() - t - seconds.get("confidence", 0.0)
-    ps.model, ps.new, ps.new_q, ps.new_n, ps.conf_new = (model, new, new.points, new.normals,
-                                                          conf_new)
+    ps.model, ps.new, ps.new_q, ps.new_n = model, new, new.points, new.normals
+    ps.conf_new, ps.err_new = conf_new, err_new
     ps.fit_report = fit_report(model, cfg, selection, new, estimate)
     return ps
 
@@ -249,12 +265,14 @@ def _local_passes(q_f: np.ndarray, ps: _Pass, c_q: np.ndarray, cfg: CompletionCo
 
 
 def _with_local(ps: _Pass, local: list[_Pass]) -> tuple[np.ndarray, np.ndarray,
-                                                        np.ndarray]:
-    """The global pass's new points, confidences and normals, then the local passes'."""
+                                                        np.ndarray, np.ndarray]:
+    """The global pass's new points, confidences, normals and estimated errors (unit
+    frame), then the local passes'."""
     every = [ps] + [p_ for p_ in local if p_.new_q.shape[0]]
     return (np.concatenate([p_.new_q for p_ in every]),
             np.concatenate([p_.conf_new for p_ in every]),
-            np.concatenate([p_.new_n for p_ in every]))
+            np.concatenate([p_.new_n for p_ in every]),
+            np.concatenate([p_.err_new for p_ in every]))
 
 
 def _centre_in_units(entry: dict, rot: np.ndarray, origin: np.ndarray, scale: float) -> dict:
@@ -269,15 +287,20 @@ def _centre_in_units(entry: dict, rot: np.ndarray, origin: np.ndarray, scale: fl
 
 def _holes(ps: _Pass, det: Detection, scale: float) -> list[dict]:
     """``report["holes"]``: the surface of each reported region (``"open"`` where it was
-    left open) and its candidates' rim-band errors, in input units."""
+    left open), its candidates' rim-band errors and its points' median estimated error,
+    in input units."""
     regions = {r.label for r in det.regions}
     left = set(ps.extra.get("left_open", []))
+    labels = ps.new.directions.region if ps.new is not None else np.zeros(0, dtype=int)
     out = []
     for h in ps.extra.get("holes") or []:
         if h.label in regions:
             d = h.to_dict(scale)
             if h.label in left:
                 d["surface"] = "open"
+            err = ps.err_new[labels == h.label] if ps.err_new.size == labels.size else []
+            d["estimated_error"] = (_in_units(np.median(err), scale, 1)
+                                    if len(err) and np.isfinite(err).all() else None)
             out.append(d)
     return out
 
@@ -298,6 +321,11 @@ def _nothing_completed(ps: _Pass) -> str | None:
     if not det.regions:
         return (f"no missing region found: no grid cell of {cells} is below the density "
                 "threshold (the cloud looks complete at this grid and threshold)")
+    if ps.extra.get("left_open"):
+        return (f"{len(det.regions)} missing region(s) found, left open (regions "
+                f"{', '.join(map(str, ps.extra['left_open']))}): no surface predicts them "
+                "within their share of points, or they are the unseen side of an open "
+                "surface (the warnings say which)")
     if ps.new is not None and ps.new.beyond_plausible:
         return (f"{len(det.regions)} missing region(s) found, but all "
                 f"{ps.new.beyond_plausible} completed point(s) would lie beyond the plausible "
@@ -419,7 +447,7 @@ def _complete(points: Any, cfg: CompletionConfig, normals: np.ndarray | None,
     centres, local = ([], []) if cam_f is not None else _local_passes(q_f, ps, c_q, cfg,
                                                                        progress, reg)
     rims_s = time.perf_counter() - t
-    new_q, conf_new, new_n = _with_local(ps, local)
+    new_q, conf_new, new_n, err_new = _with_local(ps, local)
     messages = [m_ for p_ in passes + local for m_ in p_.warnings]
     view_rep = None if view is None else view_report(
         view, cam, origin, mean, scale, passes[0].extra.get("unseen_share", 0.0), conf_new)
@@ -478,6 +506,7 @@ def _complete(points: Any, cfg: CompletionConfig, normals: np.ndarray | None,
         regions_left_open=ps.extra.get("left_open", []),
         holes=_holes(ps, det, scale))
     res = CompletionResult(points=all_pts, completed_mask=mask, confidence=conf,
+                           estimated_error=np.concatenate([np.zeros(n), err_new * scale]),
                            normals=out_normals, source_index=chk.source_index,
                            missing_regions=regions, model=model, report=report, frame=frame,
                            cloud=all_pts, detection=det)
@@ -506,6 +535,7 @@ def _without_strays(chk, stray: np.ndarray, cfg: CompletionConfig,
     mask = np.zeros(n + m, dtype=bool)
     mask[n:] = True
     conf = np.concatenate([np.ones(n), sub.confidence[rows.size:]])
+    err = np.concatenate([np.zeros(n), sub.estimated_error[rows.size:]])
     out_normals = None
     if normals is not None:
         out_normals = np.concatenate([np.asarray(normals, dtype=sub.normals.dtype),
@@ -529,7 +559,7 @@ def _without_strays(chk, stray: np.ndarray, cfg: CompletionConfig,
         stray_rows=stray_rows.tolist(), warnings=list(rep.warnings) + [msg],
         pieces=pieces, seconds=seconds)
     res = dataclasses.replace(sub, points=all_pts, completed_mask=mask, confidence=conf,
-                              normals=out_normals, source_index=chk.source_index,
+                              estimated_error=err, normals=out_normals, source_index=chk.source_index,
                               report=report, cloud=all_pts)
     if cfg.strict:
         check_result(dataclasses.replace(res, detection=None, pieces=()), pts)

@@ -133,6 +133,9 @@ class Generated:
     left_open : tuple of int, labels of the regions whose surface asked for more than
         ``SHARE_LIMIT`` times their share of points (their rim's points per cell times
         their cells): no surface predicts them; they get no points.
+    open_side : tuple of int, labels of the regions that asked for more points than
+        ``OPEN_SIDE_LIMIT`` times the observed cloud holds: the unseen side of an open
+        surface, not a hole; they get no points.
     """
 
     theta: np.ndarray
@@ -144,6 +147,7 @@ class Generated:
     limited: bool = False
     below_scale: tuple = ()
     left_open: tuple = ()
+    open_side: tuple = ()
 
 
 def generate_directions(predict: Predict, det: Detection, obs_theta: np.ndarray,
@@ -151,7 +155,8 @@ def generate_directions(predict: Predict, det: Detection, obs_theta: np.ndarray,
                         max_points: int = 2_000_000, ring: int = 2,
                         fill_predict: Predict | None = None,
                         max_expected: float | None = None,
-                        tree: cKDTree | None = None) -> Generated:
+                        tree: cKDTree | None = None,
+                        max_region: float | None = None) -> Generated:
     """Directions for new points in the missing regions of ``det``.
 
     The density of each region is the median of count / area over the occupied, not
@@ -161,6 +166,7 @@ def generate_directions(predict: Predict, det: Detection, obs_theta: np.ndarray,
     new points will lie on; None: ``predict``). Where the expected count of all regions
     exceeds ``max_expected``, every region's is scaled down to it (``limited``).
     ``tree``: a k-d tree of the observed unit directions, when the caller has one.
+    A region whose expected count exceeds ``max_region`` gets no points (``open_side``).
     """
     fill = predict if fill_predict is None else fill_predict
     g = det.grid
@@ -179,7 +185,7 @@ def generate_directions(predict: Predict, det: Detection, obs_theta: np.ndarray,
     # first the expected count of every region, then the sampling: a count out of all
     # proportion (a surface that is no radial function) is scaled down before any
     # candidate is drawn, so generation stays bounded
-    planned, dens, left_open = [], {}, []
+    planned, dens, left_open, open_side = [], {}, [], []
     for reg, near_cells in zip(det.regions, rings):
         near = dens_map[near_cells]
         near = near[np.isfinite(near)]
@@ -195,6 +201,9 @@ def generate_directions(predict: Predict, det: Detection, obs_theta: np.ndarray,
             det.counts[occupied].mean() if occupied.any() else 0.0
         if expect.sum() > SHARE_LIMIT * density_scale * per_cell * reg.n_cells:
             left_open.append(reg.label)
+            continue
+        if max_region is not None and expect.sum() > max_region:
+            open_side.append(reg.label)
             continue
         planned.append((reg, rho, expect))
     expected = float(sum(np.sum(e) for _, _, e in planned))
@@ -238,14 +247,15 @@ def generate_directions(predict: Predict, det: Detection, obs_theta: np.ndarray,
         labels.append(np.full(th.shape[0], reg.label, dtype=np.int64))
     if not thetas:
         return Generated(empty.theta, empty.phi, empty.region, dens, empty.nearest_observed,
-                         expected, limited, tuple(below), tuple(left_open))
+                         expected, limited, tuple(below), tuple(left_open), tuple(open_side))
     th = np.concatenate(thetas)
     ph = np.concatenate(phis)
     # the chord to the nearest observed direction, queried once above, as an angle
     near = chord_angle(np.concatenate(chords))
     return Generated(theta=th, phi=ph, region=np.concatenate(labels), density=dens,
                      nearest_observed=near, expected=expected, limited=limited,
-                     below_scale=tuple(below), left_open=tuple(left_open))
+                     below_scale=tuple(below), left_open=tuple(left_open),
+                     open_side=tuple(open_side))
 
 
 #: The most points one hole takes, as a multiple of its share: the observed points per
@@ -253,6 +263,12 @@ def generate_directions(predict: Predict, det: Detection, obs_theta: np.ndarray,
 #: surroundings). Beyond it the surface bulges or runs along the rays (a shape no radial
 #: function fits); the hole is left open and reported.
 SHARE_LIMIT = 4.0
+
+#: The most points one region takes, as a multiple of the observed points: a region with
+#: more surface than twice the observed cloud is the unseen side of an open surface (a
+#: range map, one side of an object), not a hole; it is left open (``viewpoint=`` asks
+#: for a single view's unseen side).
+OPEN_SIDE_LIMIT = 2.0
 
 #: The most points a completion adds, as a multiple of what a sphere with the same holes
 #: would get (``n_observed * share / (1 - share)``, share: the holes' solid angle): the
@@ -303,14 +319,15 @@ class GeneratedPoints:
 
 def generate_points(model, sph, det: Detection, cfg, rng: np.random.Generator,
                     centre: np.ndarray, rim: bool = True,
-                    surfaces: list | None = None) -> GeneratedPoints:
+                    surfaces: list | None = None, open_side: bool = True) -> GeneratedPoints:
     """The generation stage: new points in the missing regions of ``det`` on the completed
     surface (the fitted ``model`` plus the rim correction, :class:`.rim.CompletedSurface`),
     at the observed density (``cfg.density_scale``, ``cfg.max_new_points``), with normals.
     ``sph``: the observed samples about ``centre`` (3,); ``rim=False``: the model's own
     surface (the pose's quick fill). ``surfaces``: the :class:`.surfaces.HoleSurface` of
     each region; a hole given a local surface gets its points where the rays meet that
-    surface (the completed radial surface where a ray misses it)."""
+    surface (the completed radial surface where a ray misses it). ``open_side``: a region
+    asking for more than ``OPEN_SIDE_LIMIT`` times the observed points is left open."""
     from .geometry.pose import missing_cell_samples
     from .models.surface import CompletedSurface, corrected_radius, rim_neighbours
 
@@ -319,7 +336,8 @@ def generate_points(model, sph, det: Detection, cfg, rng: np.random.Generator,
                               density_scale=cfg.density_scale, max_points=cfg.max_new_points,
                               fill_predict=surface,
                               max_expected=proportional_limit(len(sph), det, cfg),
-                              tree=None if surface is None else surface.tree)
+                              tree=None if surface is None else surface.tree,
+                              max_region=OPEN_SIDE_LIMIT * len(sph) if open_side else None)
     zero = np.zeros((0, 3))
     if not gen.theta.size:
         return GeneratedPoints(gen, zero, zero, np.zeros(0), np.zeros(0), np.zeros(0), 0, 0,

@@ -61,6 +61,8 @@ def complete_pieces(chk: CheckedPoints, labels: np.ndarray, cfg: CompletionConfi
     mask = np.zeros(n + m, dtype=bool)
     mask[n:] = True
     conf = np.concatenate([np.ones(n)] + [sub.confidence[rows.size:] for _, rows, sub in done])
+    err = np.concatenate([np.zeros(n)] + [sub.estimated_error[rows.size:]
+                                          for _, rows, sub in done])
     out_normals = None
     if normals is not None:
         out_normals = np.concatenate([normals.astype(np.float64)] +
@@ -127,7 +129,7 @@ def complete_pieces(chk: CheckedPoints, labels: np.ndarray, cfg: CompletionConfi
                               " kept as observed points, uncompleted"}] if specks else []))
     frame = Frame(centre=np.asarray(mean, dtype=np.float64), scale=scale, rotation=np.eye(3))
     res = CompletionResult(points=all_pts, completed_mask=mask, confidence=conf,
-                           normals=out_normals, source_index=chk.source_index,
+                           estimated_error=err, normals=out_normals, source_index=chk.source_index,
                            missing_regions=[r for _, _, sub in done
                                             for r in sub.missing_regions],
                            model=None, report=report, frame=frame, cloud=all_pts,

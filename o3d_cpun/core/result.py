@@ -114,8 +114,12 @@ class CompletionResult:
         The augmented cloud: every original (valid) point in input order and bit-identical,
         then the m completed points, in the dtype of the input.
     completed_mask : (n + m,) bool, True for the completed points.
-    confidence : (n + m,) float64 in [0, 1]; 1 for observed points (see
-        :mod:`o3d_cpun.core.confidence`).
+    confidence : (n + m,) float64 in [0, 1]; 1 for observed points: the chance that the
+        point lies within 1 % of the bounding-box diagonal of the true surface, from
+        ``estimated_error`` (:mod:`o3d_cpun.core.confidence`).
+    estimated_error : (n + m,) float64, input units; 0 for observed points: each
+        completed point's estimated distance from the true surface, its hole's error
+        measured on the hole's rim band and grown with the distance into the hole.
     normals : (n + m, 3) float64 or None; the input's normals then the fitted surface's.
     source_index : (n,) int64, the input row of each original point (differs from
         ``arange`` only when invalid points were dropped).
@@ -135,6 +139,7 @@ class CompletionResult:
     points: np.ndarray
     completed_mask: np.ndarray
     confidence: np.ndarray
+    estimated_error: np.ndarray
     normals: np.ndarray | None
     source_index: np.ndarray
     missing_regions: list

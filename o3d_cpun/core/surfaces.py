@@ -58,20 +58,32 @@ class HoleSurface:
     """The surface chosen for one hole and what the choice was made on.
 
     ``errors``: candidate -> median band error in the unit frame (None: not fitted);
-    ``surface``: the refitted local surface (None for the radial one)."""
+    ``band_distance``: the median distance of the scored band points to the nearest point
+    the candidates were fitted on (unit frame; None where the band was not scored), the
+    extrapolation the band errors were measured at; ``surface``: the refitted local
+    surface (None for the radial one)."""
 
     label: int
     choice: str
     band_points: int
     ring_points: int
     errors: dict = field(default_factory=dict)
+    band_distance: float | None = None
     surface: Any = None
+
+    @property
+    def error(self) -> float | None:
+        """The chosen surface's band error (unit frame), None where it was not measured."""
+        v = self.errors.get(self.choice)
+        return None if v is None or not np.isfinite(v) else float(v)
 
     def to_dict(self, scale: float) -> dict:
         return {"region": self.label, "surface": self.choice,
                 "band_points": self.band_points, "ring_points": self.ring_points,
                 "band_error": {k: None if v is None else float(v) * scale
-                               for k, v in self.errors.items()}}
+                               for k, v in self.errors.items()},
+                "band_distance": (None if self.band_distance is None
+                                  else float(self.band_distance) * scale)}
 
 
 def _levels(mask: np.ndarray, depth: int) -> np.ndarray:
@@ -110,34 +122,46 @@ def _spacing(p: np.ndarray) -> float:
 
 
 def choose_surfaces(model: RadialRegressor, sph, det: Detection, cfg: CompletionConfig,
-                    rng: np.random.Generator) -> list[HoleSurface]:
+                    rng: np.random.Generator, local: bool = True) -> list[HoleSurface]:
     """One :class:`HoleSurface` per region of ``det`` (same order): the radial model's
-    surface, or a local candidate that predicts the hole's rim band clearly better."""
+    surface, or a local candidate that predicts the hole's rim band clearly better.
+    ``local=False``: only the radial surface's band error is measured (the confidence
+    stage's calibration where the holes keep the radial surface)."""
     g = det.grid
     ci, cj = g.cell_of(sph.theta, sph.phi)
     u_obs = unit_directions(sph.theta, sph.phi)
     p_obs = u_obs * sph.r[:, None]
     plans, held = [], np.zeros(len(sph), dtype=bool)
+    held_cells = det.missing.copy()
     for reg in det.regions:
         w = band_width(reg.n_cells)
-        lv = _levels(reg.mask(g), 2 * w + 2)[ci, cj]
+        levels = _levels(reg.mask(g), 2 * w + 2)
+        lv = levels[ci, cj]
         band = (lv >= 1) & (lv <= w)
         ring = (lv > w) & (lv <= 2 * w + 2)
         tried = band.sum() >= MIN_BAND and ring.sum() >= MIN_RING
         plans.append((reg, band, ring, tried))
         if tried:
             held |= band
+            held_cells |= levels <= w
     out = [HoleSurface(reg.label, RADIAL, int(b.sum()), int(r.sum()))
            for reg, b, r, _ in plans]
     if not held.any():
         return out
     # the radial model once more, without any hole's band: its extrapolation into them
-    vcfg = cfg.replace(network=model.config.network,
+    # the separable solver for the CPUN whatever the completion's (Adam's 30 steps would
+    # be no fit at all): the copy measures how the radial surface extrapolates
+    solver = {"solver": "varpro", "engine": "fast"} if model.config.network == "cpun" else {}
+    vcfg = cfg.replace(network=model.config.network, **solver,
                        restarts=min(cfg.restarts, VALIDATION_RESTARTS),
                        epochs=min(cfg.epochs, VALIDATION_EPOCHS),
                        spline_points=min(cfg.spline_points, VALIDATION_SPLINE_POINTS))
     keep = ~held
-    support = missing_cell_samples(det) if vcfg.network == "spline" else None
+    # the holes as the copy sees them: each grown by its band, so that its rim correction
+    # is fitted on the ring beyond the band, as the completion's is on the rim beyond
+    # the hole
+    wider = missing_cell_samples(dataclasses.replace(det, missing=held_cells))
+    support = wider if vcfg.network == "spline" else None
     rest = dataclasses.replace(sph, theta=sph.theta[keep], phi=sph.phi[keep],
                                r=sph.r[keep], index=sph.index[keep])
     try:
@@ -148,7 +172,8 @@ def choose_surfaces(model: RadialRegressor, sph, det: Detection, cfg: Completion
         return out
     # the completed radial surface as generation builds it (network plus rim correction),
     # from the points beyond the bands
-    check = CompletedSurface(model_v, rest, missing_cell_samples(det))
+    check = CompletedSurface(model_v, rest, wider)
+    fitted = cKDTree(p_obs[keep])
     for k, (reg, band, ring, tried) in enumerate(plans):
         if not tried:
             continue
@@ -159,6 +184,10 @@ def choose_surfaces(model: RadialRegressor, sph, det: Detection, cfg: Completion
         r_rad = check(sph.theta[scored], sph.phi[scored])
         _, _, n_rad = surface_frame(check, sph.theta[scored], sph.phi[scored])
         errors: dict = {RADIAL: _band_error(r_rad, n_rad, ub, rb)}
+        reach = float(np.median(fitted.query(p_obs[scored])[0]))
+        if not local:
+            out[k] = dataclasses.replace(out[k], errors=errors, band_distance=reach)
+            continue
         ring_idx = np.flatnonzero(ring)
         if ring_idx.size > MAX_RING:
             ring_idx = np.sort(rng.choice(ring_idx, MAX_RING, replace=False))
@@ -172,10 +201,10 @@ def choose_surfaces(model: RadialRegressor, sph, det: Detection, cfg: Completion
                 continue
             r_p, n_p = surf.radius(ub, r_ref=r_rad)
             errors[kind] = _band_error(r_p, n_p, ub, rb)
-        out[k] = dataclasses.replace(out[k], errors=errors)
-        local = {k_: v for k_, v in errors.items() if k_ != RADIAL and v is not None}
-        best = min(local, key=local.get) if local else None
-        if best is None or not local[best] < MARGIN * errors[RADIAL]:
+        out[k] = dataclasses.replace(out[k], errors=errors, band_distance=reach)
+        scores = {k_: v for k_, v in errors.items() if k_ != RADIAL and v is not None}
+        best = min(scores, key=scores.get) if scores else None
+        if best is None or not scores[best] < MARGIN * errors[RADIAL]:
             continue
         both = np.flatnonzero(band | ring)
         if both.size > MAX_RING:

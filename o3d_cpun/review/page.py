@@ -164,7 +164,9 @@ def _report_rows(rep: Mapping) -> list[tuple[str, str]]:
         if _num(err.get("median")) is not None:
             rows.append(("Estimated error", f"median {float(err['median']):.3g}, 90 % below "
                          f"{float(err.get('p90') or 0):.3g} <span class=small>(of the "
-                         "bounding-box diagonal; a prior, not calibrated)</span>"))
+                         "bounding-box diagonal; "
+                         + ("measured on each hole's rim band" if err.get("measured")
+                            else "a prior: no hole's rim band was measured") + ")</span>"))
     else:
         rows.append(("Network", f"{_esc(cfg.get('network', '?'))} <span class=small>(no fit: "
                      "nothing was missing)</span>"))

@@ -29,7 +29,7 @@ def test_a_case_scores_both_surfaces_and_the_summary_groups_by_class(capsys):
     assert row["class"] == "box" and 0 < row["removed_fraction"] < 0.3
     for m in ("select", "radial"):
         assert 0 <= row["methods"][m]["fscore"] <= 1
-    assert row["methods"]["radial"]["surfaces"] == []
+    assert set(row["methods"]["radial"]["surfaces"]) == {"radial"}
     text = hs.summary([row], ["select", "radial"])
     assert "| box | 1 |" in text and "| all | 1 |" in text and "select / radial" in text
     assert "box " in capsys.readouterr().out

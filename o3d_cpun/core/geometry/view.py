@@ -332,10 +332,10 @@ class UnseenCells:
 
 
 #: A completion from one view is flagged low-confidence when the median confidence of its
-#: completed points is below this: exp(-1), where the completion's own error estimate
-#: (:mod:`.confidence`) exceeds ``CONF_ERROR`` = 5 % of the diagonal, five times the
-#: benchmarks' F-score tolerance (docs/RESULTS.md, "One camera's view").
-LOW_CONFIDENCE = math.exp(-1.0)
+#: completed points is below this: ``1 - 2 ** (-1 / 5)``, where the completion's own error
+#: estimate (:mod:`.confidence`) exceeds 5 % of the diagonal, five times the benchmarks'
+#: F-score tolerance (docs/RESULTS.md, "One camera's view").
+LOW_CONFIDENCE = 1.0 - 2.0 ** -0.2
 
 
 def view_report(view: CameraView, camera: np.ndarray, origin: np.ndarray, mean: np.ndarray,
