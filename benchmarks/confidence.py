@@ -23,7 +23,8 @@ Targets: the estimated median within 2x of the measured one (both counted as at 
 Each case and seed is completed once. Prints a JSON line per case and seed, then a table
 row: points, estimated and measured median error [% of the diagonal], their ratio, rho,
 the share of points within 1 % of the diagonal against the mean confidence (the chance
-the confidence claims); then per seed the holes within 2x and the runs at rho <= -0.5.
+the confidence claims), what a filter at confidence 0.5 keeps (points, of them within
+1 %, of all within 1 %); then per seed the holes within 2x and the runs at rho <= -0.5.
 ``--plot`` draws the estimated against the measured median of every hole of the given
 runs, and the share of points within 1 % of the diagonal per confidence bin (the
 confidence's reliability), from their ``--json`` files.
@@ -162,6 +163,10 @@ def measure(case: dict, error_to: str = "removed", **overrides) -> dict:
             "mean_error_rel": float(err.mean() / diag),
             "mean_confidence": float(conf.mean()),
             "share_within_1pct": float(within.mean()),
+            # the documented filter: the points within 1 % that confidence > 0.5 keeps
+            "within_1pct": int(within.sum()),
+            "within_1pct_kept_at_half": int((within & (conf > 0.5)).sum()),
+            "kept_at_half": int((conf > 0.5).sum()),
             "error_upper_half_rel": float(err[upper].mean() / diag),
             # None where every point has the same confidence
             "error_lower_half_rel": (float(err[~upper].mean() / diag) if (~upper).any()
@@ -185,7 +190,7 @@ def figure(runs: list[tuple[str, dict]], path: str) -> None:
     mpl.use("Agg")
     plt = require("matplotlib.pyplot", "viz", "matplotlib")
     fig, (ax, rel) = plt.subplots(1, 2, figsize=(10, 4.4))
-    lo, hi = 100 * RESOLUTION / 1.5, 10.0
+    lo, hi = 100 * RESOLUTION / 1.5, 30.0
     line = np.array([lo, hi])
     ax.fill_between(line, line / 2, line * 2, color="0.9", label="within 2x")
     ax.plot(line, line, color="0.5", lw=0.8)
@@ -202,6 +207,10 @@ def figure(runs: list[tuple[str, dict]], path: str) -> None:
         ok = np.sum([m["bin_within"] for m in ms], axis=0)
         has = pts > 0
         rel.plot(centres[has], ok[has] / pts[has], marker=marker, label=label)
+        print(f"{label}: {inside} of {len(ms)} holes within 2x; share within 1 % per "
+              "confidence bin " + ", ".join(
+                  f"{a:.1f}-{b:.1f}: {k / n:.2f} of {int(n)}" if n else f"{a:.1f}-{b:.1f}: -"
+                  for a, b, k, n in zip(BINS[:-1], BINS[1:], ok, pts)))
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlim(lo, hi)
@@ -269,8 +278,8 @@ def main(argv: list[str] | None = None) -> dict:
             out["cases"].setdefault(c, {})[str(seed)] = m
             print(c, seed, json.dumps(m), flush=True)
     print("\n| case | seed | points | surfaces | estimated / measured median [% diag] | ratio |"
-          " rho | within 1 % / mean confidence |\n"
-          "| --- | --- | --- | --- | --- | --- | --- | --- |")
+          " rho | within 1 % / mean confidence | confidence > 0.5: kept / good kept / good |\n"
+          "| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for c, seeds in out["cases"].items():
         for seed, m in seeds.items():
             if m.get("ratio") is None:
@@ -279,7 +288,9 @@ def main(argv: list[str] | None = None) -> dict:
             print(f"| {c} | {seed} | {m['points']} | {','.join(m['surfaces'])} | "
                   f"{100 * m['estimated_median_rel']:.2f} / "
                   f"{100 * m['measured_median_rel']:.2f} | {m['ratio']:.2f} | {rho} | "
-                  f"{m['share_within_1pct']:.2f} / {m['mean_confidence']:.2f} |")
+                  f"{m['share_within_1pct']:.2f} / {m['mean_confidence']:.2f} | "
+                  f"{m['kept_at_half']} / {m['within_1pct_kept_at_half']} / "
+                  f"{m['within_1pct']} |")
     print("\n| seed | holes within 2x | median ratio | runs with rho <= -0.5 | mean rho |\n"
           "| --- | --- | --- | --- | --- |")
     for seed in map(str, args.seeds):

@@ -47,6 +47,7 @@ import sys
 import time
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 import o3d_cpun
 from o3d_cpun.atomic import write_text
@@ -237,6 +238,12 @@ def run_view(name: str, view: int, methods, points: int = 25000, truth: int = 20
                      "median_confidence": vrep.get("median_confidence"),
                      "mean_confidence": float(res.confidence[res.completed_mask].mean())
                      if res.n_completed else 0.0,
+                     # the completion's own median error estimate and the measured one
+                     "estimated_median_rel": float(np.median(
+                         res.estimated_error[res.completed_mask]) / diag)
+                     if res.n_completed else None,
+                     "measured_median_rel": float(np.median(
+                         cKDTree(hidden).query(pred)[0]) / diag) if res.n_completed else None,
                      "missing_share": rep["missing_share"],
                      "max_extrapolation_deg": rep["max_extrapolation_deg"]}
         secs = time.perf_counter() - t0
@@ -246,6 +253,9 @@ def run_view(name: str, view: int, methods, points: int = 25000, truth: int = 20
         if "low_confidence" in extra:
             flag = (f"  centre {100 * extra['centre_error_rel']:.1f} %  conf "
                     f"{extra['mean_confidence']:.2f}  low {extra['low_confidence']}")
+            if extra["estimated_median_rel"] is not None:
+                flag += (f"  median error estimated {100 * extra['estimated_median_rel']:.2f}"
+                         f" / measured {100 * extra['measured_median_rel']:.2f} %")
         print(f"{name} view {row['view']} {method:16s} acc {100 * m['accuracy_rel']:.2f} %  comp "
               f"{100 * m['completeness_rel']:.2f} %  F {m['fscore']:.3f}  n {m['n_predicted']}"
               f"  {secs:6.1f} s{flag}", flush=True)

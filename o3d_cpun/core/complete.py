@@ -156,8 +156,9 @@ def _complete_about(q: np.ndarray, c_q: np.ndarray, cfg: CompletionConfig,
         ps.extra["holes"] = surfaces
     t = time.perf_counter()
     announce(progress, "generate")
+    # the pose's rough fill (rim=False) fills every region: it only orients the cloud
     new = generate_points(model, sph, det, cfg, rng, c_q, rim=rim, surfaces=surfaces,
-                          open_side=camera is None)
+                          open_side=camera is None and rim)
     if new.directions.open_side:
         sides = new.directions.open_side
         ps.extra["left_open"] = list(sides)

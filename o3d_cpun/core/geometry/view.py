@@ -332,10 +332,10 @@ class UnseenCells:
 
 
 #: A completion from one view is flagged low-confidence when the median confidence of its
-#: completed points is below this: ``1 - 2 ** (-1 / 5)``, where the completion's own error
-#: estimate (:mod:`.confidence`) exceeds 5 % of the diagonal, five times the benchmarks'
-#: F-score tolerance (docs/RESULTS.md, "One camera's view").
-LOW_CONFIDENCE = 1.0 - 2.0 ** -0.2
+#: completed points is below this: where the completion's own error estimate
+#: (:mod:`.confidence`) exceeds 1 % of the diagonal, the benchmarks' F-score tolerance,
+#: for most of the unseen side (docs/RESULTS.md, "One camera's view").
+LOW_CONFIDENCE = 0.5
 
 
 def view_report(view: CameraView, camera: np.ndarray, origin: np.ndarray, mean: np.ndarray,
@@ -354,7 +354,7 @@ def view_report(view: CameraView, camera: np.ndarray, origin: np.ndarray, mean: 
         reason = "no point was completed"
     elif low:
         reason = (f"the completed points' median confidence {median_conf:.3f} is below "
-                  f"{LOW_CONFIDENCE:.3f}: the completion's own error estimate exceeds 5 % "
+                  f"{LOW_CONFIDENCE:.3f}: the completion's own error estimate exceeds 1 % "
                   "of the diagonal for most of the unseen side")
     return {"camera": np.asarray(camera, dtype=np.float64).tolist(),
             "centre_method": view.method, "centre_estimate": np.asarray(origin).tolist(),
