@@ -53,7 +53,7 @@ from o3d_cpun.core.evaluation import shapes
 from o3d_cpun.core.evaluation.metrics import completion_metrics
 
 from benchmarks.common import machine, open3d_poisson_both, parse_set
-from benchmarks.real_scans import in_box, mesh_area, surface_in_box
+from benchmarks.real_scans import class_means, in_box, mesh_area, surface_in_box
 
 ROOT = Path(__file__).resolve().parents[1]
 ROBOSUITE = ROOT / "out" / "robosuite"
@@ -259,13 +259,7 @@ def run_case(name: str, cut: str, methods, seed: int, points: int, overrides: di
 
 
 def summary(rows: list[dict], methods) -> str:
-    lines = ["| class | cases | " + " | ".join(f"mean F {m}" for m in methods) + " |",
-             "| --- | --- | " + " | ".join("---" for _ in methods) + " |"]
-    groups = sorted({r["class"] for r in rows}) + ["all"]
-    for g in groups:
-        sel = [r for r in rows if g == "all" or r["class"] == g]
-        means = [np.mean([r["methods"][m]["fscore"] for r in sel]) for m in methods]
-        lines.append(f"| {g} | {len(sel)} | " + " | ".join(f"{x:.3f}" for x in means) + " |")
+    lines = [class_means(rows, methods, unit="cases")]
     if "select" in methods and "radial" in methods:
         ratio = np.median([r["methods"]["select"]["seconds"] / r["methods"]["radial"]["seconds"]
                            for r in rows])

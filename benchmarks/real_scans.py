@@ -27,7 +27,8 @@ models). Writes a Fig. 5 style figure per object (one column per method, the lar
 Prints one line per case and method (for the radial models also the completed points
 within 5 % of the diagonal of the box and their accuracy, a diagnostic: points filling
 the scan's own holes elsewhere count as errors in the score; and how many holes were
-completed about a local centre), then a markdown table of all of them and, where
+completed about a local centre), then a markdown table of all of them, the mean F per object class (the bottle a surface of
+revolution, the bunny free-form) and, where
 both ran, complete()'s wall time over Open3D Poisson depth 9's. Prints "skipped" without
 ../shared/data/scans.
 
@@ -57,6 +58,8 @@ from benchmarks.common import (BOXES, FILES, SCANS, incomplete_scan, machine, op
                                parse_set)
 
 RADIAL = ("cpun", "nn", "nn-l", "sh", "spline", "auto")
+#: Each scan's object class, as benchmarks/hole_surfaces.py names them.
+CLASSES = {"bottle": "revolution", "bunny": "free-form"}
 PEERS = ("o3d-poisson-8", "o3d-poisson-9", "o3d-poisson-9-untrimmed", "meshlab-poisson")
 #: Run by default (NN, the paper's same-size ReLU network, on request: ``--methods nn``).
 METHODS = ("cpun", "nn-l", "sh", "spline", "auto") + PEERS
@@ -121,7 +124,8 @@ def run_case(name: str, box: int, methods, seed: int = 0, points: int = 50000,
     obs, truth, diag = case["observed"], case["truth"], case["diag"]
     v, t = case["mesh"]
     density = points / mesh_area(v, t)      # the input's points per unit area
-    out = {"object": name, "box": box, "removed_fraction": case["fraction"],
+    out = {"object": name, "class": CLASSES.get(name, "free-form"), "box": box,
+           "removed_fraction": case["fraction"],
            "points_in": int(obs.shape[0]), "methods": {}}
     preds = {}
     for method in methods:
@@ -210,6 +214,20 @@ def figure(name: str, box: int, fraction: float, obs: np.ndarray, preds: dict, p
 VIEWS = {"bottle": (15, -90), "bunny": (20, -60)}
 
 
+def class_means(rows: list[dict], methods=None, unit: str = "boxes") -> str:
+    """The markdown table of each of ``methods``' (default: every method of ``rows``) mean
+    F per object class (each row's ``class``) and over all; ``unit`` names the rows."""
+    methods = methods or list(dict.fromkeys(m for r in rows for m in r["methods"]))
+    lines = [f"| class | {unit} | " + " | ".join(f"mean F {m}" for m in methods) + " |",
+             "| --- | --- | " + " | ".join("---" for _ in methods) + " |"]
+    for g in sorted({r["class"] for r in rows}) + ["all"]:
+        sel = [r for r in rows if g == "all" or r["class"] == g]
+        cells = [np.mean([r["methods"][m]["fscore"] for r in sel if m in r["methods"]])
+                 for m in methods]
+        lines.append(f"| {g} | {len(sel)} | " + " | ".join(f"{x:.3f}" for x in cells) + " |")
+    return "\n".join(lines)
+
+
 def _box(text: str) -> int | str:
     """A ``--boxes`` item: an index into BOXES, or ``hK`` for HELD_OUT_BOXES[K]."""
     if text.startswith("h") and text[1:].isdigit():
@@ -264,6 +282,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"| {row['object']} | {row['box']} | {100 * row['removed_fraction']:.1f} % | "
                   f"{method} | {100 * m['accuracy_rel']:.2f} | {100 * m['completeness_rel']:.2f}"
                   f" | {m['fscore']:.3f} | {m['seconds']:.1f} |")
+    print("\n" + class_means(rows))
     # end to end: complete() against Open3D Poisson depth 9
     for row in rows:
         ms = row["methods"]

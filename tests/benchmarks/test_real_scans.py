@@ -26,6 +26,10 @@ def test_real_scans_scores_the_cpun_and_poisson_on_the_same_cloud(scans, tmp_pat
     assert 0 <= row["methods"]["cpun"]["found"] <= 1     # the radial models' detection
     printed = capsys.readouterr().out
     assert "| bottle | 0 |" in printed and "o3d-poisson-8" in printed
+    # the mean F per object class: the bottle is a surface of revolution
+    assert row["class"] == "revolution"
+    f = row["methods"]["cpun"]["fscore"]
+    assert f"| revolution | 1 | {f:.3f} |" in printed and f"| all | 1 | {f:.3f} |" in printed
 
 
 def test_real_scans_says_it_skipped_without_the_scans(tmp_path, monkeypatch, capsys):
