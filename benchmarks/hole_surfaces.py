@@ -16,8 +16,8 @@ and shapes with holes through them):
 
 Development objects: cereal, can, bread, the box, the L-block, airplane, cow, face. Held
 out (``--held-out``; nothing was tuned on them): milk, bottle, lemon, handles, the
-chamfered box, the capped cylinder, bone, bunny, cube. Each object is scaled to a unit diagonal, sampled with ``--points`` points, and
-two boxes (fractions of its bounding box: a side band and a top corner) are removed in
+chamfered box, the capped cylinder, bone, bunny, cube. Each object is scaled to a unit
+diagonal, sampled with ``--points`` points, and two boxes (fractions of its bounding box: a side band and a top corner) are removed in
 turn. Methods: ``select`` (the default, ``hole_surfaces="select"``), ``radial``
 (``hole_surfaces="radial"``: the radial surface in every hole, the earlier default),
 ``o3d-poisson-9`` and ``o3d-poisson-9-untrimmed`` (as in benchmarks/real_scans.py,

@@ -16,8 +16,8 @@ float32) it times, best of several repeats, in one process:
 * the thin-plate spline on directions (``spline.ThinPlateSpline``) against scipy's
   ``RBFInterpolator`` of the same function: 50,000 evaluations on a 2,000-point support
   (the residual spline's size in the fast preset), best of 3;
-* the spherical-harmonics basis at degree 16 on 20,000 directions (the confidence's
-  second model), by recurrence (``harmonics.real_sph_basis``) and by one
+* the spherical-harmonics basis at degree 16 on 20,000 directions (``network="sh"``), by
+  recurrence (``harmonics.real_sph_basis``) and by one
   ``scipy.special.sph_harm_y`` call per column (``real_sph_basis_reference``), best of 3;
 * in a fresh interpreter that has imported torch, the time ``torch.optim.Adam``'s first use
   takes (it imports ``torch._dynamo``), which ``train.FlatAdam`` avoids.

@@ -27,8 +27,8 @@ models). Writes a Fig. 5 style figure per object (one column per method, the lar
 Prints one line per case and method (for the radial models also the completed points
 within 5 % of the diagonal of the box and their accuracy, a diagnostic: points filling
 the scan's own holes elsewhere count as errors in the score; and how many holes were
-completed about a local centre), then a markdown table of all of them, the mean F per object class (the bottle a surface of
-revolution, the bunny free-form) and, where
+completed about a local centre), then a markdown table of all of them, the mean F per
+object class (the bottle a surface of revolution, the bunny free-form) and, where
 both ran, complete()'s wall time over Open3D Poisson depth 9's. Prints "skipped" without
 ../shared/data/scans.
 

@@ -32,8 +32,8 @@ def require_scan(name: str) -> Path:
 
 
 #: A small budget whose completions still land near the known surface (a 2,000-point
-#: sphere with a 35-degree cap cut: 0.2 % of the radius on average). The harmonics (the
-#: confidence's second model) stop at degree 8, where their least squares is cheap.
+#: sphere with a 35-degree cap cut: 0.2 % of the radius on average). The harmonics
+#: (network="sh") stop at degree 8, where their least squares is cheap.
 QUICK = dict(epochs=40, restarts=2, max_fit_points=300, patience=100, sh_max_degree=8,
              strict=True)
 

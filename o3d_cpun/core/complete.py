@@ -560,8 +560,8 @@ def _without_strays(chk, stray: np.ndarray, cfg: CompletionConfig,
         stray_rows=stray_rows.tolist(), warnings=list(rep.warnings) + [msg],
         pieces=pieces, seconds=seconds)
     res = dataclasses.replace(sub, points=all_pts, completed_mask=mask, confidence=conf,
-                              estimated_error=err, normals=out_normals, source_index=chk.source_index,
-                              report=report, cloud=all_pts)
+                              estimated_error=err, normals=out_normals,
+                              source_index=chk.source_index, report=report, cloud=all_pts)
     if cfg.strict:
         check_result(dataclasses.replace(res, detection=None, pieces=()), pts)
     return res

@@ -7,11 +7,14 @@ beyond the band (the *ring*) support the local candidates (:mod:`.models.patches
 faces around the hole extended across it, a quadric height field), and the radial
 model is fitted once more without any hole's band. Each candidate predicts the band,
 the same extrapolation towards the hole that the hole asks for (the radial candidate
-as generation completes it: the network plus the rim correction, both without the bands), and its error is the
-median distance of the band's points to it (along the ray, times the incidence). A local
+as generation completes it: the network plus the rim correction, both without the
+bands, the holes grown by them), and its error is the median distance of the band's
+points to it (along the ray, times the incidence). A local
 candidate replaces the radial surface only where its error is below ``MARGIN`` times the
 radial one's; the one chosen is refitted on band and ring together. Generation then puts
 the hole's points where the rays meet that surface (:func:`.generate.generate_points`).
+The chosen surface's band error, at the band's distance from the points it was fitted
+on, is what the confidence stage grows into the hole (:mod:`.confidence`).
 """
 
 from __future__ import annotations
