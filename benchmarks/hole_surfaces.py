@@ -31,6 +31,7 @@ select's time over radial's.
         [--methods select radial o3d-poisson-9 o3d-poisson-9-untrimmed] [--seeds 0]
         [--set FIELD=VALUE]
         [--json out/hole_surfaces.json]
+    python -m benchmarks.hole_surfaces --merge out/a.json out/b.json   # one summary
 """
 
 from __future__ import annotations
@@ -267,6 +268,23 @@ def summary(rows: list[dict], methods) -> str:
     return "\n".join(lines)
 
 
+def merge_runs(paths) -> tuple[list[dict], list[str]]:
+    """The rows of the ``--json`` files ``paths`` joined per object, cut and seed (each
+    method's measures from the file that has it; the cases every file has), and the
+    methods in order."""
+    runs = [json.loads(Path(p).read_text(encoding="utf-8"))["rows"] for p in paths]
+    key = lambda r: (r["object"], r["cut"], r["seed"])  # noqa: E731
+    common = set.intersection(*({key(r) for r in rows} for rows in runs))
+    merged: dict = {}
+    for rows in runs:
+        for r in rows:
+            if key(r) in common:
+                row = merged.setdefault(key(r), {**r, "methods": {}})
+                row["methods"].update(r["methods"])
+    methods = [m for m in METHODS if any(m in r["methods"] for r in merged.values())]
+    return list(merged.values()), methods
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m benchmarks.hole_surfaces",
                                  description=__doc__.split("\n\n")[0])
@@ -276,12 +294,20 @@ def main(argv: list[str] | None = None) -> int:
                     help="removed boxes")
     ap.add_argument("--methods", nargs="+", choices=METHODS, default=list(METHODS),
                     help="methods to run")
-    ap.add_argument("--seeds", nargs="+", type=int, default=[0], help="sampling and completion seeds")
+    ap.add_argument("--seeds", nargs="+", type=int, default=[0],
+                    help="sampling and completion seeds")
     ap.add_argument("--points", type=int, default=50000, help="points sampled per object")
     ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
                     help="CompletionConfig overrides for the radial methods")
     ap.add_argument("--json", type=Path, help="write the rows here")
+    ap.add_argument("--merge", nargs="+", type=Path, default=None, metavar="JSON",
+                    help="print the summary of these runs' rows together instead of running "
+                         "(Poisson, which the library does not change, run once)")
     args = ap.parse_args(argv)
+    if args.merge:
+        rows, methods = merge_runs(args.merge)
+        print(summary(rows, methods))
+        return 0
     names = args.objects or list(HELD_OUT if args.held_out else DEVELOPMENT)
     overrides = parse_set(args.set)
     print(f"machine: {machine()}")

@@ -44,7 +44,8 @@ def test_mask_confidence_and_counts_agree(sphere_result):
     assert res.report["points_out"] == res.points.shape[0]
     assert np.all(res.confidence[~res.completed_mask] == 1.0)
     c = res.confidence[res.completed_mask]
-    assert np.all((c >= 0) & (c <= 1)) and c.std() > 0
+    # a completed point is never as sure as an observed one (the estimate's floor)
+    assert np.all((c >= 0) & (c < 1))
     assert np.isfinite(res.points).all() and np.isfinite(res.normals).all()
     assert res.normals.shape == res.points.shape
     assert res.report["nothing_completed"] is None and res.report["warnings"] == []

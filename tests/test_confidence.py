@@ -52,10 +52,12 @@ def test_the_confidence_is_the_chance_of_an_error_below_one_percent_and_inverts(
 
 @pytest.fixture(scope="module")
 def ellipsoid_result():
-    """An ellipsoid with a 55-degree cap cut, completed: the confidence's test case."""
+    """An ellipsoid with a 55-degree cap cut, completed by the CPUN's surface: the
+    confidence's test case."""
     obs, removed, _ = capped("ellipsoid", 3000, seed=0, direction=(0.7, -0.5, 0.5),
                              angle_deg=55)
-    return complete_points(obs, CompletionConfig(**QUICK)), obs, removed
+    return (complete_points(obs, CompletionConfig(**QUICK, hole_surfaces="radial")), obs,
+            removed)
 
 
 def test_confidence_ranks_the_completed_points_by_their_error(ellipsoid_result):
@@ -90,15 +92,29 @@ def test_the_estimated_error_is_in_input_units_and_the_confidence_its_probabilit
     assert 0 < est["median"] <= est["p90"]
     (hole,) = [h for h in res.report["holes"] if h["region"] == 1]
     assert hole["estimated_error"] > 0 and hole["band_error"]["radial"] > 0
-    mm = complete_points(obs * 1000.0, CompletionConfig(**QUICK))
+    mm = complete_points(obs * 1000.0, CompletionConfig(**QUICK, hole_surfaces="radial"))
     np.testing.assert_allclose(mm.estimated_error, 1000.0 * err, rtol=1e-6, atol=1e-9)
 
 
 def test_with_the_radial_surface_only_the_bands_are_still_measured(ellipsoid_result):
-    _, obs, _ = ellipsoid_result
-    res = complete_points(obs, CompletionConfig(**QUICK, hole_surfaces="radial"))
+    res, _, _ = ellipsoid_result                 # hole_surfaces="radial"
     assert res.report["fit"]["error_estimate"]["measured"] is True
     assert all(set(h["band_error"]) == {"radial"} for h in res.report["holes"])
     assert all(h["surface"] == "radial" for h in res.report["holes"])
 
 
+
+
+def test_an_exact_fill_is_still_less_sure_than_an_observed_point():
+    """A box corner the planes rebuild exactly: the estimate stops at ERROR_FLOOR of the
+    diagonal, so the confidence stays below 1 (the observed points' value, which MeshLab's
+    select-by-quality tells them apart by)."""
+    from o3d_cpun.core.confidence import ERROR_FLOOR
+    from o3d_cpun.core.evaluation import shapes
+    p, _ = shapes.cuboid(6000, seed=1, size=(1.0, 0.6, 0.4))
+    obs = p[~shapes.cut_box(p, [0.3, 0.1, 0.05], [1, 1, 1])]
+    res = complete_points(obs, CompletionConfig(**QUICK))
+    assert [h["surface"] for h in res.report["holes"]] == ["plane"]
+    c = res.confidence[res.completed_mask]
+    assert c.size and c.max() == pytest.approx(1 - 2 ** -(CONF_TOLERANCE / ERROR_FLOOR))
+    assert float(np.float32(c.max())) < 1.0

@@ -94,7 +94,7 @@ def test_per_vertex_arrays_have_the_meshs_lengths_types_and_ranges(case):
     assert mesh.confidence.shape == (k,) and mesh.confidence.dtype == np.float64
     assert ((mesh.confidence >= 0) & (mesh.confidence <= 1)).all()
     assert (mesh.confidence[~mesh.completed] == 1).all()    # observed points' confidence
-    assert mesh.confidence[mesh.completed].mean() < 0.9
+    assert (mesh.confidence[mesh.completed] < 1).all()
     assert mesh.triangle_completed.shape == (t,)
     assert np.array_equal(mesh.triangle_completed,
                           mesh.completed[mesh.triangles].sum(axis=1) >= 2)

@@ -5,9 +5,10 @@ out the band of observed points around each hole, fits the surface chosen for th
 without it and measures how far that surface lies from the band's points (its band
 error, at the band's median distance from the points the surface was fitted on). Deeper
 into the hole the error grows: a completed point at distance ``s`` from the nearest
-observed point gets ``band_error * max(s / band_distance, 1) ** GROWTH``. A hole whose
-band was too small to score takes the median of the holes that were scored; where none
-was, the estimate is ``s`` itself (a prior: an error as large as the extrapolation).
+observed point gets ``band_error * max(s / band_distance, 1) ** GROWTH``, at least
+``ERROR_FLOOR`` (0.1 %) of the diagonal. A hole whose band was too small to score takes
+the median of the holes that were scored; where none was, the estimate is ``s`` itself
+(a prior: an error as large as the extrapolation).
 
 The confidence is ``1 - 2 ** (-tau / estimate)``, tau = ``CONF_TOLERANCE`` (1 %) of the
 observed cloud's bounding-box diagonal: the chance that the point lies within tau of the
@@ -25,7 +26,8 @@ from scipy.spatial import cKDTree
 from .geometry.spherical import unit_directions
 
 __all__ = ["reach_into_hole", "estimated_error", "probability_within",
-           "error_from_confidence", "completed_confidence", "GROWTH", "CONF_TOLERANCE"]
+           "error_from_confidence", "completed_confidence", "GROWTH", "CONF_TOLERANCE",
+           "ERROR_FLOOR"]
 
 #: Growth of a hole's band error with the distance into the hole:
 #: ``(s / band_distance) ** GROWTH`` (chosen on the development cases of
@@ -34,6 +36,9 @@ GROWTH = 1.5
 #: The confidence is the chance of an error below this share of the bounding-box diagonal
 #: (the benchmarks' F-score tolerance).
 CONF_TOLERANCE = 0.01
+#: No estimate is finer than this share of the diagonal (a tenth of the tolerance): a
+#: completed point's confidence stays below 0.999, never an observed point's 1.
+ERROR_FLOOR = 0.001
 
 
 def reach_into_hole(sph, new) -> np.ndarray:
@@ -100,6 +105,7 @@ def completed_confidence(sph, new, diagonal: float, holes=None
     bounding-box diagonal; ``holes``: the :class:`.surfaces.HoleSurface` of each region
     (their band errors)."""
     reach = reach_into_hole(sph, new)
-    err = estimated_error(reach, new.directions.region, holes)
+    err = np.maximum(estimated_error(reach, new.directions.region, holes),
+                     ERROR_FLOOR * float(diagonal))
     measured = any(h.error is not None and h.band_distance for h in holes or [])
     return probability_within(err, diagonal), err, _summary(err, diagonal, measured)

@@ -1,6 +1,8 @@
 """benchmarks/hole_surfaces.py: the generated solids, a case and the per-class summary
 (robosuite's objects are fetched by the benchmark itself, never by the tests)."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -33,3 +35,18 @@ def test_a_case_scores_both_surfaces_and_the_summary_groups_by_class(capsys):
     text = hs.summary([row], ["select", "radial"])
     assert "| box | 1 |" in text and "| all | 1 |" in text and "select / radial" in text
     assert "box " in capsys.readouterr().out
+
+
+def test_merge_joins_the_methods_of_two_runs_per_case(tmp_path, capsys):
+    def row(obj, methods):
+        return {"object": obj, "class": "box", "cut": "side", "seed": 0,
+                "removed_fraction": 0.1,
+                "methods": {m: {"fscore": f, "seconds": 1.0} for m, f in methods.items()}}
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    a.write_text(json.dumps({"rows": [row("box", {"select": 0.9, "radial": 0.5}),
+                                      row("cube", {"select": 0.7, "radial": 0.7})]}))
+    b.write_text(json.dumps({"rows": [row("box", {"o3d-poisson-9": 0.2})]}))
+    rows, methods = hs.merge_runs([a, b])
+    assert methods == ["select", "radial", "o3d-poisson-9"] and len(rows) == 1
+    assert hs.main(["--merge", str(a), str(b)]) == 0
+    assert "| box | 1 | 0.900 | 0.500 | 0.200 |" in capsys.readouterr().out
