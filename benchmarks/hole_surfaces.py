@@ -269,20 +269,21 @@ def summary(rows: list[dict], methods) -> str:
 
 
 def merge_runs(paths) -> tuple[list[dict], list[str]]:
-    """The rows of the ``--json`` files ``paths`` joined per object, cut and seed (each
-    method's measures from the file that has it; the cases every file has), and the
-    methods in order."""
-    runs = [json.loads(Path(p).read_text(encoding="utf-8"))["rows"] for p in paths]
-    key = lambda r: (r["object"], r["cut"], r["seed"])  # noqa: E731
-    common = set.intersection(*({key(r) for r in rows} for rows in runs))
+    """The rows of the ``--json`` files ``paths`` joined per object, cut and seed: each
+    method's measures from the last file that has it; the cases that then have every
+    method (the others printed), and the methods in order."""
     merged: dict = {}
-    for rows in runs:
-        for r in rows:
-            if key(r) in common:
-                row = merged.setdefault(key(r), {**r, "methods": {}})
-                row["methods"].update(r["methods"])
+    for p in paths:
+        for r in json.loads(Path(p).read_text(encoding="utf-8"))["rows"]:
+            row = merged.setdefault((r["object"], r["cut"], r["seed"]), {**r, "methods": {}})
+            row["methods"].update(r["methods"])
     methods = [m for m in METHODS if any(m in r["methods"] for r in merged.values())]
-    return list(merged.values()), methods
+    rows = [r for r in merged.values() if all(m in r["methods"] for m in methods)]
+    for k, r in merged.items():
+        if r not in rows:
+            print(f"{'/'.join(map(str, k))}: left out, no "
+                  f"{', '.join(m for m in methods if m not in r['methods'])}")
+    return rows, methods
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -48,5 +48,11 @@ def test_merge_joins_the_methods_of_two_runs_per_case(tmp_path, capsys):
     b.write_text(json.dumps({"rows": [row("box", {"o3d-poisson-9": 0.2})]}))
     rows, methods = hs.merge_runs([a, b])
     assert methods == ["select", "radial", "o3d-poisson-9"] and len(rows) == 1
+    assert "cube/side/0: left out, no o3d-poisson-9" in capsys.readouterr().out
     assert hs.main(["--merge", str(a), str(b)]) == 0
     assert "| box | 1 | 0.900 | 0.500 | 0.200 |" in capsys.readouterr().out
+    # the last file's measures of a method win
+    c = tmp_path / "c.json"
+    c.write_text(json.dumps({"rows": [row("box", {"select": 0.8})]}))
+    rows, _ = hs.merge_runs([a, b, c])
+    assert rows[0]["methods"]["select"]["fscore"] == 0.8
