@@ -56,7 +56,7 @@ class CompletionConfig:
                       "around the holes) or 'auto' (the one that best predicts a pseudo-hole)",
                       choices=NETWORKS)
     hole_surfaces: str = _f("select", "what fills each hole: 'radial' (the network's) or "
-                            "'select' (radial, planar or quadric: what predicts its rim best)",
+                            "'select' (what predicts its rim best)",
                             choices=("radial", "select"))
     epochs: int = _f(50, "training steps per restart (the paper's: 2500 Adam epochs)", lo=1,
                      hi=1_000_000)
