@@ -318,6 +318,9 @@ def test_a_batch_with_2_corrupt_files_on_2_jobs_fails_only_those(tmp_path, capsy
         assert (int(r["points_in"]), int(r["points_added"])) == \
             (rep["points_in"], rep["points_added"])
         assert float(r["seconds"]) > 0
+        # the completed points' median estimated error, in % of the diagonal
+        assert float(r["estimated_error"]) == pytest.approx(
+            100 * rep["fit"]["error_estimate"]["median"], rel=1e-3)
     assert not temp_files(out)
 
 

@@ -309,7 +309,10 @@ def test_complete_writes_fields_report_and_preview(tmp_path, capsys):
     assert t.point.scalar_completed.numpy().sum() == r["points_added"] > 0
     assert r["points_in"] == len(pts) and r["config"]["epochs"] == 30 and r["note"] == ""
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert f"{len(pts)} points + {r['points_added']} completed" in capsys.readouterr().err
+    said = capsys.readouterr().err
+    assert f"{len(pts)} points + {r['points_added']} completed" in said
+    est = 100 * r["fit"]["error_estimate"]["median"]
+    assert f"estimated error {est:.2g} % of the diagonal (median)" in said
     assert oct(out.stat().st_mode & 0o777) == oct(0o666 & ~_umask())
     assert not temp_files(tmp_path)
 

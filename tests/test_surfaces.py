@@ -172,3 +172,13 @@ def test_the_spline_candidate_answers_rays_as_the_completed_surface_does():
     r0, _, n0 = surface_frame(Ellipsoid(), theta, phi)
     np.testing.assert_allclose(r, r0, rtol=1e-12)
     np.testing.assert_allclose(n, n0, atol=1e-9)
+
+
+def test_the_median_estimated_error_reaches_the_summary_in_percent_of_the_diagonal():
+    from o3d_cpun.batch.jobs import median_error
+    assert median_error({"fit": {"error_estimate": {"median": 0.0123}}}) == 1.23
+    # separate pieces: the largest of theirs; nothing completed: none
+    pieces = {"fit": {"pieces": [{"error_estimate": {"median": 0.002}}, {}, None,
+                                 {"error_estimate": {"median": 0.01}}]}}
+    assert median_error(pieces) == 1.0
+    assert median_error({"fit": {}}) is None and median_error({}) is None

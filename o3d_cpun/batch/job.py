@@ -77,7 +77,9 @@ class JobOptions:
 class Outcome:
     """The result of one job: ``status`` is "done", "skipped", "failed" or "interrupted"
     (and "pending" in the summary a running batch rewrites). ``note`` says why nothing was
-    added when nothing was; ``surfaces`` what filled the holes (:func:`.jobs.hole_surfaces`)."""
+    added when nothing was; ``surfaces`` what filled the holes (:func:`.jobs.hole_surfaces`);
+    ``estimated_error`` the completed points' median estimated error in % of the
+    bounding-box diagonal (:func:`.jobs.median_error`)."""
 
     input: str
     output: str
@@ -89,6 +91,7 @@ class Outcome:
     warnings: str = ""
     note: str = ""
     surfaces: str = ""
+    estimated_error: float | None = None
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)

@@ -132,7 +132,8 @@ def _execute(job: Job, options: JobOptions, progress) -> Outcome:
         raise
     return Outcome(job.input, job.output, "done", int(report["points_in"]),
                    int(report["points_added"]), time.perf_counter() - t0,
-                   warnings=" | ".join(notes), note=note, surfaces=hole_surfaces(report))
+                   warnings=" | ".join(notes), note=note, surfaces=hole_surfaces(report),
+                   estimated_error=median_error(report))
 
 
 @contextlib.contextmanager
@@ -218,6 +219,18 @@ def hole_surfaces(report: Any) -> str:
     kinds = [h.get("surface") for h in report.get("holes") or [] if isinstance(h, dict)]
     counts = {k: kinds.count(k) for k in dict.fromkeys(kinds) if isinstance(k, str)}
     return ", ".join(f"{k} {n}" for k, n in sorted(counts.items(), key=lambda kv: -kv[1]))
+
+
+def median_error(report: Any) -> float | None:
+    """The completed points' median estimated error in % of the bounding-box diagonal,
+    from ``report["fit"]["error_estimate"]`` (of separate pieces the largest); None when
+    nothing was completed."""
+    fit = report.get("fit") or {}
+    parts = fit.get("pieces") if isinstance(fit.get("pieces"), list) else [fit]
+    medians = [p["error_estimate"].get("median") for p in parts
+               if isinstance(p, dict) and isinstance(p.get("error_estimate"), dict)]
+    medians = [float(m) for m in medians if isinstance(m, (int, float))]
+    return round(100.0 * max(medians), 4) if medians else None
 
 
 def nothing_to_complete(report: Any) -> str:

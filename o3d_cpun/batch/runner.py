@@ -31,8 +31,8 @@ from ..atomic import write_json
 from ..config import CompletionConfig
 from ..errors import WorkerDiedError
 from .job import Color, Job, JobOptions, Outcome
-from .jobs import (OutputPathError, cli_spelling, hole_surfaces, is_complete, one_line, run_job,
-                   sha256)
+from .jobs import (OutputPathError, cli_spelling, hole_surfaces, is_complete, median_error,
+                   one_line, run_job, sha256)
 from .plan import INDEX_NAME, MESH_SUFFIX, NoInputsError, check_plan, plan_jobs
 from .pool import available_cores, exit_status, run_local, threads_per_worker
 from .summary import SUMMARY_FIELDS, write_summary
@@ -199,7 +199,7 @@ def _from_report(job: Job, status: str) -> Outcome:
     return Outcome(job.input, job.output, status, rep.get("points_in"),
                    rep.get("points_added"), secs.get("job", secs.get("total")),
                    warnings=" | ".join(rep.get("warnings", [])), note=rep.get("note", ""),
-                   surfaces=hole_surfaces(rep))
+                   surfaces=hole_surfaces(rep), estimated_error=median_error(rep))
 
 
 def _run_local(jobs: Sequence[Job], todo: list[int], opts: JobOptions, n: int,

@@ -17,7 +17,7 @@ from .paths import inside as _inside
 __all__ = ["write_summary", "SUMMARY_FIELDS"]
 
 SUMMARY_FIELDS = ("input", "output", "status", "points_in", "points_added", "seconds",
-                  "error", "warnings", "note", "surfaces")
+                  "error", "warnings", "note", "surfaces", "estimated_error")
 #: A spreadsheet reads a cell starting with one of these as a formula.
 _FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
 

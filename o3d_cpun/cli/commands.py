@@ -164,6 +164,8 @@ def _cmd_complete(args: argparse.Namespace, cfg: CompletionConfig) -> int:
                    + f" ({o.seconds:.1f} s)")
     else:
         holes = f"; holes: {o.surfaces}" if o.surfaces else ""
+        if o.estimated_error is not None:
+            holes += f"; estimated error {o.estimated_error:.2g} % of the diagonal (median)"
         _say(args, f"{args.input}: {o.points_in} points + {o.points_added} completed{holes}"
                    f" -> {wrote} ({o.seconds:.1f} s)")
     return EXIT_OK
