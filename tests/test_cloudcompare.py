@@ -66,12 +66,10 @@ def test_the_documented_cloudcompare_lines_keep_the_completed_or_low_confidence_
     # docs/OUTPUTS.md: scalar field 0 is `completed`, 1 `confidence` (CloudCompare 2.11
     # takes indices, not names, in -SET_ACTIVE_SF)
     # a cap wide enough that the short fit's middle is estimated beyond 1 % of the diagonal
-    # (the CPUN's surface: the radial spline would fill a sphere's cap exactly)
     p, _ = shapes.sphere(1500, seed=2)
     cut = shapes.cut_cap(p, [0.0, 1.0, 0.0], np.radians(60))
     res = o3d_cpun.complete(o3d.geometry.PointCloud(o3d.utility.Vector3dVector(p[~cut])),
-                            CompletionConfig(epochs=30, restarts=1, max_fit_points=300,
-                                             hole_surfaces="radial"))
+                            CompletionConfig(epochs=30, restarts=1, max_fit_points=300))
     low = res.completed_mask & (res.confidence <= 0.5)
     assert 0 < low.sum() < res.n_completed
     ply = o3d_cpun.write_completed(tmp_path / "out.ply", res)

@@ -52,12 +52,10 @@ def test_the_confidence_is_the_chance_of_an_error_below_one_percent_and_inverts(
 
 @pytest.fixture(scope="module")
 def ellipsoid_result():
-    """An ellipsoid with a 55-degree cap cut, completed by the CPUN's surface: the
-    confidence's test case."""
+    """An ellipsoid with a 55-degree cap cut, completed: the confidence's test case."""
     obs, removed, _ = capped("ellipsoid", 3000, seed=0, direction=(0.7, -0.5, 0.5),
                              angle_deg=55)
-    return (complete_points(obs, CompletionConfig(**QUICK, hole_surfaces="radial")), obs,
-            removed)
+    return complete_points(obs, CompletionConfig(**QUICK)), obs, removed
 
 
 def test_confidence_ranks_the_completed_points_by_their_error(ellipsoid_result):
@@ -92,12 +90,13 @@ def test_the_estimated_error_is_in_input_units_and_the_confidence_its_probabilit
     assert 0 < est["median"] <= est["p90"]
     (hole,) = [h for h in res.report["holes"] if h["region"] == 1]
     assert hole["estimated_error"] > 0 and hole["band_error"]["radial"] > 0
-    mm = complete_points(obs * 1000.0, CompletionConfig(**QUICK, hole_surfaces="radial"))
+    mm = complete_points(obs * 1000.0, CompletionConfig(**QUICK))
     np.testing.assert_allclose(mm.estimated_error, 1000.0 * err, rtol=1e-6, atol=1e-9)
 
 
 def test_with_the_radial_surface_only_the_bands_are_still_measured(ellipsoid_result):
-    res, _, _ = ellipsoid_result                 # hole_surfaces="radial"
+    _, obs, _ = ellipsoid_result
+    res = complete_points(obs, CompletionConfig(**QUICK, hole_surfaces="radial"))
     assert res.report["fit"]["error_estimate"]["measured"] is True
     assert all(set(h["band_error"]) == {"radial"} for h in res.report["holes"])
     assert all(h["surface"] == "radial" for h in res.report["holes"])

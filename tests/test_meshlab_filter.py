@@ -249,9 +249,7 @@ def test_select_and_colour_by_quality_work_on_the_confidence(capped):
     ms = ml.MeshSet()
     ms.add_mesh(ml.Mesh(vertex_matrix=capped[0]), "capped")
     n = len(capped[0])
-    # the CPUN's surface, whose confidences differ (the radial spline fills a sphere's cap
-    # exactly, every point at the estimate's floor)
-    out = mf.generate_cpun_shape_completion(ms, **CFG, hole_surfaces="radial")
+    out = mf.generate_cpun_shape_completion(ms, **CFG)
     q = ms.current_mesh().vertex_scalar_array()
     cut = float(np.median(q[n:]))
     ms.compute_selection_by_condition_per_vertex(condselect=f"q < {cut!r}")

@@ -79,10 +79,9 @@ def test_the_selection_takes_the_planes_for_a_box_and_the_radial_surface_for_an_
     box = box_and_ellipsoid["box"][2].report["holes"]
     ell = box_and_ellipsoid["ellipsoid"][2].report["holes"]
     assert [h["surface"] for h in box] == ["plane"], box
-    # a radial surface for the ellipsoid: the CPUN's or the radial spline's
-    assert [h["surface"] for h in ell] in (["radial"], ["spline"]), ell
+    assert [h["surface"] for h in ell] == ["radial"], ell
     for h in box + ell:
-        assert set(h["band_error"]) == {"radial", "plane", "quadric", "spline"}
+        assert set(h["band_error"]) == {"radial", "plane", "quadric"}
         assert h["band_points"] > 0 and h["ring_points"] > 0
 
 
@@ -153,25 +152,6 @@ def test_a_validation_fit_that_fails_leaves_every_hole_radial(monkeypatch):
     assert res.n_completed > 0
     assert [h["surface"] for h in res.report["holes"]] == ["radial"]
     assert all(h["band_error"] == {} for h in res.report["holes"])
-
-
-def test_the_spline_candidate_answers_rays_as_the_completed_surface_does():
-    """The radial spline enters the selection as a patch: along a ray it gives the
-    completed spline surface's radius and normal."""
-    from o3d_cpun.core.geometry.spherical import unit_directions
-    from o3d_cpun.core.generate import surface_frame
-    from o3d_cpun.core.surfaces import RadialPatch
-
-    class Ellipsoid:                     # r(theta, phi) of a spheroid, as a surface
-        def __call__(self, theta, phi):
-            return 1.0 / np.sqrt(np.sin(theta) ** 2 + (np.cos(theta) / 0.5) ** 2)
-
-    rng = np.random.default_rng(2)
-    theta, phi = np.arccos(rng.uniform(-0.9, 0.9, 50)), rng.uniform(-np.pi, np.pi, 50)
-    r, n = RadialPatch(Ellipsoid()).radius(unit_directions(theta, phi))
-    r0, _, n0 = surface_frame(Ellipsoid(), theta, phi)
-    np.testing.assert_allclose(r, r0, rtol=1e-12)
-    np.testing.assert_allclose(n, n0, atol=1e-9)
 
 
 def test_the_median_estimated_error_reaches_the_summary_in_percent_of_the_diagonal():

@@ -35,8 +35,8 @@ class CompletionReport(Mapping):
     but left out of the centre, the fit and the detection (:mod:`.geometry.strays`);
     ``regions_below_scale`` the regions below the density threshold whose empty part held
     less surface than one grid cell (a density dip, not a hole: neither filled nor in
-    ``regions``); ``holes`` per region the surface that filled it (``radial``, ``plane``,
-    ``quadric`` or ``spline``, :mod:`.surfaces`), each candidate's error on the hole's
+    ``regions``); ``holes`` per region the surface that filled it (``radial``, ``plane``
+    or ``quadric``, :mod:`.surfaces`), each candidate's error on the hole's
     rim band (input units; the radial one only with ``hole_surfaces="radial"``) and the
     median ``estimated_error`` of its points; ``regions_left_open`` the
     labels of the regions left without points because their surface asked for over

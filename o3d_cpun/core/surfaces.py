@@ -5,13 +5,12 @@ Between fit and generation. For each missing region the observed points nearest 
 *band*, one to three grid cells wide, wider for a larger hole) are held out; the points
 beyond the band (the *ring*) support the local candidates (:mod:`.models.patches`: the
 faces around the hole extended across it, a quadric height field), and the radial model
-is fitted once more without any hole's band, beside the radial thin-plate spline
-(``network="spline"``), a candidate too. Each candidate predicts the band, the same
+is fitted once more without any hole's band. Each candidate predicts the band, the same
 extrapolation towards the hole that the hole asks for (the radial candidate as
 generation completes it: the network plus the rim correction, both without the bands,
 the holes grown by them), and its error is the median distance of the band's points to
-it (along the ray, times the incidence). Another candidate replaces the CPUN's surface
-only where its error is below ``MARGIN`` times the CPUN's; a local one chosen is
+it (along the ray, times the incidence). A local candidate replaces the radial surface
+only where its error is below ``MARGIN`` times the radial one's; the one chosen is
 refitted on band and ring together. Generation then puts the hole's points where the
 rays meet that surface (:func:`.generate.generate_points`).
 The chosen surface's band error, at the band's distance from the points it was fitted
@@ -55,38 +54,6 @@ VALIDATION_RESTARTS = 2
 VALIDATION_EPOCHS = 30
 #: ... and its residual spline's points (the solve grows as their cube).
 VALIDATION_SPLINE_POINTS = 1000
-#: Whether the radial thin-plate spline (``network="spline"``, with the same rim
-#: correction) is a candidate as well: it must beat the CPUN by the same margin.
-SPLINE_CANDIDATE = True
-
-
-class RadialPatch:
-    """A completed radial surface (a :class:`.models.surface.CompletedSurface`) as a
-    hole's candidate: the same ``radius`` interface as the local patches."""
-
-    def __init__(self, surface: CompletedSurface) -> None:
-        self.surface = surface
-
-    def radius(self, u: np.ndarray, r_ref: np.ndarray | None = None
-               ) -> tuple[np.ndarray, np.ndarray]:
-        """(r (m,), normals (m, 3)) of the surface along the unit directions ``u``."""
-        theta = np.arccos(np.clip(u[:, 2], -1.0, 1.0))
-        phi = np.arctan2(u[:, 1], u[:, 0])
-        r, _, normals = surface_frame(self.surface, theta, phi)
-        return r, normals
-
-
-def _spline_surface(sph, cfg: CompletionConfig, targets: np.ndarray,
-                    points: int) -> RadialPatch | None:
-    """The thin-plate spline radial model of ``sph`` about the holes ``targets`` (unit
-    directions), completed with its rim correction; None where it cannot be fitted."""
-    scfg = cfg.replace(network="spline", layers=None,
-                       spline_points=min(cfg.spline_points, points))
-    try:
-        model = RadialRegressor(scfg).fit(sph.theta, sph.phi, sph.r, support=targets)
-    except (CompletionError, ValueError, np.linalg.LinAlgError):
-        return None
-    return RadialPatch(CompletedSurface(model, sph, targets))
 
 
 @dataclass(frozen=True)
@@ -210,9 +177,6 @@ def choose_surfaces(model: RadialRegressor, sph, det: Detection, cfg: Completion
     # from the points beyond the bands
     check = CompletedSurface(model_v, rest, wider)
     fitted = cKDTree(p_obs[keep])
-    spline_v = spline_full = None
-    if local and SPLINE_CANDIDATE and model.config.network != "spline":
-        spline_v = _spline_surface(rest, cfg, wider, VALIDATION_SPLINE_POINTS)
     for k, (reg, band, ring, tried) in enumerate(plans):
         if not tried:
             continue
@@ -240,21 +204,10 @@ def choose_surfaces(model: RadialRegressor, sph, det: Detection, cfg: Completion
                 continue
             r_p, n_p = surf.radius(ub, r_ref=r_rad)
             errors[kind] = _band_error(r_p, n_p, ub, rb)
-        if spline_v is not None:
-            r_s, n_s = spline_v.radius(ub)
-            errors["spline"] = _band_error(r_s, n_s, ub, rb)
         out[k] = dataclasses.replace(out[k], errors=errors, band_distance=reach)
         scores = {k_: v for k_, v in errors.items() if k_ != RADIAL and v is not None}
         best = min(scores, key=scores.get) if scores else None
         if best is None or not scores[best] < MARGIN * errors[RADIAL]:
-            continue
-        if best == "spline":
-            if spline_full is None:         # one fit on every point serves every hole
-                spline_full = _spline_surface(sph, cfg, missing_cell_samples(det),
-                                              cfg.spline_points)
-            surf = spline_full
-            if surf is not None:
-                out[k] = dataclasses.replace(out[k], choice=best, surface=surf)
             continue
         both = np.flatnonzero(band | ring)
         if both.size > MAX_RING:
