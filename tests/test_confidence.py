@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from o3d_cpun import CompletionConfig, complete_points
-from o3d_cpun.core.confidence import (CONF_TOLERANCE, GROWTH, error_from_confidence,
-                                      estimated_error, probability_within)
+from o3d_cpun.core.confidence import (CONF_TOLERANCE, GROWTH, estimated_error,
+                                      probability_within)
 
 from .conftest import QUICK, capped
 
@@ -38,14 +38,14 @@ def test_a_hole_without_a_measured_band_takes_the_others_median_or_the_reach():
     assert estimated_error(np.zeros(0), np.zeros(0, dtype=int), holes).shape == (0,)
 
 
-def test_the_confidence_is_the_chance_of_an_error_below_one_percent_and_inverts():
+def test_the_confidence_is_the_chance_of_an_error_below_one_percent():
     diag = 2.0
     tau = CONF_TOLERANCE * diag
     e = np.array([0.0, tau / 2, tau, 2 * tau, np.inf, np.nan])
     c = probability_within(e, diag)
     np.testing.assert_allclose(c, [1.0, 0.75, 0.5, 1 - 2 ** -0.5, 0.0, 0.0])
-    np.testing.assert_allclose(error_from_confidence(c[:4], diag), e[:4], rtol=1e-12)
-    assert np.isinf(error_from_confidence(np.array([0.0]), diag)).all()
+    # the documented inversion: estimate = tau / log2(1 / (1 - confidence))
+    np.testing.assert_allclose(tau / np.log2(1.0 / (1.0 - c[1:4])), e[1:4], rtol=1e-12)
     # the scale is the cloud's: the same error on a cloud twice as large is likelier within
     assert probability_within(np.array([tau]), 2 * diag)[0] > 0.5
 

@@ -13,7 +13,7 @@ the median of the holes that were scored; where none was, the estimate is ``s`` 
 The confidence is ``1 - 2 ** (-tau / estimate)``, tau = ``CONF_TOLERANCE`` (1 %) of the
 observed cloud's bounding-box diagonal: the chance that the point lies within tau of the
 true surface were its error spread exponentially about the estimate (0.5 where the
-estimate equals tau). :func:`error_from_confidence` inverts it.
+estimate equals tau).
 """
 
 from __future__ import annotations
@@ -26,12 +26,11 @@ from scipy.spatial import cKDTree
 from .geometry.spherical import unit_directions
 
 __all__ = ["reach_into_hole", "estimated_error", "probability_within",
-           "error_from_confidence", "completed_confidence", "GROWTH", "CONF_TOLERANCE",
-           "ERROR_FLOOR"]
+           "completed_confidence", "GROWTH", "CONF_TOLERANCE", "ERROR_FLOOR"]
 
 #: Growth of a hole's band error with the distance into the hole:
 #: ``(s / band_distance) ** GROWTH`` (chosen on the development cases of
-#: benchmarks.calibration).
+#: benchmarks.confidence).
 GROWTH = 1.5
 #: The confidence is the chance of an error below this share of the bounding-box diagonal
 #: (the benchmarks' F-score tolerance).
@@ -75,14 +74,6 @@ def probability_within(error: np.ndarray, diagonal: float) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         c = 1.0 - np.exp2(-tau / np.asarray(error, dtype=np.float64))
     return np.clip(np.nan_to_num(c, nan=0.0, posinf=1.0, neginf=0.0), 0.0, 1.0)
-
-
-def error_from_confidence(confidence: np.ndarray, diagonal: float) -> np.ndarray:
-    """The estimate a confidence stands for (:func:`probability_within` inverted), in the
-    units of ``diagonal``: 0 for a confidence of 1, inf for 0."""
-    c = np.asarray(confidence, dtype=np.float64)
-    with np.errstate(divide="ignore"):
-        return CONF_TOLERANCE * float(diagonal) / -np.log2(np.clip(1.0 - c, 0.0, 1.0))
 
 
 def _summary(error: np.ndarray, diagonal: float, measured: bool) -> dict[str, Any]:
