@@ -152,14 +152,16 @@ def _vertex_colors(res: CompletionResult, src: _Source, opts: FilterOptions) -> 
 def _completed_mesh(ml: Any, res: CompletionResult, src: _Source, opts: FilterOptions
                     ) -> tuple[Any, dict[str, np.ndarray]]:
     """A pymeshlab.Mesh of the result (originals then completed points), its confidence as
-    vertex quality, and its per-vertex scalar attributes ``completed`` and ``confidence``."""
+    vertex quality, and its per-vertex scalar attributes ``completed``, ``confidence`` and
+    ``estimated_error`` (the mesh's units)."""
     confidence = np.ascontiguousarray(res.confidence, dtype=np.float64)
     kw: dict[str, Any] = {"vertex_matrix": np.ascontiguousarray(res.points, dtype=np.float64),
                           "v_color_matrix": _vertex_colors(res, src, opts),
                           "v_scalar_array": confidence}
     if res.normals is not None:
         kw["v_normals_matrix"] = np.ascontiguousarray(res.normals, dtype=np.float64)
-    attrs = {"completed": res.completed_mask.astype(np.float64), "confidence": confidence}
+    attrs = {"completed": res.completed_mask.astype(np.float64), "confidence": confidence,
+             "estimated_error": np.ascontiguousarray(res.estimated_error, dtype=np.float64)}
     return ml.Mesh(**kw), attrs
 
 
@@ -231,7 +233,8 @@ def generate_cpun_shape_completion(ms: "pymeshlab.MeshSet", **params: Any) -> di
     new layer ``"<source> (CPUN completed)"``, a point cloud, holds every original vertex,
     unchanged and in order, then the completed vertices in ``completed_color``. Its vertex
     quality is the confidence (in [0, 1], 1 for originals), also stored with the completion
-    flag as the custom scalar attributes ``confidence`` and ``completed`` (0 or 1); it
+    flag and the estimated error as the custom scalar attributes ``confidence``,
+    ``completed`` (0 or 1) and ``estimated_error`` (the mesh's units, 0 for originals); it
     becomes the current mesh. With ``selected=True`` only the holes that meet the current
     vertex selection are completed. With ``reconstruct_surface=True`` a screened Poisson
     surface of the new layer is added after it as ``"<source> (CPUN surface)"``.

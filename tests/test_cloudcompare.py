@@ -38,7 +38,8 @@ def _cloudcompare_export(ply, folder):
 
 @pytest.mark.skipif(CLOUDCOMPARE is None, reason="CloudCompare is not installed (Debian: "
                     "apt-get install cloudcompare); the CloudCompare test needs the program")
-def test_cloudcompare_shows_completed_and_confidence_as_scalar_fields(tmp_path):
+def test_cloudcompare_shows_completed_confidence_and_estimated_error_as_scalar_fields(
+        tmp_path):
     p, _ = shapes.sphere(1500, seed=2)
     cut = shapes.cut_cap(p, [0.0, 1.0, 0.0], np.radians(35))
     res = o3d_cpun.complete(o3d.geometry.PointCloud(o3d.utility.Vector3dVector(p[~cut])),
@@ -47,13 +48,17 @@ def test_cloudcompare_shows_completed_and_confidence_as_scalar_fields(tmp_path):
     ply = o3d_cpun.write_completed(tmp_path / "completed.ply", res)
     names, values = _cloudcompare_export(ply, tmp_path)
     # one scalar field each, under the plain names (the scalar_ copies, not twice)
-    assert names.count("completed") == 1 and names.count("confidence") == 1, names
+    assert [names.count(k) for k in ("completed", "confidence", "estimated_error")] == \
+        [1, 1, 1], names
     col = {n: values[:, i] for i, n in enumerate(names)}
     assert values.shape[0] == res.points.shape[0]
     np.testing.assert_allclose(np.stack([col["X"], col["Y"], col["Z"]], 1), res.points,
                                atol=1e-6)
     assert np.array_equal(col["completed"].astype(bool), res.completed_mask)
     np.testing.assert_allclose(col["confidence"], res.confidence.astype(np.float32), atol=1e-9)
+    # the estimated error in the cloud's units, for a filter in millimetres
+    np.testing.assert_allclose(col["estimated_error"], res.estimated_error.astype(np.float32),
+                               rtol=1e-6, atol=1e-9)
     orange = np.round(np.asarray(COMPLETED_COLOR) * 255)
     rgb = np.stack([col["R"], col["G"], col["B"]], 1)
     assert np.array_equal(rgb[res.completed_mask], np.tile(orange, (res.n_completed, 1)))

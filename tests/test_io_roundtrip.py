@@ -103,7 +103,7 @@ def test_open3d_legacy_reader_gets_the_points_and_true_colours(written, key):
 
 
 @pytest.mark.parametrize("key", KINDS, ids=[f"{k}-{e}" for k, e in KINDS])
-def test_open3d_tensor_reader_finds_completed_and_confidence_by_name(written, key):
+def test_open3d_tensor_reader_finds_completed_confidence_and_the_error_by_name(written, key):
     path, res, _ = written[key]
     t = o3d.t.io.read_point_cloud(str(path))
     pos = t.point.positions.numpy()
@@ -116,6 +116,8 @@ def test_open3d_tensor_reader_finds_completed_and_confidence_by_name(written, ke
                           res.completed_mask)
     assert np.array_equal(t.point[pre + "confidence"].numpy()[:, 0],
                           res.confidence.astype(np.float32))
+    assert np.array_equal(t.point[pre + "estimated_error"].numpy()[:, 0],
+                          res.estimated_error.astype(np.float32))
     assert t.point["colors"].numpy().dtype == np.uint8
     if "attributes" in key[0]:
         n = int((~res.completed_mask).sum())
@@ -133,6 +135,8 @@ def test_this_librarys_reader_gets_back_what_was_written(written, key):
     assert np.array_equal(a.colors[~mask], np.broadcast_to(obs, (int((~mask).sum()), 3)))
     assert np.array_equal(a.attributes["completed"][:, 0].astype(bool), mask)
     assert np.array_equal(a.attributes["confidence"][:, 0], res.confidence.astype(np.float32))
+    assert np.array_equal(a.attributes["estimated_error"][:, 0],
+                          res.estimated_error.astype(np.float32))
     # the CloudCompare and MeshLab copies are read once, under the first names
     assert not any(k.startswith("scalar_") or k == "quality" for k in a.attributes)
     if key[0] == "legacy coloured, normals":

@@ -146,6 +146,8 @@ def test_same_completed_points_as_open3d_path(run, request, core_result):
     assert layer.vertex_matrix().tobytes(order="C") == core_result.points.tobytes()
     completed = layer.vertex_custom_scalar_attribute_array("completed")
     assert np.array_equal(completed, core_result.completed_mask.astype(np.float64))
+    assert np.array_equal(layer.vertex_custom_scalar_attribute_array("estimated_error"),
+                          core_result.estimated_error)
     assert np.array_equal(layer.vertex_custom_scalar_attribute_array("confidence"),
                           core_result.confidence)
     assert out["points_added"] == core_result.n_completed == int(completed.sum())

@@ -31,8 +31,10 @@ __all__ = ["complete", "write_completed", "to_tensor_cloud", "show", "import_ope
            "DisplayError", "AttributeRenamedWarning", "RESERVED_ATTRIBUTES"]
 
 #: Attributes every augmented tensor cloud carries (``completed`` uint8, ``confidence``
-#: float32) and the names a PLY file stores them under for CloudCompare.
-RESERVED_ATTRIBUTES = ("completed", "confidence", "scalar_completed", "scalar_confidence")
+#: and ``estimated_error`` float32) and the names a PLY file stores them under for
+#: CloudCompare.
+OWN_ATTRIBUTES = ("completed", "confidence", "estimated_error")
+RESERVED_ATTRIBUTES = OWN_ATTRIBUTES + tuple(f"scalar_{k}" for k in OWN_ATTRIBUTES)
 #: Columns of the written files that an attribute must not take.
 _FILE_COLUMNS = {"x", "y", "z", "nx", "ny", "nz", "red", "green", "blue", "normal_x",
                  "normal_y", "normal_z", "rgb", "rgba", "_"}
@@ -101,8 +103,9 @@ def complete(cloud: Any, config: CompletionConfig | None = None,
         order, with its colours, normals and other attributes) followed by the completed
         points in ``completed_color``, with normals from the fitted surface where the input
         had normals. A tensor cloud also carries the (n, 1) attributes ``completed``
-        (uint8, 1 for a completed point) and ``confidence`` (float32, 1 for an observed
-        point); an input attribute of one of the names :data:`RESERVED_ATTRIBUTES` is kept
+        (uint8, 1 for a completed point), ``confidence`` (float32, 1 for an observed
+        point) and ``estimated_error`` (float32, input units, 0 for an observed point);
+        an input attribute of one of the names :data:`RESERVED_ATTRIBUTES` is kept
         as ``<name>_input`` (an :class:`AttributeRenamedWarning` and the report's
         ``warnings`` say so), so re-completing
         a completed cloud keeps both generations' flags. Other attributes get zeros on the
@@ -219,9 +222,20 @@ def _complete_tensor(cloud: Any, cfg: CompletionConfig, progress, done: tuple,
         out.point["colors"] = o3d.core.Tensor(result_colors(
             res, n, None, completed_color=done, observed_color=seen).astype(np.float32))
         _FILLED.add(out)
-    out.point["completed"] = o3d.core.Tensor(res.completed_mask.astype(np.uint8)[:, None])
-    out.point["confidence"] = o3d.core.Tensor(res.confidence.astype(np.float32)[:, None])
+    _own_attributes(out, res)
     return dataclasses.replace(res, cloud=out)
+
+
+def _own_attributes(out, res: CompletionResult) -> None:
+    """The result's ``completed``, ``confidence`` and ``estimated_error`` on the tensor
+    cloud ``out`` (one row per point of the result)."""
+    o3d = import_open3d()
+    out.point["completed"] = o3d.core.Tensor(
+        np.asarray(res.completed_mask).astype(np.uint8)[:, None])
+    out.point["confidence"] = o3d.core.Tensor(
+        np.asarray(res.confidence, dtype=np.float32)[:, None])
+    out.point["estimated_error"] = o3d.core.Tensor(
+        np.asarray(res.estimated_error, dtype=np.float32)[:, None])
 
 
 def _color_as(rgb: tuple, dtype: np.dtype) -> np.ndarray:
@@ -277,7 +291,8 @@ def tensor_positions(points: Any) -> np.ndarray:
 
 def to_tensor_cloud(result: CompletionResult, *, completed_color: Any = None,
                     observed_color: Any = None):
-    """An ``open3d.t.geometry.PointCloud`` of the result with ``completed`` and ``confidence``.
+    """An ``open3d.t.geometry.PointCloud`` of the result with ``completed``,
+    ``confidence`` and ``estimated_error``.
 
     Parameters
     ----------
@@ -323,9 +338,7 @@ def to_tensor_cloud(result: CompletionResult, *, completed_color: Any = None,
         # in the writer)
         out.point["colors"] = o3d.core.Tensor(
             np.asarray(colors, dtype=np.float64 if kind == "legacy" else np.float32))
-        out.point["completed"] = o3d.core.Tensor(mask.astype(np.uint8)[:, None])
-        out.point["confidence"] = o3d.core.Tensor(
-            np.asarray(result.confidence, dtype=np.float32)[:, None])
+        _own_attributes(out, result)
     if done is not None or (seen is not None and filled):
         col = out.point["colors"].numpy().copy()
         if done is not None:
@@ -342,13 +355,14 @@ def write_completed(path: str | os.PathLike, result: CompletionResult, *,
 
     The file holds positions (in the result's type), normals, colours as ``uchar``
     red/green/blue (the convention Open3D, PyMeshLab and CloudCompare read), every
-    attribute of the result's cloud, and ``completed`` (uchar, 1 for a completed point)
-    and ``confidence`` (float, in [0, 1]) per point. A PLY names these two
-    ``scalar_completed`` and ``scalar_confidence`` (the names CloudCompare opens as the
-    scalar fields "completed" and "confidence"; Open3D reads them under these names) and
-    adds ``quality`` = confidence, MeshLab's per-vertex scalar (unless the cloud has a
-    ``quality`` of its own); :func:`o3d_cpun.io.read_cloud` returns them as ``completed``
-    and ``confidence``. A PCD holds ``completed`` and ``confidence``.
+    attribute of the result's cloud, and ``completed`` (uchar, 1 for a completed point),
+    ``confidence`` (float, in [0, 1]) and ``estimated_error`` (float, input units) per
+    point. A PLY names these ``scalar_completed``, ``scalar_confidence`` and
+    ``scalar_estimated_error`` (the names CloudCompare opens as the scalar fields
+    "completed", "confidence" and "estimated_error"; Open3D reads them under these names)
+    and adds ``quality`` = confidence, MeshLab's per-vertex scalar (unless the cloud has a
+    ``quality`` of its own); :func:`o3d_cpun.io.read_cloud` returns them under their plain
+    names. A PCD holds the plain names.
 
     ``completed_color`` / ``observed_color`` recolour as in :func:`to_tensor_cloud`
     (None: the colours :func:`complete` gave).
@@ -367,10 +381,10 @@ def write_completed(path: str | os.PathLike, result: CompletionResult, *,
     pos = arrays.pop("positions")
     normals = arrays.pop("normals", None)
     colors = arrays.pop("colors", None)
-    ours = {k: arrays.pop(k) for k in ("completed", "confidence")}
+    ours = {k: arrays.pop(k) for k in OWN_ATTRIBUTES}
     attrs = {**dict(sorted(arrays.items())), **ours}
     return write_cloud(path, pos, normals=normals, colors=colors, attributes=attrs,
-                       cloudcompare=("completed", "confidence"), quality="confidence")
+                       cloudcompare=OWN_ATTRIBUTES, quality="confidence")
 
 
 def _require_display() -> None:

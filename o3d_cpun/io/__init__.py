@@ -27,9 +27,10 @@ The rules, for every format:
   and z (and a PLY's normals and colours) are scalar properties. Another per-vertex list
   property is skipped with a :class:`CloudFileWarning`. A PLY face's vertex indices lie
   inside the vertex element.
-* ``scalar_completed`` and ``scalar_confidence``, the names a completed PLY stores this
-  library's fields under (CloudCompare's), are returned as ``completed`` and
-  ``confidence``; a ``quality`` that repeats ``confidence`` (MeshLab's copy) is dropped.
+* ``scalar_completed``, ``scalar_confidence`` and ``scalar_estimated_error``, the names a
+  completed PLY stores this library's fields under (CloudCompare's), are returned
+  without the prefix; a ``quality`` that repeats ``confidence`` (MeshLab's copy) is
+  dropped.
 
 LAS / LAZ and E57 scans (``.las .laz .e57``) are read by :mod:`o3d_cpun.io.las` and
 :mod:`o3d_cpun.io.e57` with laspy and pye57, the optional extras ``las`` and ``e57``, under

@@ -304,13 +304,13 @@ def _ply_cloud(path: Path, hdr: PlyHeader, parsed: dict) -> CloudArrays:
 
 
 #: The fields this library writes under ``scalar_<name>`` in a PLY.
-_OWN_FIELDS = ("completed", "confidence")
+_OWN_FIELDS = ("completed", "confidence", "estimated_error")
 
 
 def _fold_copies(attrs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """This library's fields under their plain names: ``scalar_completed`` and
-    ``scalar_confidence`` (the names a PLY stores them under, for CloudCompare) become
-    ``completed`` and ``confidence``; a ``quality`` (MeshLab's copy) that repeats
+    """This library's fields under their plain names: ``scalar_completed``,
+    ``scalar_confidence`` and ``scalar_estimated_error`` (the names a PLY stores them
+    under, for CloudCompare) lose the prefix; a ``quality`` (MeshLab's copy) that repeats
     ``confidence`` bit for bit, and a ``scalar_<name>`` that repeats ``<name>`` (older
     files held both), are dropped. Other attributes keep their names."""
     def same(a: np.ndarray, b: np.ndarray | None) -> bool:
