@@ -170,7 +170,10 @@ def test_an_input_attribute_named_completed_is_kept_as_completed_input(small, tm
     assert {w.category for w in record} == {AttributeRenamedWarning}
     keys = set(res2.cloud.point)
     assert {"completed", "confidence", "completed_input", "confidence_input",
-            "completed_input2", "confidence_input2"} <= keys
+            "completed_input2", "confidence_input2", "estimated_error",
+            "estimated_error_input"} <= keys
+    assert np.array_equal(res2.cloud.point["estimated_error_input"].numpy()[:len(res.points)],
+                          res.estimated_error.astype(np.float32)[:, None])
 
 
 @pytest.mark.parametrize("name, values, match", [
