@@ -299,9 +299,9 @@ def _holes(ps: _Pass, det: Detection, scale: float) -> list[dict]:
             d = h.to_dict(scale)
             if h.label in left:
                 d["surface"] = "open"
-            err = ps.err_new[labels == h.label] if ps.err_new.size == labels.size else []
+            err = ps.err_new[labels == h.label]     # one estimate per generated point
             d["estimated_error"] = (_in_units(np.median(err), scale, 1)
-                                    if len(err) and np.isfinite(err).all() else None)
+                                    if err.size and np.isfinite(err).all() else None)
             out.append(d)
     return out
 
